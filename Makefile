@@ -1,0 +1,27 @@
+# Two entry points for a fresh clone:  `make demo`  and  `make test`.
+# Each creates .venv (if missing), installs the pinned dependencies (requirements.lock), then runs.
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test venv clean-venv
+
+$(STAMP): requirements.lock pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements.lock
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	@touch $(STAMP)
+
+venv: $(STAMP)
+
+demo: $(STAMP)
+	$(PY) -m graspopt.demo --out demo_output
+
+test: $(STAMP)
+	$(PY) -m pytest -n 2 tests
+	$(PY) -m pytest -p no:cacheprovider --nbmake notebooks
+
+clean-venv:
+	rm -rf $(VENV)

@@ -1,0 +1,302 @@
+"""The grasp record: the one interface between synthesis, verification, refinement and the LLM.
+
+A record is a hand name, an object reference, the wrist pose ``X_OH`` (hand frame H in object
+frame O; metres, quaternion wxyz) and the finger joints (rad or m, in the hand spec's order),
+plus optional contacts, instruction, metrics and provenance. JSONL on disk; see docs/grasp_record.md.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+SCHEMA_VERSION = "graspopt.grasp/1"
+QUATERNION_TOLERANCE = 1e-3
+LIMIT_TOLERANCE = 1e-6
+WRIST_VECTOR_SIZE = 7  # [x, y, z, qw, qx, qy, qz]
+
+
+class RecordError(ValueError):
+    """A grasp record is malformed; the message says which field and what to fix."""
+
+
+@dataclass(frozen=True)
+class ObjectRef:
+    """Which object a grasp is on: a library id (``mug-s3-1a2b3c4d``) or a mesh path + scale."""
+
+    id: str | None = None
+    path: str | None = None
+    scale: float = 1.0
+
+    @property
+    def ref(self) -> str:
+        """The string `graspopt.objects.load_object` accepts."""
+        return self.id if self.id is not None else str(self.path)
+
+    def to_json(self) -> dict[str, Any]:
+        if self.id is not None:
+            return {"id": self.id}
+        return {"path": self.path, "scale": self.scale}
+
+
+@dataclass(frozen=True)
+class GraspRecord:
+    """One grasp.
+
+    Attributes:
+        hand: hand name in the registry (`graspopt.hands.list_hands`).
+        object: the object the grasp is on.
+        position_m: (3,) origin of H in O, metres.
+        quaternion_wxyz: (4,) orientation of H in O, unit, w first.
+        joints: finger joint name -> value (rad, or m for prismatic), every joint of the hand spec.
+        contacts: optional finger -> object part (the instructed or annotated contacts).
+        contact_details: optional per-link contacts (link, finger, part, point_O, normal_O, distance_m).
+        instruction: optional natural-language instruction the grasp answers.
+        source: who produced it (synthesis, refine, llm, manual, ...).
+        metrics: measured numbers (penetration_cm, epsilon, verification, ...).
+        provenance: seed, version, parameters.
+        record_id: stable identifier, unique within a dataset.
+    """
+
+    hand: str
+    object: ObjectRef
+    position_m: np.ndarray
+    quaternion_wxyz: np.ndarray
+    joints: dict[str, float]
+    contacts: dict[str, str] = field(default_factory=dict)
+    contact_details: list[dict[str, Any]] = field(default_factory=list)
+    instruction: str | None = None
+    source: str = "unknown"
+    metrics: dict[str, Any] = field(default_factory=dict)
+    provenance: dict[str, Any] = field(default_factory=dict)
+    record_id: str = ""
+
+    def with_updates(self, **changes: Any) -> "GraspRecord":
+        return replace(self, **changes)
+
+    def X_OH(self):
+        """The wrist pose as a Drake RigidTransform (imported lazily: records need no Drake)."""
+        from pydrake.math import RigidTransform
+        from pydrake.common.eigen_geometry import Quaternion
+
+        q = np.asarray(self.quaternion_wxyz, float)
+        return RigidTransform(Quaternion(q / np.linalg.norm(q)), np.asarray(self.position_m, float))
+
+
+def _finite_list(value: Any, size: int, what: str) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as error:
+        raise RecordError(f"{what} must be a list of {size} numbers, got {value!r}") from error
+    if array.size != size:
+        raise RecordError(f"{what} must have {size} numbers, got {array.size}")
+    if not np.all(np.isfinite(array)):
+        raise RecordError(f"{what} contains NaN or infinity: {array.tolist()}")
+    return array
+
+
+def record_from_dict(data: dict[str, Any]) -> GraspRecord:
+    """Parse the JSON form (see docs/grasp_record.md). Structural checks only; see `validate_record`."""
+    if not isinstance(data, dict):
+        raise RecordError(f"a record must be a JSON object, got {type(data).__name__}")
+    for key in ("hand", "object", "X_OH", "joints"):
+        if key not in data:
+            raise RecordError(f"record is missing the required field '{key}'")
+    obj = data["object"]
+    if isinstance(obj, str):
+        obj_ref = ObjectRef(id=obj)
+    elif isinstance(obj, dict) and ("id" in obj or "path" in obj):
+        scale = float(obj.get("scale", 1.0))
+        if not math.isfinite(scale) or scale <= 0:
+            raise RecordError(f"object.scale must be a positive number, got {obj.get('scale')!r}")
+        obj_ref = ObjectRef(id=obj.get("id"), path=obj.get("path"), scale=scale)
+    else:
+        raise RecordError("object must be a library id string or {'id': ...} or {'path': ..., 'scale': ...}")
+    pose = data["X_OH"]
+    if not isinstance(pose, dict) or "position_m" not in pose or "quaternion_wxyz" not in pose:
+        raise RecordError("X_OH must be {'position_m': [x, y, z], 'quaternion_wxyz': [w, x, y, z]}")
+    joints = data["joints"]
+    if not isinstance(joints, dict):
+        raise RecordError("joints must be an object mapping joint name -> value")
+    joint_values: dict[str, float] = {}
+    for name, value in joints.items():
+        try:
+            joint_values[str(name)] = float(value)
+        except (TypeError, ValueError) as error:
+            raise RecordError(f"joint '{name}' has a non-numeric value {value!r}") from error
+    return GraspRecord(
+        hand=str(data["hand"]),
+        object=obj_ref,
+        position_m=_finite_list(pose["position_m"], 3, "X_OH.position_m"),
+        quaternion_wxyz=_finite_list(pose["quaternion_wxyz"], 4, "X_OH.quaternion_wxyz"),
+        joints=joint_values,
+        contacts={str(k): str(v) for k, v in (data.get("contacts") or {}).items()},
+        contact_details=list(data.get("contact_details") or []),
+        instruction=data.get("instruction"),
+        source=str(data.get("source", "unknown")),
+        metrics=dict(data.get("metrics") or {}),
+        provenance=dict(data.get("provenance") or {}),
+        record_id=str(data.get("id", "")),
+    )
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        return float(value) if math.isfinite(float(value)) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+def record_to_dict(record: GraspRecord) -> dict[str, Any]:
+    """The JSON form of a record (inverse of `record_from_dict`)."""
+    data: dict[str, Any] = {
+        "schema": SCHEMA_VERSION,
+        "id": record.record_id,
+        "hand": record.hand,
+        "object": record.object.to_json(),
+        "X_OH": {
+            "position_m": [float(x) for x in record.position_m],
+            "quaternion_wxyz": [float(x) for x in record.quaternion_wxyz],
+        },
+        "joints": {name: float(value) for name, value in record.joints.items()},
+        "source": record.source,
+    }
+    if record.contacts:
+        data["contacts"] = dict(record.contacts)
+    if record.contact_details:
+        data["contact_details"] = _jsonable(record.contact_details)
+    if record.instruction is not None:
+        data["instruction"] = record.instruction
+    if record.metrics:
+        data["metrics"] = _jsonable(record.metrics)
+    if record.provenance:
+        data["provenance"] = _jsonable(record.provenance)
+    return data
+
+
+def validate_record(record: GraspRecord, spec) -> None:
+    """Check a record against its hand spec (`graspopt.hands.HandSpec`).
+
+    Raises:
+        RecordError: hand mismatch, unknown or missing joints, values outside the joint limits,
+            a non-unit quaternion, or non-finite numbers.
+    """
+    if record.hand != spec.name:
+        raise RecordError(f"record is for hand '{record.hand}' but was checked against '{spec.name}'")
+    norm = float(np.linalg.norm(record.quaternion_wxyz))
+    if abs(norm - 1.0) > QUATERNION_TOLERANCE:
+        raise RecordError(
+            f"X_OH.quaternion_wxyz must be a unit quaternion (w, x, y, z); its norm is {norm:.6f}"
+        )
+    known = set(spec.joint_names)
+    unknown = [name for name in record.joints if name not in known]
+    if unknown:
+        raise RecordError(f"unknown joints for hand '{spec.name}': {unknown}; expected {list(spec.joint_names)}")
+    missing = [name for name in spec.joint_names if name not in record.joints]
+    if missing:
+        raise RecordError(f"missing joints for hand '{spec.name}': {missing}")
+    for joint in spec.joints:
+        value = record.joints[joint.name]
+        if not math.isfinite(value):
+            raise RecordError(f"joint '{joint.name}' is not finite ({value})")
+        if value < joint.lower - LIMIT_TOLERANCE or value > joint.upper + LIMIT_TOLERANCE:
+            raise RecordError(
+                f"joint '{joint.name}' = {value:.6g} is outside its limits [{joint.lower:.6g}, {joint.upper:.6g}]"
+            )
+
+
+def record_to_vector(record: GraspRecord, spec) -> np.ndarray:
+    """Flatten to ``[x, y, z, qw, qx, qy, qz, q_0 .. q_{n-1}]`` (metres, unit quaternion, spec joint order)."""
+    validate_record(record, spec)
+    joints = [record.joints[name] for name in spec.joint_names]
+    return np.concatenate([record.position_m, record.quaternion_wxyz, joints]).astype(float)
+
+
+def vector_to_record(vector: np.ndarray, spec, object_ref: ObjectRef, **fields: Any) -> GraspRecord:
+    """Inverse of `record_to_vector`; the quaternion is normalised (sign fixed to w >= 0)."""
+    vector = np.asarray(vector, dtype=float).reshape(-1)
+    expected = WRIST_VECTOR_SIZE + spec.num_joints
+    if vector.size != expected:
+        raise RecordError(f"a '{spec.name}' grasp vector has {expected} numbers, got {vector.size}")
+    if not np.all(np.isfinite(vector)):
+        raise RecordError("grasp vector contains NaN or infinity")
+    quaternion = vector[3:7]
+    norm = np.linalg.norm(quaternion)
+    if norm < 1e-9:
+        raise RecordError("grasp vector has a zero quaternion")
+    quaternion = quaternion / norm
+    if quaternion[0] < 0:
+        quaternion = -quaternion
+    joints = dict(zip(spec.joint_names, (float(v) for v in vector[7:])))
+    return GraspRecord(
+        hand=spec.name, object=object_ref, position_m=vector[:3].copy(), quaternion_wxyz=quaternion,
+        joints=joints, **fields,
+    )
+
+
+def read_records(path: str | Path) -> tuple[list[tuple[int, GraspRecord]], list[tuple[int, str]]]:
+    """Read a JSONL file.
+
+    Returns:
+        (records, errors): ``records`` as (line number, record); ``errors`` as (line number, message)
+        for every line that could not be parsed. Blank lines are ignored; nothing is dropped silently.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise RecordError(f"grasp file not found: {path}")
+    records: list[tuple[int, GraspRecord]] = []
+    errors: list[tuple[int, str]] = []
+    with path.open("r", encoding="utf-8") as handle:
+        for line_number, line in enumerate(handle, start=1):
+            if not line.strip():
+                continue
+            try:
+                records.append((line_number, record_from_dict(json.loads(line))))
+            except json.JSONDecodeError as error:
+                errors.append((line_number, f"invalid JSON: {error.msg} (column {error.colno})"))
+            except RecordError as error:
+                errors.append((line_number, str(error)))
+    return records, errors
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and an atomic rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(descriptor, "w", encoding="utf-8") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+        raise
+    return path
+
+
+def write_records(path: str | Path, records: Iterable[GraspRecord | dict[str, Any]]) -> Path:
+    """Write records as JSONL, atomically (a reader never sees a half-written file)."""
+    lines = []
+    for record in records:
+        data = record_to_dict(record) if isinstance(record, GraspRecord) else _jsonable(record)
+        lines.append(json.dumps(data, sort_keys=False))
+    return atomic_write_text(path, "\n".join(lines) + ("\n" if lines else ""))

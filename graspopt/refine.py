@@ -1,0 +1,233 @@
+"""The post-solver: project proposed grasps to the nearest feasible, force-closure grasp.
+
+    python -m graspopt.refine PROPOSALS.jsonl --out REFINED.jsonl [--verify] [--workers N]
+
+For each record the grasp program (`graspopt.synthesis.GraspProgram.project`) finds the pose of
+minimum weighted change that has no penetration and keeps the instructed contacts (the record's
+``contacts``, else the fingers already near the surface). Proposals deep inside the object are
+backed off along the approach axis, proposals far from it are re-approached and closed, with
+restarts; a grasp that cannot be saved is returned with ``refine.success = false`` and the reason.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import multiprocessing
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydrake.math import RigidTransform
+from tqdm import tqdm
+
+from graspopt import evaluate
+from graspopt.record import RecordError, read_records, record_from_dict, record_to_dict, validate_record, write_records
+from graspopt.synthesis import GraspProgram, HandPose, ProgramConfig, ProgramFailure
+
+LOG = logging.getLogger("graspopt.refine")
+
+
+@dataclass(frozen=True)
+class RefineConfig:
+    """Attributes:
+    deep_penetration_m: deeper than this, back off before projecting.
+    far_m: farther than this from the object, re-approach and close before projecting.
+    backoff_step_m: step of the back-off along the approach axis.
+    restarts: how many back-off/re-approach restarts after a failed projection.
+    min_contact_fingers: fewer targets than this triggers a re-approach.
+    max_penetration_cm / max_fc_residual: acceptance of the refined grasp.
+    """
+
+    program: ProgramConfig = field(default_factory=ProgramConfig)
+    deep_penetration_m: float = 0.004
+    far_m: float = 0.01
+    backoff_step_m: float = 0.01
+    restarts: int = 3
+    min_contact_fingers: int = 2
+    max_penetration_cm: float = 0.1
+    max_fc_residual: float = 0.2
+
+
+@dataclass
+class RefineOutcome:
+    pose: HandPose
+    success: bool
+    reason: str
+    steps: list[str]
+    time_s: float
+
+
+def _approach_axis_O(program: GraspProgram, X_OH: RigidTransform) -> np.ndarray:
+    axis = np.asarray(program.spec.approach_axis_H, float)
+    return X_OH.rotation().matrix() @ (axis / np.linalg.norm(axis))
+
+
+def back_off(program: GraspProgram, pose: HandPose, config: RefineConfig, max_steps: int = 30) -> HandPose:
+    """Move the hand against its approach axis, open, until it no longer penetrates."""
+    axis = _approach_axis_O(program, pose.X_OH)
+    X = pose.X_OH
+    q_open = program.spec.open_pose.copy()
+    for _ in range(max_steps):
+        if program.min_distance(HandPose(X, q_open)) > program.config.approach_gap_m:
+            break
+        X = RigidTransform(X.rotation(), X.translation() - config.backoff_step_m * axis)
+    return HandPose(X, q_open)
+
+
+def refine_pose(
+    program: GraspProgram, start: HandPose, contacts: dict[str, str] | None, config: RefineConfig = RefineConfig()
+) -> RefineOutcome:
+    """Refine one proposal. ``contacts`` (finger -> part) are kept if given."""
+    began = time.perf_counter()
+    steps: list[str] = []
+    needed = min(config.min_contact_fingers, len(program.spec.fingers))
+    pose = start
+    reason = ""
+    for restart in range(config.restarts + 1):
+        distance = program.min_distance(pose, max_distance_m=0.5)
+        if distance < -config.deep_penetration_m or (restart > 0):
+            steps.append(f"back off ({distance * 1000:.1f} mm)")
+            pose = back_off(program, pose, config)
+            distance = program.min_distance(pose, max_distance_m=0.5)
+        if distance > config.far_m or restart > 0:
+            steps.append(f"re-approach ({distance * 1000:.1f} mm)")
+            approached = program.approach(HandPose(pose.X_OH, program.spec.open_pose.copy()))
+            if isinstance(approached, ProgramFailure):
+                reason = str(approached)
+                break
+            pose = program.close(approached)
+        targets = program.contact_targets(pose, contacts, max_distance_m=0.03)
+        if len(targets) < needed:
+            steps.append(f"only {len(targets)} contact targets")
+            reason = f"too few contact targets ({len(targets)} < {needed})"
+            pose = HandPose(pose.X_OH, program.close(pose).q)
+            targets = program.contact_targets(pose, contacts, max_distance_m=0.03)
+            if len(targets) < needed:
+                continue
+        projected = program.project(pose, targets)
+        if isinstance(projected, ProgramFailure):
+            steps.append(str(projected))
+            reason = str(projected)
+            continue
+        steps.append(f"projected with {len(targets)} contacts")
+        return RefineOutcome(projected, True, "", steps, time.perf_counter() - began)
+    return RefineOutcome(pose, False, reason or "no feasible grasp found", steps, time.perf_counter() - began)
+
+
+# --- command line -----------------------------------------------------------------------------
+_CACHE: dict[tuple, Any] = {}
+
+
+def _tools(record, protocol: str | None, hand_dirs: tuple[str, ...]):
+    from graspopt import hands, objects
+    from graspopt.verification import Verifier
+
+    key = (record.hand, record.object.ref, record.object.scale, protocol)
+    if key not in _CACHE:
+        spec = hands.load_hand_spec(record.hand, extra_dirs=hand_dirs)
+        scale = record.object.scale if record.object.path is not None else None
+        obj = objects.load_object(record.object.ref, scale=scale)
+        program = GraspProgram(spec, obj)
+        verifier = Verifier(spec, obj, protocol) if protocol else None
+        _CACHE[key] = (spec, obj, program, verifier)
+    return _CACHE[key]
+
+
+def refine_one(task: tuple[int, dict, str | None, tuple[str, ...]]) -> tuple[int, dict | None, str | None]:
+    """Refine one record (JSON form); returns (line, output record or None, error or None)."""
+    line, data, protocol, hand_dirs = task
+    try:
+        record = record_from_dict(data)
+        spec, obj, program, verifier = _tools(record, protocol, hand_dirs)
+        q = spec.joint_vector(record.joints)
+        q = np.clip(q, spec.lower, spec.upper)  # proposals may step over a limit; refinement owns that
+        record = record.with_updates(joints=dict(zip(spec.joint_names, q)))
+        validate_record(record, spec)
+        before = evaluate.grasp_metrics(verifier.kinematics if verifier else _kinematics(spec), obj, record.X_OH(), q)
+        outcome = refine_pose(program, HandPose(record.X_OH(), q), record.contacts or None)
+        pose = outcome.pose
+        kinematics = verifier.kinematics if verifier else _kinematics(spec)
+        after = evaluate.grasp_metrics(kinematics, obj, pose.X_OH, pose.q)
+        success = outcome.success and after["penetration_cm"] <= RefineConfig.max_penetration_cm
+        diagnostics = {"success": success, "reason": outcome.reason if outcome.success or not success else "",
+                       "steps": outcome.steps, "time_s": outcome.time_s,
+                       "before": {k: before[k] for k in ("penetration_cm", "num_contacts", "epsilon", "fc_residual")}}
+        if outcome.success and not success:
+            diagnostics["reason"] = f"penetration {after['penetration_cm']:.2f} cm after projection"
+        metrics = {**record.metrics, **{k: v for k, v in after.items() if k not in ("contacts", "contact_details")},
+                   "refine": diagnostics}
+        if verifier is not None:
+            metrics["verification"] = verifier.verify(pose.X_OH, pose.q).to_json()
+        quaternion = pose.X_OH.rotation().ToQuaternion()
+        wxyz = np.array([quaternion.w(), quaternion.x(), quaternion.y(), quaternion.z()])
+        refined = record.with_updates(
+            position_m=pose.X_OH.translation(), quaternion_wxyz=wxyz if wxyz[0] >= 0 else -wxyz,
+            joints=dict(zip(spec.joint_names, map(float, pose.q))),
+            contacts=record.contacts or after["contacts"], contact_details=after["contact_details"],
+            source=f"refine({record.source})", metrics=metrics,
+        )
+        return line, record_to_dict(refined), None
+    except (RecordError, ValueError, FileNotFoundError) as error:
+        return line, None, str(error)
+
+
+_KINEMATICS: dict[str, Any] = {}
+
+
+def _kinematics(spec):
+    from graspopt.hands import HandKinematics
+
+    if spec.name not in _KINEMATICS:
+        _KINEMATICS[spec.name] = HandKinematics(spec)
+    return _KINEMATICS[spec.name]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m graspopt.refine",
+        description="Project grasp proposals to the nearest penetration-free, force-closure grasp (Drake NLP).",
+        epilog="example: python -m graspopt.refine proposals.jsonl --out refined.jsonl --verify",
+    )
+    parser.add_argument("grasps", type=Path)
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--verify", action="store_true", help="also verify each refined grasp in simulation")
+    parser.add_argument("--protocol", default="lift")
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--hand-dir", action="append", default=[])
+    parser.add_argument("--quiet", action="store_true")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        records, errors = read_records(args.grasps)
+    except RecordError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    protocol = args.protocol if args.verify else None
+    tasks = [(line, record_to_dict(r), protocol, tuple(args.hand_dir)) for line, r in records]
+    if args.workers > 1:
+        with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
+            outcomes = list(tqdm(pool.imap(refine_one, tasks), total=len(tasks), desc="refine", disable=args.quiet))
+    else:
+        outcomes = list(tqdm(map(refine_one, tasks), total=len(tasks), desc="refine", disable=args.quiet))
+    results = []
+    for line, output, error in outcomes:
+        if error is not None:
+            errors.append((line, error))
+        else:
+            results.append(output)
+    for line, message in sorted(errors):
+        print(f"{args.grasps}:{line}: skipped: {message}", file=sys.stderr)
+    write_records(args.out, results)
+    refined = sum(1 for r in results if r["metrics"]["refine"]["success"])
+    print(f"refined {refined}/{len(results)} grasps; skipped {len(errors)} bad lines; wrote {args.out}")
+    if args.verify:
+        print(evaluate.format_table(evaluate.summarize(results)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,266 @@
+"""The one factory that builds a Drake diagram for a hand and an object.
+
+Two modes share it. ``optimization``: a continuous plant with the object welded at the world
+origin (W == O) and the hand root floating, for signed-distance queries, IK and refinement.
+``simulation``: a discrete SAP plant with the hand root welded at the world origin (W == H, the
+wrist is held) and the object a free body, for verification. Build once, reuse for every grasp.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from pydrake.common import MemoryFile
+from pydrake.geometry import (
+    AddContactMaterial,
+    Convex,
+    GeometryId,
+    InMemoryMesh,
+    Mesh,
+    ProximityProperties,
+    Rgba,
+    Role,
+    RoleAssign,
+    SceneGraph,
+)
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    CoulombFriction,
+    DiscreteContactApproximation,
+    MultibodyPlant,
+    MultibodyPlantConfig,
+)
+from pydrake.multibody.tree import (
+    ModelInstanceIndex,
+    PdControllerGains,
+    RotationalInertia,
+    SpatialInertia,
+)
+from pydrake.systems.framework import Diagram, DiagramBuilder
+
+from graspopt import hands as hands_module
+
+SceneMode = Literal["optimization", "simulation"]
+
+# One distinct colour per part index (RGBA); parts beyond the table cycle.
+PART_COLOURS = (
+    (0.85, 0.33, 0.10, 1.0),
+    (0.00, 0.45, 0.74, 1.0),
+    (0.47, 0.67, 0.19, 1.0),
+    (0.93, 0.69, 0.13, 1.0),
+    (0.49, 0.18, 0.56, 1.0),
+    (0.30, 0.75, 0.93, 1.0),
+    (0.64, 0.08, 0.18, 1.0),
+)
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """How to build the scene.
+
+    Attributes:
+        mode: ``optimization`` (object welded, hand floating, continuous plant) or ``simulation``
+            (hand welded at W == H, object free, discrete SAP plant with coupler constraints).
+        time_step_s: discrete step of the simulation plant (s).
+        friction: Coulomb friction coefficient, static and dynamic, of every hand and object geometry.
+        point_stiffness_N_per_m: point-contact stiffness of hand and object geometries.
+        dissipation_s: Hunt-Crossley / SAP relaxation dissipation (s).
+        pd_kp_per_effort: proportional gain as a multiple of each actuator's effort limit
+            (kp = effort * this, i.e. the effort saturates at 1/this rad or m of error).
+        pd_kd_ratio: derivative gain as a fraction of kp.
+    """
+
+    mode: SceneMode = "optimization"
+    time_step_s: float = 0.002
+    friction: float = 0.6
+    point_stiffness_N_per_m: float = 2.0e4
+    dissipation_s: float = 0.05
+    pd_kp_per_effort: float = 20.0
+    pd_kd_ratio: float = 0.05
+
+
+@dataclass
+class Scene:
+    """A built diagram plus the handles algorithms need (no per-grasp rebuilds).
+
+    Attributes:
+        hand_q_indices: index in the plant's q of each hand joint, in the hand spec's order.
+        floating_q_slice: for optimization scenes, the slice of q holding the hand root's
+            ``[qw, qx, qy, qz, x, y, z]``; None in simulation scenes.
+        object_q_slice: for simulation scenes, the slice of q holding the object's free pose.
+        hand_geometry_links: collision GeometryId -> hand link name.
+        object_geometry_parts: collision GeometryId -> object part name.
+    """
+
+    config: SceneConfig
+    hand: "hands_module.HandSpec"
+    object: object
+    diagram: Diagram
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    hand_model: ModelInstanceIndex
+    object_model: ModelInstanceIndex
+    object_body_name: str
+    hand_q_indices: np.ndarray
+    floating_q_slice: slice | None
+    object_q_slice: slice | None
+    hand_geometry_links: dict[GeometryId, str] = field(default_factory=dict)
+    object_geometry_parts: dict[GeometryId, str] = field(default_factory=dict)
+
+    @property
+    def object_body(self):
+        return self.plant.GetBodyByName(self.object_body_name, self.object_model)
+
+    def plant_positions(self, X_OH: RigidTransform | None, q_hand: np.ndarray, base=None) -> np.ndarray:
+        """The plant's q for a hand configuration (optimization scenes: with the wrist pose X_OH)."""
+        q = np.array(base if base is not None else self.plant.GetPositions(self.plant.CreateDefaultContext()))
+        q[self.hand_q_indices] = np.asarray(q_hand, float)
+        if self.floating_q_slice is not None and X_OH is not None:
+            quaternion = X_OH.rotation().ToQuaternion()
+            q[self.floating_q_slice] = np.concatenate(
+                [[quaternion.w(), quaternion.x(), quaternion.y(), quaternion.z()], X_OH.translation()]
+            )
+        return q
+
+
+def obj_text(vertices: np.ndarray, faces: np.ndarray | None = None) -> str:
+    """Wavefront OBJ text for a triangle mesh (faces 0-based in, 1-based out)."""
+    lines = [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in np.asarray(vertices, float)]
+    if faces is not None:
+        lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in np.asarray(faces, int)]
+    return "\n".join(lines) + "\n"
+
+
+def _convex_from_vertices(vertices: np.ndarray, name: str) -> Convex:
+    """A Drake Convex shape from a point set (Drake takes the hull of the OBJ's vertices)."""
+    from scipy.spatial import ConvexHull
+
+    hull = ConvexHull(vertices)
+    memory = MemoryFile(obj_text(vertices, hull.simplices), ".obj", name)
+    return Convex(InMemoryMesh(mesh_file=memory))
+
+
+def _contact_properties(config: SceneConfig) -> ProximityProperties:
+    properties = ProximityProperties()
+    AddContactMaterial(
+        dissipation=config.dissipation_s,
+        point_stiffness=config.point_stiffness_N_per_m,
+        friction=CoulombFriction(config.friction, config.friction),
+        properties=properties,
+    )
+    return properties
+
+
+def _add_object(plant: MultibodyPlant, obj, config: SceneConfig) -> tuple[ModelInstanceIndex, str, dict]:
+    """Add the object as one body with its convex pieces (collision) and part meshes (visual)."""
+    model = plant.AddModelInstance("object")
+    inertia = SpatialInertia.MakeFromCentralInertia(
+        obj.mass_kg, np.asarray(obj.com_O, float), RotationalInertia(np.asarray(obj.inertia_O, float))
+    )
+    body = plant.AddRigidBody("object", model, inertia)
+    properties = _contact_properties(config)
+    geometry_parts: dict[GeometryId, str] = {}
+    for index, piece in enumerate(obj.convex_pieces):
+        shape = _convex_from_vertices(piece.vertices_O, f"piece_{index}.obj")
+        geometry_id = plant.RegisterCollisionGeometry(
+            body, RigidTransform(), shape, f"piece_{index}_{piece.part}", properties
+        )
+        geometry_parts[geometry_id] = piece.part
+    for part_index, part in enumerate(obj.part_names):
+        faces = obj.faces[obj.face_labels == part_index]
+        if len(faces) == 0:
+            continue
+        memory = MemoryFile(obj_text(obj.vertices_O, faces), ".obj", f"{part}.obj")
+        colour = PART_COLOURS[part_index % len(PART_COLOURS)]
+        plant.RegisterVisualGeometry(
+            body, RigidTransform(), Mesh(InMemoryMesh(mesh_file=memory)), f"visual_{part}", np.array(colour)
+        )
+    return model, body.name(), geometry_parts
+
+
+def _set_hand_contact_properties(plant: MultibodyPlant, scene_graph: SceneGraph, model, config) -> dict:
+    """Give every hand collision geometry the scene's friction/stiffness; return id -> link name."""
+    links: dict[GeometryId, str] = {}
+    source_id = plant.get_source_id()
+    for body_index in plant.GetBodyIndices(model):
+        body = plant.get_body(body_index)
+        for geometry_id in plant.GetCollisionGeometriesForBody(body):
+            scene_graph.AssignRole(source_id, geometry_id, _contact_properties(config), RoleAssign.kReplace)
+            links[geometry_id] = body.name()
+    return links
+
+
+def _set_pd_gains(plant: MultibodyPlant, model, config: SceneConfig) -> None:
+    """Drake's implicit PD on every hand actuator, gains scaled by the actuator's effort limit."""
+    for actuator_index in plant.GetJointActuatorIndices(model):
+        actuator = plant.get_joint_actuator(actuator_index)
+        kp = actuator.effort_limit() * config.pd_kp_per_effort
+        actuator.set_controller_gains(PdControllerGains(p=kp, d=kp * config.pd_kd_ratio))
+
+
+def build_scene(hand: "hands_module.HandSpec | str", obj, config: SceneConfig = SceneConfig(), meshcat=None) -> Scene:
+    """Build the diagram for ``hand`` and ``obj`` (an `graspopt.objects.ObjectInstance`).
+
+    Args:
+        hand: a hand spec or a registered hand name.
+        obj: the object; its frame O is the world frame in optimization scenes.
+        config: the mode and contact/actuation parameters.
+        meshcat: optional `pydrake.geometry.Meshcat`; if given, a MeshcatVisualizer is added.
+
+    Returns:
+        The built Scene. In simulation scenes gravity is zero: the verification protocol applies
+        gravity, the lift's inertial force and disturbances to the object as external forces
+        (exact for a wrist that only translates, which is what the protocols do).
+    """
+    spec = hands_module.load_hand_spec(hand) if isinstance(hand, str) else hand
+    builder = DiagramBuilder()
+    simulation = config.mode == "simulation"
+    plant_config = MultibodyPlantConfig(
+        time_step=config.time_step_s if simulation else 0.0,
+        discrete_contact_approximation="sap" if simulation else "",
+    )
+    plant, scene_graph = AddMultibodyPlant(plant_config, builder)
+    hand_model = hands_module.add_hand_to_plant(plant, spec)
+    hand_root = plant.GetBodyByName(spec.hand_frame, hand_model)
+    object_model, object_body_name, object_parts = _add_object(plant, obj, config)
+    object_body = plant.GetBodyByName(object_body_name, object_model)
+    if simulation:
+        plant.WeldFrames(plant.world_frame(), hand_root.body_frame(), RigidTransform())
+        plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
+        _set_pd_gains(plant, hand_model, config)
+    else:
+        plant.WeldFrames(plant.world_frame(), object_body.body_frame(), RigidTransform())
+    hand_links = _set_hand_contact_properties(plant, scene_graph, hand_model, config)
+    plant.Finalize()
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
+
+        MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, MeshcatVisualizerParams(role=Role.kIllustration))
+    diagram = builder.Build()
+
+    floating_slice = object_slice = None
+    if simulation:
+        start = object_body.floating_positions_start()
+        object_slice = slice(start, start + 7)
+    else:
+        start = hand_root.floating_positions_start()
+        floating_slice = slice(start, start + 7)
+    return Scene(
+        config=config,
+        hand=spec,
+        object=obj,
+        diagram=diagram,
+        plant=plant,
+        scene_graph=scene_graph,
+        hand_model=hand_model,
+        object_model=object_model,
+        object_body_name=object_body_name,
+        hand_q_indices=hands_module.joint_position_indices(plant, hand_model, spec),
+        floating_q_slice=floating_slice,
+        object_q_slice=object_slice,
+        hand_geometry_links=hand_links,
+        object_geometry_parts=object_parts,
+    )

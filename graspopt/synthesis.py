@@ -1,0 +1,306 @@
+"""The Drake grasp program, shared by synthesis (`graspopt.synthesize`) and refinement (`graspopt.refine`).
+
+One `GraspProgram` per (hand, object) holds an optimization scene (object welded at W == O, hand
+root floating). It offers the three steps every grasp goes through:
+
+1. `approach` + `close`: kinematic initialisation. The palm faces a surface point of a part, the
+   hand is sphere-traced along its approach axis until it nearly touches, then each finger closes
+   from the spec's open pose toward its closed pose until one of its links reaches the surface.
+2. `project`: a nonlinear program (SNOPT) over the wrist pose and joints, minimising a weighted
+   change from the start, subject to no penetration (Drake's MinimumDistanceLowerBoundConstraint
+   over every hand/object and hand/hand pair), the chosen contact links within [0, eps] of their
+   object pieces (DistanceConstraint), couplings (linear equalities) and joint limits.
+3. acceptance (in `graspopt.synthesize`/`refine`): penetration on the real mesh, the force-closure
+   QP residual (Clarabel) as a cheap necessary test, then simulated verification.
+
+Force closure is an acceptance test rather than a cost because its QP has no useful gradient
+through contact-set changes; the simulation that follows is the real judge.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.inverse_kinematics import InverseKinematics
+from pydrake.solvers import SnoptSolver, SolverOptions
+
+from graspopt import hands as hands_module
+from graspopt.scene import Scene, SceneConfig, build_scene
+
+LOG = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ProgramConfig:
+    """Parameters of the grasp program (metres, radians).
+
+    Attributes:
+        standoff_m: initial distance of the palm point from the surface point, along the normal.
+        approach_gap_m: the sphere-traced approach stops when the hand is this close to the object.
+        close_steps: increments from the open to the closed pose while closing the fingers.
+        close_contact_m: a finger stops closing once one of its links is this close.
+        contact_upper_m: chosen contact links end within [0, this] of their object piece.
+        penetration_tolerance_m: the NLP allows signed distances down to minus this.
+        influence_distance_m: pairs farther than this do not enter the no-penetration constraint.
+        wrist_translation_weight / wrist_rotation_weight / joint_weight: the weighted change cost
+            (per m^2, per quaternion-component^2, per rad^2).
+        max_iterations: SNOPT major iteration limit.
+    """
+
+    standoff_m: float = 0.12
+    approach_gap_m: float = 0.004
+    close_steps: int = 24
+    close_contact_m: float = 0.003
+    contact_upper_m: float = 0.002
+    penetration_tolerance_m: float = 0.0003
+    influence_distance_m: float = 0.01
+    wrist_translation_weight: float = 100.0
+    wrist_rotation_weight: float = 10.0
+    joint_weight: float = 1.0
+    max_iterations: int = 200
+
+
+@dataclass(frozen=True)
+class ContactTarget:
+    """A hand collision geometry that must end on the object, and the object piece it goes to."""
+
+    link: str
+    finger: str
+    hand_geometry: object  # GeometryId
+    object_geometry: object  # GeometryId
+    part: str
+
+
+@dataclass
+class ProgramFailure:
+    """Why a step failed (never None): the stage, a message, and Drake's infeasible constraints."""
+
+    stage: str
+    reason: str
+    infeasible_constraints: list[str] = field(default_factory=list)
+
+    def __str__(self) -> str:
+        extra = f" (infeasible: {', '.join(self.infeasible_constraints[:6])})" if self.infeasible_constraints else ""
+        return f"{self.stage}: {self.reason}{extra}"
+
+
+@dataclass
+class HandPose:
+    """A wrist pose and joints: X_OH (H in O) and q (spec order, rad or m)."""
+
+    X_OH: RigidTransform
+    q: np.ndarray
+
+
+def approach_pose(spec, p_O: np.ndarray, n_O: np.ndarray, roll_rad: float, standoff_m: float) -> RigidTransform:
+    """X_OH with the approach axis along -n_O and the palm point ``standoff_m`` out along n_O.
+
+    Args:
+        p_O: surface point (m, O). n_O: outward unit normal there. roll_rad: rotation about the
+        approach axis.
+    """
+    approach_H = np.asarray(spec.approach_axis_H, float)
+    approach_H = approach_H / np.linalg.norm(approach_H)
+    target_O = -np.asarray(n_O, float) / np.linalg.norm(n_O)
+    # Rotation taking approach_H to target_O, then a roll about target_O.
+    R_align = _rotation_between(approach_H, target_O)
+    R_OH = RotationMatrix(_axis_angle(target_O, roll_rad) @ R_align)
+    palm_O = np.asarray(p_O, float) + standoff_m * np.asarray(n_O, float) / np.linalg.norm(n_O)
+    p_OH = palm_O - R_OH.matrix() @ np.asarray(spec.palm_point_H, float)
+    return RigidTransform(R_OH, p_OH)
+
+
+def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+
+
+def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation matrix R with R a = b (unit vectors)."""
+    v = np.cross(a, b)
+    c = float(np.dot(a, b))
+    if np.linalg.norm(v) < 1e-9:
+        if c > 0:
+            return np.eye(3)
+        orthogonal = np.cross(a, [1.0, 0.0, 0.0])
+        if np.linalg.norm(orthogonal) < 1e-6:
+            orthogonal = np.cross(a, [0.0, 1.0, 0.0])
+        return _axis_angle(orthogonal, math.pi)
+    return _axis_angle(v, math.atan2(np.linalg.norm(v), c))
+
+
+class GraspProgram:
+    """The grasp program for one hand and one object; its scene is built once and reused."""
+
+    def __init__(self, hand, obj, config: ProgramConfig = ProgramConfig()):
+        self.spec = hands_module.load_hand_spec(hand) if isinstance(hand, str) else hand
+        self.object = obj
+        self.config = config
+        self.scene: Scene = build_scene(self.spec, obj, SceneConfig(mode="optimization"))
+        self.diagram_context = self.scene.diagram.CreateDefaultContext()
+        self.plant_context = self.scene.plant.GetMyMutableContextFromRoot(self.diagram_context)
+        self.scene_graph_context = self.scene.scene_graph.GetMyContextFromRoot(self.diagram_context)
+        self._query_port = self.scene.scene_graph.get_query_output_port()
+        self._finger_of_independent = self._independent_joint_fingers()
+        self._inspector = self.scene.scene_graph.model_inspector()
+
+    # --- kinematic helpers -------------------------------------------------------------------
+    def _independent_joint_fingers(self) -> list[str | None]:
+        plant = self.scene.plant
+        fingers = []
+        for name in self.spec.independent_joint_names:
+            joint = plant.GetJointByName(name, self.scene.hand_model)
+            fingers.append(self.spec.finger_of_link(joint.child_body().name()))
+        return fingers
+
+    def set_pose(self, pose: HandPose) -> None:
+        q = self.scene.plant_positions(pose.X_OH, pose.q, base=self.scene.plant.GetPositions(self.plant_context))
+        self.scene.plant.SetPositions(self.plant_context, q)
+
+    def hand_object_distances(self, pose: HandPose, max_distance_m: float = 0.05):
+        """Signed distances (m) of hand-object geometry pairs within ``max_distance_m``.
+
+        Returns a list of (hand GeometryId, object GeometryId, distance, p_O on object).
+        """
+        self.set_pose(pose)
+        query = self._query_port.Eval(self.scene_graph_context)
+        pairs = []
+        hand_links = self.scene.hand_geometry_links
+        parts = self.scene.object_geometry_parts
+        for result in query.ComputeSignedDistancePairwiseClosestPoints(max_distance_m):
+            a, b = result.id_A, result.id_B
+            if a in hand_links and b in parts:
+                pairs.append((a, b, result.distance, result.p_BCb))
+            elif b in hand_links and a in parts:
+                pairs.append((b, a, result.distance, result.p_ACa))
+        return pairs
+
+    def min_distance(self, pose: HandPose, max_distance_m: float = 0.5) -> float:
+        pairs = self.hand_object_distances(pose, max_distance_m)
+        return min((d for _, _, d, _ in pairs), default=max_distance_m)
+
+    # --- step 1: approach and close --------------------------------------------------------
+    def approach(self, pose: HandPose, max_steps: int = 40) -> HandPose | ProgramFailure:
+        """Sphere-trace the hand along its approach axis until it is ``approach_gap_m`` away."""
+        approach_O = pose.X_OH.rotation().matrix() @ (
+            np.asarray(self.spec.approach_axis_H, float) / np.linalg.norm(self.spec.approach_axis_H)
+        )
+        X = pose.X_OH
+        travelled = 0.0
+        limit = self.config.standoff_m * 2.5
+        for _ in range(max_steps):
+            distance = self.min_distance(HandPose(X, pose.q))
+            if distance < 0:
+                return ProgramFailure("approach", f"hand penetrates the object at the start ({distance * 1000:.1f} mm)")
+            if distance <= self.config.approach_gap_m + 1e-4:
+                return HandPose(X, pose.q)
+            step = distance - self.config.approach_gap_m
+            travelled += step
+            if travelled > limit:
+                return ProgramFailure("approach", "the approach axis misses the object")
+            X = RigidTransform(X.rotation(), X.translation() + step * approach_O)
+        return HandPose(X, pose.q)
+
+    def close(self, pose: HandPose) -> HandPose:
+        """Close each finger from ``pose.q`` toward the closed pose until it touches."""
+        spec, config = self.spec, self.config
+        u_start = spec.reduce(pose.q)
+        u_closed = spec.reduce(spec.closed_pose)
+        fingers = self._finger_of_independent
+        active = {finger for finger in fingers if finger is not None}
+        u = u_start.copy()
+        for step in range(1, config.close_steps + 1):
+            if not active:
+                break
+            fraction = step / config.close_steps
+            trial = u.copy()
+            for index, finger in enumerate(fingers):
+                if finger in active:
+                    trial[index] = u_start[index] + fraction * (u_closed[index] - u_start[index])
+            q_trial = np.clip(spec.expand(trial), spec.lower, spec.upper)
+            touching = self._touching_fingers(HandPose(pose.X_OH, q_trial))
+            for index, finger in enumerate(fingers):
+                if finger in active:
+                    u[index] = trial[index]
+            active -= touching
+        return HandPose(pose.X_OH, np.clip(spec.expand(u), spec.lower, spec.upper))
+
+    def _touching_fingers(self, pose: HandPose) -> set[str]:
+        touching = set()
+        for hand_geometry, _, distance, _ in self.hand_object_distances(pose, self.config.close_contact_m):
+            if distance <= self.config.close_contact_m:
+                finger = self.spec.finger_of_link(self.scene.hand_geometry_links[hand_geometry])
+                if finger is not None:
+                    touching.add(finger)
+        return touching
+
+    # --- step 2: projection ----------------------------------------------------------------
+    def contact_targets(
+        self, pose: HandPose, fingers_to_parts: dict[str, str] | None = None, max_distance_m: float = 0.03
+    ) -> list[ContactTarget]:
+        """For each finger (or each finger in ``fingers_to_parts``), its link geometry nearest the
+        object (restricted to the wanted part if given) and that object piece."""
+        best: dict[str, tuple[float, ContactTarget]] = {}
+        for hand_geometry, object_geometry, distance, _ in self.hand_object_distances(pose, max_distance_m):
+            link = self.scene.hand_geometry_links[hand_geometry]
+            finger = self.spec.finger_of_link(link) or "palm"
+            part = self.scene.object_geometry_parts[object_geometry]
+            if fingers_to_parts is not None:
+                if finger not in fingers_to_parts or fingers_to_parts[finger] != part:
+                    continue
+            elif finger == "palm":
+                continue
+            if finger not in best or distance < best[finger][0]:
+                best[finger] = (distance, ContactTarget(link, finger, hand_geometry, object_geometry, part))
+        return [target for _, target in best.values()]
+
+    def project(self, start: HandPose, targets: list[ContactTarget]) -> HandPose | ProgramFailure:
+        """Nearest (weighted) pose to ``start`` with no penetration and the targets in contact."""
+        plant, config, spec = self.scene.plant, self.config, self.spec
+        ik = InverseKinematics(plant, self.plant_context, with_joint_limits=True)
+        prog = ik.get_mutable_prog()
+        q = ik.q()
+        q_start = self.scene.plant_positions(start.X_OH, start.q, base=plant.GetPositions(self.plant_context))
+        no_penetration = ik.AddMinimumDistanceLowerBoundConstraint(
+            -config.penetration_tolerance_m, config.influence_distance_m
+        )
+        no_penetration.evaluator().set_description("no penetration (hand-object and hand-hand)")
+        for target in targets:
+            binding = ik.AddDistanceConstraint(
+                (target.hand_geometry, target.object_geometry), 0.0, config.contact_upper_m
+            )
+            binding.evaluator().set_description(f"contact {target.finger}/{target.link} on {target.part}")
+        indices = self.scene.hand_q_indices
+        for coupling in spec.couplings:
+            follower = indices[spec.joint_names.index(coupling.follower)]
+            leader = indices[spec.joint_names.index(coupling.leader)]
+            binding = prog.AddLinearEqualityConstraint(
+                np.array([[1.0, -coupling.ratio]]), np.array([coupling.offset]), np.array([q[follower], q[leader]])
+            )
+            binding.evaluator().set_description(f"coupling {coupling.follower} = {coupling.ratio} {coupling.leader}")
+        weights = np.full(plant.num_positions(), config.joint_weight)
+        floating = self.scene.floating_q_slice
+        weights[floating.start : floating.start + 4] = config.wrist_rotation_weight
+        weights[floating.start + 4 : floating.stop] = config.wrist_translation_weight
+        cost = prog.AddQuadraticErrorCost(np.diag(weights), q_start, q)
+        cost.evaluator().set_description("weighted change from the start pose")
+        options = SolverOptions()
+        options.SetOption(SnoptSolver.id(), "Major iterations limit", config.max_iterations)
+        result = SnoptSolver().Solve(prog, q_start, options)
+        if not result.is_success():
+            return ProgramFailure(
+                "project", f"SNOPT: {result.get_solution_result()}", list(result.GetInfeasibleConstraintNames(prog))
+            )
+        q_solution = result.GetSolution(q)
+        quaternion = q_solution[floating.start : floating.start + 4]
+        quaternion = quaternion / np.linalg.norm(quaternion)
+        from pydrake.common.eigen_geometry import Quaternion
+
+        X_OH = RigidTransform(Quaternion(quaternion), q_solution[floating.start + 4 : floating.stop])
+        q_hand = np.clip(q_solution[indices], spec.lower, spec.upper)
+        return HandPose(X_OH, q_hand)

@@ -1,0 +1,326 @@
+"""Command line and driver: synthesize verified grasps with the Drake grasp program.
+
+    python -m graspopt.synthesize --hand all --object mug --num 5 --seed 0 --out out/mug
+
+Work is split into batches (hand, object, batch index); each batch runs a fixed number of seeded
+attempts and writes its verified grasps to its own shard, atomically. A restarted run with the
+same arguments reuses finished shards, so nothing is duplicated or lost; the same seed gives the
+same grasps on local processes or on Ray. ``grasps.jsonl`` holds the first N grasps per
+(hand, object) in batch order, and ``summary.json`` the attempt statistics.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import multiprocessing
+import sys
+import time
+import zlib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from graspopt import evaluate, metrics
+from graspopt.record import GraspRecord, ObjectRef, atomic_write_text, record_to_dict, write_records
+from graspopt.synthesis import GraspProgram, HandPose, ProgramConfig, ProgramFailure, approach_pose
+
+LOG = logging.getLogger("graspopt.synthesize")
+VERSION = "0.1.0"
+
+
+@dataclass(frozen=True)
+class SynthesisConfig:
+    """What to synthesize and how hard to try.
+
+    Attributes:
+        attempts_per_batch: seeded attempts in one batch (one shard).
+        max_batches: give up on a (hand, object) after this many batches.
+        max_penetration_cm: kept grasps penetrate at most this much (hand samples vs real mesh).
+        max_fc_residual: kept grasps have a force-closure QP residual at most this (unit normal force).
+        min_contact_fingers: kept grasps touch the object with at least this many fingers
+            (capped at the hand's finger count).
+        protocol: verification protocol every kept grasp passes.
+        part: if set, start on and keep only grasps whose contacts all lie on this part.
+        contacts: if set, finger -> part contacts every kept grasp must make.
+    """
+
+    attempts_per_batch: int = 8
+    max_batches: int = 12
+    max_penetration_cm: float = 0.1
+    max_fc_residual: float = 0.2
+    min_contact_fingers: int = 2
+    protocol: str = "lift"
+    part: str | None = None
+    contacts: dict[str, str] | None = None
+    program: ProgramConfig = field(default_factory=ProgramConfig)
+
+
+@dataclass(frozen=True)
+class BatchTask:
+    hand: str
+    object_ref: str
+    batch: int
+    seed: int
+    config: SynthesisConfig
+    hand_dirs: tuple[str, ...] = ()
+
+
+# Per-process caches: one program, verifier and surface sample per (hand, object).
+_CACHE: dict[tuple, Any] = {}
+
+
+def _tools(task: BatchTask):
+    from graspopt import hands, objects
+    from graspopt.verification import Verifier
+
+    key = (task.hand, task.object_ref, task.config.protocol, task.config.program)
+    if key not in _CACHE:
+        spec = hands.load_hand_spec(task.hand, extra_dirs=task.hand_dirs)
+        obj = objects.load_object(task.object_ref)
+        surface = objects.sample_surface(obj, 4096, seed=0)
+        _CACHE[key] = (spec, obj, surface, GraspProgram(spec, obj, task.config.program), Verifier(spec, obj, task.config.protocol))
+    return _CACHE[key]
+
+
+def batch_seed(task: BatchTask) -> np.random.Generator:
+    """A generator that depends only on (seed, hand, object, batch): identical on any backend."""
+    words = [task.seed, zlib.crc32(task.hand.encode()), zlib.crc32(task.object_ref.encode()), task.batch]
+    return np.random.default_rng(words)
+
+
+def _attempt(task, rng, attempt_index, tools, stats) -> dict | None:
+    spec, obj, surface, program, verifier = tools
+    config = task.config
+    parts = [config.part] if config.part else sorted(set(obj.part_names) & {surface.part_names[i] for i in np.unique(surface.labels)})
+    part = parts[(task.batch * config.attempts_per_batch + attempt_index) % len(parts)]
+    candidates = np.flatnonzero(np.asarray(surface.part_names)[surface.labels] == part)
+    if len(candidates) == 0:
+        stats["no_surface_on_part"] += 1
+        return None
+    pick = int(rng.choice(candidates))
+    roll = float(rng.uniform(-np.pi, np.pi))
+    X0 = approach_pose(spec, surface.points_O[pick], surface.normals_O[pick], roll, config.program.standoff_m)
+    approached = program.approach(HandPose(X0, spec.open_pose.copy()))
+    if isinstance(approached, ProgramFailure):
+        stats["approach_failed"] += 1
+        return None
+    closed = program.close(approached)
+    targets = program.contact_targets(closed, config.contacts)
+    needed = min(config.min_contact_fingers, len(spec.fingers))
+    if len(targets) < needed:
+        stats["too_few_contacts"] += 1
+        return None
+    projected = program.project(closed, targets)
+    if isinstance(projected, ProgramFailure):
+        stats["projection_failed"] += 1
+        LOG.debug("attempt %d: %s", attempt_index, projected)
+        return None
+    measured = evaluate.grasp_metrics(verifier.kinematics, obj, projected.X_OH, projected.q)
+    if measured["penetration_cm"] > config.max_penetration_cm:
+        stats["penetrating"] += 1
+        return None
+    if measured["fc_residual"] > config.max_fc_residual or len(set(measured["contacts"])) < needed:
+        stats["not_force_closure"] += 1
+        return None
+    annotations = measured["contact_details"]
+    if config.part and not all(a["part"] == config.part for a in annotations):
+        stats["off_part"] += 1
+        return None
+    if config.contacts and not all(measured["contacts"].get(f) == p for f, p in config.contacts.items()):
+        stats["wrong_contacts"] += 1
+        return None
+    result = verifier.verify(projected.X_OH, projected.q)
+    if not result.passed:
+        stats["failed_verification"] += 1
+        return None
+    stats["verified"] += 1
+    quaternion = projected.X_OH.rotation().ToQuaternion()
+    wxyz = np.array([quaternion.w(), quaternion.x(), quaternion.y(), quaternion.z()])
+    record = GraspRecord(
+        hand=spec.name,
+        object=ObjectRef(id=obj.object_id),
+        position_m=projected.X_OH.translation(),
+        quaternion_wxyz=wxyz if wxyz[0] >= 0 else -wxyz,
+        joints=dict(zip(spec.joint_names, map(float, projected.q))),
+        contacts=measured.pop("contacts"),
+        contact_details=measured.pop("contact_details"),
+        source="synthesis",
+        metrics={**measured, "verification": result.to_json(), "start_part": part},
+        provenance={"seed": task.seed, "batch": task.batch, "attempt": attempt_index, "version": VERSION},
+        record_id=f"{spec.name}-{obj.object_id}-b{task.batch:04d}-a{attempt_index:02d}",
+    )
+    return record_to_dict(record)
+
+
+def run_batch(task: BatchTask) -> dict:
+    """Run one batch; returns {"grasps": [...], "stats": {...}}. Pure given the task."""
+    tools = _tools(task)
+    rng = batch_seed(task)
+    stats = {key: 0 for key in ("attempts", "verified", "approach_failed", "too_few_contacts", "projection_failed",
+                                "penetrating", "not_force_closure", "off_part", "wrong_contacts",
+                                "failed_verification", "no_surface_on_part")}
+    grasps = []
+    cpu_start = time.process_time()
+    wall_start = time.perf_counter()
+    for attempt_index in range(task.config.attempts_per_batch):
+        stats["attempts"] += 1
+        grasp = _attempt(task, rng, attempt_index, tools, stats)
+        if grasp is not None:
+            grasps.append(grasp)
+    stats["cpu_s"] = time.process_time() - cpu_start
+    stats["wall_s"] = time.perf_counter() - wall_start
+    return {"grasps": grasps, "stats": stats}
+
+
+def shard_path(out: Path, task: BatchTask) -> Path:
+    safe = task.object_ref.replace("/", "_")
+    return out / "shards" / task.hand / safe / f"batch_{task.batch:04d}.json"
+
+
+def _run_tasks(tasks: list[BatchTask], workers: int, backend: str, address: str | None):
+    """Yield (task, output) as batches finish, on local processes or on Ray."""
+    if backend == "ray":
+        import ray
+
+        if not ray.is_initialized():
+            ray.init(address=address, num_cpus=None if address else workers, include_dashboard=False,
+                     log_to_driver=False, ignore_reinit_error=True)
+        remote = ray.remote(run_batch)
+        pending = {remote.remote(task): task for task in tasks}
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for reference in done:
+                yield pending.pop(reference), ray.get(reference)
+        return
+    if workers <= 1:
+        for task in tasks:
+            yield task, run_batch(task)
+        return
+    context = multiprocessing.get_context("spawn")
+    with context.Pool(workers) as pool:
+        for task, output in zip(tasks, pool.imap(run_batch, tasks)):
+            yield task, output
+
+
+def synthesize(
+    hands: list[str], object_refs: list[str], num: int, seed: int, out: Path, config: SynthesisConfig,
+    workers: int = 1, backend: str = "local", address: str | None = None, hand_dirs: tuple[str, ...] = (),
+    progress: bool = True,
+) -> dict:
+    """Synthesize ``num`` verified grasps per (hand, object) into ``out``; resumable. Returns the summary."""
+    out.mkdir(parents=True, exist_ok=True)
+    found: dict[tuple[str, str], dict[int, dict]] = {(h, o): {} for h in hands for o in object_refs}
+    for (hand, ref), batches in found.items():
+        for batch in range(config.max_batches):
+            path = shard_path(out, BatchTask(hand, ref, batch, seed, config))
+            if path.is_file():
+                batches[batch] = json.loads(path.read_text())
+    bar = tqdm(total=num * len(found), desc="synthesize", unit="grasp", disable=not progress)
+    bar.update(sum(min(num, sum(len(b["grasps"]) for b in batches.values())) for batches in found.values()))
+    next_batch = {key: 0 for key in found}
+    while True:
+        wave = []
+        for (hand, ref), batches in found.items():
+            have = sum(len(b["grasps"]) for b in batches.values())
+            need = max(1, workers) if have < num else 0
+            while need and next_batch[(hand, ref)] < config.max_batches:
+                batch = next_batch[(hand, ref)]
+                next_batch[(hand, ref)] += 1
+                if batch in batches:
+                    continue
+                wave.append(BatchTask(hand, ref, batch, seed, config, hand_dirs))
+                need -= 1
+        if not wave:
+            break
+        for task, output in _run_tasks(wave, workers, backend, address):
+            atomic_write_text(shard_path(out, task), json.dumps(output))
+            key = (task.hand, task.object_ref)
+            before = min(num, sum(len(b["grasps"]) for b in found[key].values()))
+            found[key][task.batch] = output
+            after = min(num, sum(len(b["grasps"]) for b in found[key].values()))
+            bar.update(after - before)
+    bar.close()
+    kept, summary_rows = [], []
+    for (hand, ref), batches in found.items():
+        grasps = [g for batch in sorted(batches) for g in batches[batch]["grasps"]][:num]
+        kept.extend(grasps)
+        stats: dict[str, float] = {}
+        for batch in batches.values():
+            for key, value in batch["stats"].items():
+                stats[key] = stats.get(key, 0) + value
+        stats.update(hand=hand, object=ref, kept=len(grasps))
+        summary_rows.append(stats)
+    write_records(out / "grasps.jsonl", kept)
+    summary = {"seed": seed, "num": num, "config": asdict(config), "rows": summary_rows}
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
+    return summary
+
+
+def _parse_contacts(text: str | None) -> dict[str, str] | None:
+    if not text:
+        return None
+    pairs = {}
+    for item in text.split(","):
+        if ":" not in item:
+            raise ValueError(f"--contacts expects finger:part,finger:part; got '{item}'")
+        finger, part = item.split(":", 1)
+        pairs[finger.strip()] = part.strip()
+    return pairs
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m graspopt.synthesize",
+        description="Synthesize verified grasps (Drake NLP + force-closure QP + simulated lift).",
+        epilog="example: python -m graspopt.synthesize --hand all --object mug --num 5 --seed 0 --out out/mug",
+    )
+    parser.add_argument("--hand", default="all", help="hand name, comma list, or 'all'")
+    parser.add_argument("--object", default="mug", help="library id, category, comma list, or mesh path")
+    parser.add_argument("--num", type=int, default=5, help="verified grasps per (hand, object)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, required=True, help="output folder (resumable)")
+    parser.add_argument("--part", help="only grasps whose contacts lie on this part")
+    parser.add_argument("--contacts", help="required contacts, e.g. thumb:handle,index:handle")
+    parser.add_argument("--attempts-per-batch", type=int, default=SynthesisConfig.attempts_per_batch)
+    parser.add_argument("--max-batches", type=int, default=SynthesisConfig.max_batches)
+    parser.add_argument("--protocol", default="lift")
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--backend", choices=("local", "ray"), default="local")
+    parser.add_argument("--address", help="Ray cluster address (with --backend ray)")
+    parser.add_argument("--hand-dir", action="append", default=[])
+    parser.add_argument("--quiet", action="store_true")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    from graspopt import hands, objects
+
+    try:
+        hand_names = hands.list_hands(args.hand_dir) if args.hand == "all" else [h.strip() for h in args.hand.split(",")]
+        for name in hand_names:
+            hands.load_hand_spec(name, extra_dirs=args.hand_dir)
+        refs = [objects.load_object(ref.strip(), seed=args.seed).object_id if not Path(ref.strip()).exists() else ref.strip()
+                for ref in args.object.split(",")]
+        config = SynthesisConfig(
+            attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches, protocol=args.protocol,
+            part=args.part, contacts=_parse_contacts(args.contacts),
+        )
+    except ValueError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    summary = synthesize(hand_names, refs, args.num, args.seed, args.out, config, args.workers, args.backend,
+                         args.address, tuple(args.hand_dir), progress=not args.quiet)
+    print(f"{'hand':<10} {'object':<24} {'attempts':>8} {'verified':>8} {'kept':>5} {'cpu s/grasp':>11}")
+    for row in summary["rows"]:
+        per = row.get("cpu_s", 0) / row["verified"] if row.get("verified") else float("nan")
+        print(f"{row['hand']:<10} {row['object']:<24} {row.get('attempts', 0):>8} {row.get('verified', 0):>8} "
+              f"{row['kept']:>5} {per:>11.2f}")
+    print(f"wrote {args.out / 'grasps.jsonl'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

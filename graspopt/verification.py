@@ -1,0 +1,346 @@
+"""Simulated grasp verification in Drake: does the grasp hold the object?
+
+The hand is welded at the world origin (W == H: the wrist is held), the object is free, and the
+finger actuators are driven by Drake's implicit PD controllers (gains scaled by the hands' own
+effort limits) toward a squeeze target slightly past the grasp. Gravity, the inertial force of the
+wrist's lift and the disturbances are applied to the object as external forces expressed in H;
+for a wrist that only translates this is the same physics as moving the hand. A protocol is data
+(`Protocol`), so a new benchmark is a new config, not a fork.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+from pydrake.systems.analysis import Simulator
+
+from graspopt import hands as hands_module
+from graspopt import metrics
+from graspopt.scene import Scene, SceneConfig, build_scene
+
+LOG = logging.getLogger(__name__)
+GRAVITY_W = np.array([0.0, 0.0, -9.81])  # m/s^2 in the object's canonical frame (z up)
+
+
+@dataclass(frozen=True)
+class ForcePhase:
+    """A stretch of simulated time with a constant set of loads on the object.
+
+    Attributes:
+        name: label used in results and failure reasons ("lift", "+x", ...).
+        duration_s: length of the phase (s).
+        gravity: whether the object feels gravity (world -z, in its canonical orientation).
+        lift_height_m: the wrist rises this far along world +z during the phase on a minimum-jerk
+            profile; the object feels the corresponding inertial force.
+        accel_W: an extra disturbance, as an acceleration (m/s^2) along world axes, times the
+            object's mass.
+    """
+
+    name: str
+    duration_s: float
+    gravity: bool = True
+    lift_height_m: float = 0.0
+    accel_W: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """A verification protocol.
+
+    Attributes:
+        trials: sequences of phases. With ``reset_each_trial`` every trial starts again from the
+            grasp and re-squeezes; otherwise the trials run back to back after one squeeze.
+        squeeze_revolute_rad / squeeze_prismatic_m: how far past the grasp each independent
+            joint's PD target goes, in the hand's closing direction (closed_pose - open_pose).
+        max_translation_m / max_rotation_deg: allowed motion of the object relative to the hand,
+            measured from its pose after the squeeze.
+        max_initial_penetration_m: deeper grasps fail outright, before simulation.
+    """
+
+    name: str
+    description: str
+    trials: tuple[tuple[ForcePhase, ...], ...]
+    reset_each_trial: bool = False
+    friction: float = 0.6
+    time_step_s: float = 0.002
+    squeeze_duration_s: float = 0.3
+    squeeze_revolute_rad: float = 0.15
+    squeeze_prismatic_m: float = 0.005
+    max_translation_m: float = 0.02
+    max_rotation_deg: float = 15.0
+    max_initial_penetration_m: float = 0.01
+    monitor_interval_s: float = 0.02
+
+
+def _directions(accel: float) -> list[tuple[str, tuple[float, float, float]]]:
+    axes = []
+    for index, axis in enumerate("xyz"):
+        for sign in (1.0, -1.0):
+            vector = [0.0, 0.0, 0.0]
+            vector[index] = sign * accel
+            axes.append((f"{'+' if sign > 0 else '-'}{axis}", tuple(vector)))
+    return axes
+
+
+LIFT = Protocol(
+    name="lift",
+    description=(
+        "friction 0.6; squeeze with gravity off; gravity on, lift 10 cm along +z in 1 s, hold 1 s; "
+        "then 10 m/s^2 x mass along +-x, +-y, +-z for 0.5 s each; pass within 2 cm and 15 deg"
+    ),
+    trials=(
+        (
+            ForcePhase("lift", 1.0, gravity=True, lift_height_m=0.10),
+            ForcePhase("hold", 1.0, gravity=True),
+            *(ForcePhase(name, 0.5, gravity=True, accel_W=accel) for name, accel in _directions(10.0)),
+        ),
+    ),
+)
+
+DEXGRASPBENCH = Protocol(
+    name="dexgraspbench",
+    description=(
+        "BODex's benchmark: gravity off; for each of six directions reset, squeeze, then "
+        "10 m/s^2 x mass for 2 s; pass within 5 cm and 15 deg"
+    ),
+    trials=tuple((ForcePhase(name, 2.0, gravity=False, accel_W=accel),) for name, accel in _directions(10.0)),
+    reset_each_trial=True,
+    max_translation_m=0.05,
+)
+
+PROTOCOLS: dict[str, Protocol] = {protocol.name: protocol for protocol in (LIFT, DEXGRASPBENCH)}
+
+
+def get_protocol(name: str) -> Protocol:
+    if name not in PROTOCOLS:
+        raise ValueError(f"unknown verification protocol '{name}'; known: {sorted(PROTOCOLS)}")
+    return PROTOCOLS[name]
+
+
+@dataclass
+class PhaseResult:
+    name: str
+    max_translation_m: float
+    max_rotation_deg: float
+    passed: bool
+
+
+@dataclass
+class VerificationResult:
+    """The outcome of one verification.
+
+    Attributes:
+        reason: empty on success; otherwise why it failed ("penetrating at start ...",
+            "no contact after squeeze", "slipped during lift", "slipped under -z force", ...).
+        phases: per phase (or per direction) the largest translation (m) and rotation (deg) of
+            the object relative to the hand.
+        contacts_after_squeeze: number of hand-object contact pairs after the (first) squeeze.
+    """
+
+    passed: bool
+    reason: str
+    protocol: str
+    initial_penetration_cm: float
+    contacts_after_squeeze: int = 0
+    phases: list[PhaseResult] = field(default_factory=list)
+    sim_time_s: float = 0.0
+    wall_time_s: float = 0.0
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def minimum_jerk_acceleration(t: float, duration: float, height: float) -> float:
+    """Acceleration (m/s^2) of a minimum-jerk rise of ``height`` m over ``duration`` s, at time t."""
+    if duration <= 0 or t < 0 or t > duration:
+        return 0.0
+    tau = t / duration
+    return height / duration**2 * (60 * tau - 180 * tau**2 + 120 * tau**3)
+
+
+def squeeze_target(spec: "hands_module.HandSpec", q: np.ndarray, protocol: Protocol) -> np.ndarray:
+    """The PD target: each independent joint moved past ``q`` in the hand's closing direction.
+
+    Revolute joints move by ``squeeze_revolute_rad``, prismatic by ``squeeze_prismatic_m`` (the
+    joint kind is read from the limits' units in the spec is not possible, so from the SDF via
+    `HandSpec.joint_kinds` when present, else from the range: ranges under 0.2 are prismatic).
+    """
+    q_independent = spec.reduce(q)
+    closing = spec.reduce(spec.closed_pose) - spec.reduce(spec.open_pose)
+    names = spec.independent_joint_names
+    joints = {joint.name: joint for joint in spec.joints}
+    step = np.zeros_like(q_independent)
+    for index, name in enumerate(names):
+        joint = joints[name]
+        prismatic = (joint.upper - joint.lower) < 0.2
+        amount = protocol.squeeze_prismatic_m if prismatic else protocol.squeeze_revolute_rad
+        step[index] = math.copysign(amount, closing[index]) if abs(closing[index]) > 1e-9 else 0.0
+    return np.clip(spec.expand(q_independent + step), spec.lower, spec.upper)
+
+
+def _relative_motion(X_ref: RigidTransform, X_now: RigidTransform) -> tuple[float, float]:
+    """Translation (m) and rotation angle (deg) between two poses of the object in H."""
+    translation = float(np.linalg.norm(X_now.translation() - X_ref.translation()))
+    R = X_ref.rotation().inverse().multiply(X_now.rotation()).matrix()
+    cosine = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
+    return translation, math.degrees(math.acos(cosine))
+
+
+class Verifier:
+    """Runs a protocol on grasps of one hand on one object; the diagram is built once."""
+
+    def __init__(self, hand: "hands_module.HandSpec | str", obj, protocol: Protocol | str = LIFT):
+        self.protocol = get_protocol(protocol) if isinstance(protocol, str) else protocol
+        self.spec = hands_module.load_hand_spec(hand) if isinstance(hand, str) else hand
+        self.object = obj
+        self.scene: Scene = build_scene(
+            self.spec,
+            obj,
+            SceneConfig(mode="simulation", time_step_s=self.protocol.time_step_s, friction=self.protocol.friction),
+        )
+        self.kinematics = hands_module.HandKinematics(self.spec)
+        self.mesh = obj.mesh
+        plant = self.scene.plant
+        self.simulator = Simulator(self.scene.diagram)
+        self.simulator.set_publish_every_time_step(False)
+        self.context = self.simulator.get_mutable_context()
+        self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
+        self.object_body = self.scene.object_body
+        self._actuated_joint_indices = self._actuator_joint_order()
+        self._desired_port = plant.get_desired_state_input_port(self.scene.hand_model)
+        self._force_port = plant.get_applied_spatial_force_input_port()
+        self._actuation_port = plant.get_actuation_input_port(self.scene.hand_model)
+        self._actuation_port.FixValue(self.plant_context, np.zeros(len(self._actuated_joint_indices)))
+
+    def _actuator_joint_order(self) -> np.ndarray:
+        """For each actuator of the hand (Drake's order), the index of its joint in the spec."""
+        plant = self.scene.plant
+        order = []
+        for actuator_index in plant.GetJointActuatorIndices(self.scene.hand_model):
+            name = plant.get_joint_actuator(actuator_index).joint().name()
+            order.append(self.spec.joint_names.index(name))
+        return np.array(order, dtype=int)
+
+    # --- simulation pieces -------------------------------------------------------------------
+    def _reset(self, X_HO: RigidTransform, q: np.ndarray) -> None:
+        plant = self.scene.plant
+        self.context.SetTime(0.0)
+        positions = np.array(plant.GetPositions(self.plant_context))
+        positions[self.scene.hand_q_indices] = q
+        plant.SetPositions(self.plant_context, positions)
+        plant.SetVelocities(self.plant_context, np.zeros(plant.num_velocities()))
+        plant.SetFreeBodyPose(self.plant_context, self.object_body, X_HO)
+        self.simulator.Initialize()
+
+    def _apply_force(self, force_H: np.ndarray) -> None:
+        applied = ExternallyAppliedSpatialForce()
+        applied.body_index = self.object_body.index()
+        applied.p_BoBq_B = np.asarray(self.object.com_O, float)
+        applied.F_Bq_W = SpatialForce(np.zeros(3), np.asarray(force_H, float))
+        self._force_port.FixValue(self.plant_context, [applied])
+
+    def _object_pose(self) -> RigidTransform:
+        return self.scene.plant.EvalBodyPoseInWorld(self.plant_context, self.object_body)
+
+    def _hand_object_contacts(self) -> int:
+        results = self.scene.plant.get_contact_results_output_port().Eval(self.plant_context)
+        object_index = self.object_body.index()
+        count = 0
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            if (info.bodyA_index() == object_index) != (info.bodyB_index() == object_index):
+                count += 1
+        return count
+
+    def _squeeze(self, target: np.ndarray) -> None:
+        desired = np.concatenate([target[self._actuated_joint_indices], np.zeros(len(self._actuated_joint_indices))])
+        self._desired_port.FixValue(self.plant_context, desired)
+        self._apply_force(np.zeros(3))
+        self.simulator.AdvanceTo(self.context.get_time() + self.protocol.squeeze_duration_s)
+
+    def _run_phase(self, phase: ForcePhase, X_ref: RigidTransform, R_HW: np.ndarray) -> PhaseResult:
+        """Advance through one phase; stop early once the object has moved too far."""
+        protocol = self.protocol
+        mass = self.object.mass_kg
+        start = self.context.get_time()
+        worst_translation = worst_rotation = 0.0
+        steps = max(1, int(round(phase.duration_s / protocol.monitor_interval_s)))
+        dt = phase.duration_s / steps
+        for step in range(steps):
+            midpoint = (step + 0.5) * dt
+            specific_force_W = np.asarray(phase.accel_W, float).copy()
+            if phase.gravity:
+                specific_force_W += GRAVITY_W
+            lift = minimum_jerk_acceleration(midpoint, phase.duration_s, phase.lift_height_m)
+            specific_force_W[2] -= lift  # inertial force of the wrist's upward acceleration
+            self._apply_force(mass * (R_HW @ specific_force_W))
+            self.simulator.AdvanceTo(start + (step + 1) * dt)
+            translation, rotation = _relative_motion(X_ref, self._object_pose())
+            worst_translation = max(worst_translation, translation)
+            worst_rotation = max(worst_rotation, rotation)
+            if translation > protocol.max_translation_m or rotation > protocol.max_rotation_deg:
+                return PhaseResult(phase.name, worst_translation, worst_rotation, False)
+        return PhaseResult(phase.name, worst_translation, worst_rotation, True)
+
+    # --- public ------------------------------------------------------------------------------
+    def verify(self, X_OH: RigidTransform, q: np.ndarray) -> VerificationResult:
+        """Run the protocol on the grasp (X_OH: hand in object frame; q: joints in spec order)."""
+        wall_start = time.perf_counter()
+        protocol = self.protocol
+        q = np.clip(self.spec.expand(self.spec.reduce(np.asarray(q, float))), self.spec.lower, self.spec.upper)
+        hand_points = self.kinematics.sample_surface_points(X_OH, q)
+        penetration_cm = metrics.penetration_depth_cm(hand_points, self.mesh)
+        result = VerificationResult(False, "", protocol.name, penetration_cm)
+        if penetration_cm > protocol.max_initial_penetration_m * 100.0:
+            result.reason = (
+                f"penetrating at start ({penetration_cm:.2f} cm > {protocol.max_initial_penetration_m * 100:.2f} cm)"
+            )
+            result.wall_time_s = time.perf_counter() - wall_start
+            return result
+        X_HO = X_OH.inverse()
+        R_HW = X_HO.rotation().matrix()  # W here: the object's canonical frame at the grasp
+        target = squeeze_target(self.spec, q, protocol)
+        sim_time = 0.0
+        first = True
+        for trial in protocol.trials:
+            if first or protocol.reset_each_trial:
+                self._reset(X_HO, q)
+                self._squeeze(target)
+                sim_time += protocol.squeeze_duration_s
+                contacts = self._hand_object_contacts()
+                if first:
+                    result.contacts_after_squeeze = contacts
+                X_ref = self._object_pose()
+                squeeze_motion, squeeze_rotation = _relative_motion(X_HO, X_ref)
+                if contacts == 0:
+                    result.reason = "no contact after squeeze"
+                    break
+                if squeeze_motion > protocol.max_translation_m or squeeze_rotation > protocol.max_rotation_deg:
+                    result.reason = f"pushed away while squeezing ({squeeze_motion * 100:.1f} cm, {squeeze_rotation:.0f} deg)"
+                    break
+                first = False
+            for phase in trial:
+                phase_result = self._run_phase(phase, X_ref, R_HW)
+                sim_time += phase.duration_s
+                result.phases.append(phase_result)
+                if not phase_result.passed:
+                    load = "during" if phase.name in ("lift", "hold") else "under"
+                    suffix = "" if load == "during" else " force"
+                    result.reason = (
+                        f"slipped {load} {phase.name}{suffix} "
+                        f"({phase_result.max_translation_m * 100:.1f} cm, {phase_result.max_rotation_deg:.0f} deg)"
+                    )
+                    break
+            if result.reason:
+                break
+        result.passed = not result.reason
+        result.sim_time_s = sim_time
+        result.wall_time_s = time.perf_counter() - wall_start
+        return result

@@ -1,0 +1,118 @@
+"""Command line: verify grasp records in simulation and write the results.
+
+    python -m graspopt.verify GRASPS.jsonl --out RESULTS.jsonl [--protocol lift] [--workers N]
+
+Each output line is the input record with ``metrics.verification`` (pass/fail, reason, per-phase
+motion, times) and the static metrics (penetration, contacts, force closure). Bad input lines are
+reported with their line number and skipped; the output file is written atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import multiprocessing
+import sys
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from graspopt import evaluate
+from graspopt.record import RecordError, read_records, record_from_dict, record_to_dict, validate_record, write_records
+from graspopt.verification import PROTOCOLS
+
+LOG = logging.getLogger("graspopt.verify")
+
+# Per-process caches: one Verifier (one Drake diagram) per (hand, object, protocol).
+_VERIFIERS: dict[tuple, Any] = {}
+_HAND_DIRS: tuple[str, ...] = ()
+
+
+def _init_worker(hand_dirs: tuple[str, ...]) -> None:
+    global _HAND_DIRS
+    _HAND_DIRS = hand_dirs
+
+
+def _verifier_for(record, protocol: str):
+    from graspopt import hands, objects
+    from graspopt.verification import Verifier
+
+    key = (record.hand, record.object.ref, record.object.scale, protocol)
+    if key not in _VERIFIERS:
+        spec = hands.load_hand_spec(record.hand, extra_dirs=_HAND_DIRS)
+        scale = record.object.scale if record.object.path is not None else None
+        obj = objects.load_object(record.object.ref, scale=scale)
+        _VERIFIERS[key] = Verifier(spec, obj, protocol)
+    return _VERIFIERS[key]
+
+
+def verify_one(task: tuple[int, dict, str]) -> tuple[int, dict | None, str | None]:
+    """Verify one record (JSON form). Returns (line, output record or None, error or None)."""
+    line_number, data, protocol = task
+    try:
+        record = record_from_dict(data)
+        verifier = _verifier_for(record, protocol)
+        validate_record(record, verifier.spec)
+        q = verifier.spec.joint_vector(record.joints)
+        X_OH = record.X_OH()
+        result = verifier.verify(X_OH, q)
+        measured = evaluate.grasp_metrics(verifier.kinematics, verifier.object, X_OH, q)
+        metrics = dict(record.metrics)
+        metrics.update(measured)
+        metrics["verification"] = result.to_json()
+        return line_number, record_to_dict(record.with_updates(metrics=metrics)), None
+    except (RecordError, ValueError, FileNotFoundError) as error:
+        return line_number, None, str(error)
+
+
+def run(tasks: list[tuple[int, dict, str]], workers: int, hand_dirs: tuple[str, ...], progress: bool = True):
+    """Verify tasks on ``workers`` processes (1: in this process). Results keep the input order."""
+    if workers <= 1:
+        _init_worker(hand_dirs)
+        iterator = map(verify_one, tasks)
+        return list(tqdm(iterator, total=len(tasks), desc="verify", unit="grasp", disable=not progress))
+    context = multiprocessing.get_context("spawn")
+    with context.Pool(workers, initializer=_init_worker, initargs=(hand_dirs,)) as pool:
+        iterator = pool.imap(verify_one, tasks, chunksize=4)
+        return list(tqdm(iterator, total=len(tasks), desc="verify", unit="grasp", disable=not progress))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m graspopt.verify",
+        description="Verify grasp records (JSONL, docs/grasp_record.md) by simulated lift in Drake.",
+        epilog="example: python -m graspopt.verify grasps.jsonl --out results.jsonl --protocol lift --workers 2",
+    )
+    parser.add_argument("grasps", type=Path, help="input JSONL of grasp records")
+    parser.add_argument("--out", type=Path, required=True, help="output JSONL (written atomically)")
+    parser.add_argument("--protocol", default="lift", choices=sorted(PROTOCOLS), help="verification protocol")
+    parser.add_argument("--workers", type=int, default=1, help="local worker processes")
+    parser.add_argument("--hand-dir", action="append", default=[], help="extra folder of hand models")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+
+    try:
+        records, errors = read_records(args.grasps)
+    except RecordError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    tasks = [(line, record_to_dict(record), args.protocol) for line, record in records]
+    outcomes = run(tasks, args.workers, tuple(args.hand_dir), progress=not args.quiet)
+    results = []
+    for line, output, error in outcomes:
+        if error is not None:
+            errors.append((line, error))
+        else:
+            results.append(output)
+    for line, message in sorted(errors):
+        print(f"{args.grasps}:{line}: skipped: {message}", file=sys.stderr)
+    write_records(args.out, results)
+    print(evaluate.format_table(evaluate.summarize(results)))
+    print(f"wrote {len(results)} results to {args.out}; skipped {len(errors)} bad lines")
+    return 0 if results or not tasks else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
