@@ -1,8 +1,9 @@
 """Force-closure analysis of a set of point contacts with Coulomb friction.
 
 Pure numerics (no Drake): linearised friction cones -> primitive wrenches, the wrench-balance
-residual (a small conic program solved with Clarabel) and the Ferrari-Canny Q1 epsilon (L1 variant, from the
-convex hull of the primitive wrenches). All quantities are in the object frame O, in metres.
+residual (a small conic program solved with Clarabel) and the Ferrari-Canny Q1 epsilon (L1
+variant, from the convex hull of the primitive wrenches). Everything is in the object frame O,
+in metres.
 """
 
 from __future__ import annotations
@@ -22,10 +23,10 @@ logger = logging.getLogger(__name__)
 # divided by the torque reference), so absolute tolerances are meaningful.
 _RANK_TOLERANCE = 1e-9  # relative singular value below which the wrench set is flat (< 6-D)
 _INSIDE_TOLERANCE = 1e-9  # facet distance below which the origin counts as on the boundary
-_RESIDUAL_OUTSIDE_TOLERANCE = 1e-6  # QP residual above which the origin is surely outside the hull
-# Qhull options: 'QJ' (joggled input) always yields simplicial facets, never raises precision
-# errors and is ~1.8x faster in 6-D than the default exact merging ('Qx'); the joggle perturbs the
-# facet offsets by ~1e-11, far below any tolerance used here.
+_RESIDUAL_OUTSIDE_TOLERANCE = 1e-6  # residual above which the origin is surely outside the hull
+# Qhull options: 'QJ' (joggled input) always yields simplicial facets, avoids the precision
+# errors of facet merging and is ~1.8x faster in 6-D than the default exact merging ('Qx');
+# the joggle perturbs the facet offsets by ~1e-11, far below any tolerance used here.
 _QHULL_OPTIONS = "QJ"
 
 
@@ -130,7 +131,8 @@ def _contact_arrays(contacts: Sequence[Contact]) -> tuple[np.ndarray, np.ndarray
                          f"{np.flatnonzero(bad).tolist()}")
     lengths = np.linalg.norm(normals, axis=1)
     if (lengths < 1e-12).any():
-        raise ValueError(f"zero contact normal at indices {np.flatnonzero(lengths < 1e-12).tolist()}")
+        raise ValueError(
+            f"zero contact normal at indices {np.flatnonzero(lengths < 1e-12).tolist()}")
     return points, normals / lengths[:, None]
 
 

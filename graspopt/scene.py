@@ -34,6 +34,7 @@ from pydrake.multibody.plant import (
     MultibodyPlantConfig,
 )
 from pydrake.multibody.tree import (
+    JointActuatorIndex,
     ModelInstanceIndex,
     PdControllerGains,
     RotationalInertia,
@@ -157,8 +158,11 @@ def _contact_properties(config: SceneConfig) -> ProximityProperties:
 def _add_object(plant: MultibodyPlant, obj, config: SceneConfig) -> tuple[ModelInstanceIndex, str, dict]:
     """Add the object as one body with its convex pieces (collision) and part meshes (visual)."""
     model = plant.AddModelInstance("object")
+    I = np.asarray(obj.inertia_O, float)
     inertia = SpatialInertia.MakeFromCentralInertia(
-        obj.mass_kg, np.asarray(obj.com_O, float), RotationalInertia(np.asarray(obj.inertia_O, float))
+        obj.mass_kg,
+        np.asarray(obj.com_O, float),
+        RotationalInertia(I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]),
     )
     body = plant.AddRigidBody("object", model, inertia)
     properties = _contact_properties(config)
@@ -195,8 +199,11 @@ def _set_hand_contact_properties(plant: MultibodyPlant, scene_graph: SceneGraph,
 
 def _set_pd_gains(plant: MultibodyPlant, model, config: SceneConfig) -> None:
     """Drake's implicit PD on every hand actuator, gains scaled by the actuator's effort limit."""
-    for actuator_index in plant.GetJointActuatorIndices(model):
-        actuator = plant.get_joint_actuator(actuator_index)
+    # GetJointActuatorIndices(model) is empty before Finalize, so filter all actuators by model.
+    for index in range(plant.num_actuators()):
+        actuator = plant.get_mutable_joint_actuator(JointActuatorIndex(index))
+        if actuator.model_instance() != model:
+            continue
         kp = actuator.effort_limit() * config.pd_kp_per_effort
         actuator.set_controller_gains(PdControllerGains(p=kp, d=kp * config.pd_kd_ratio))
 
@@ -223,7 +230,8 @@ def build_scene(hand: "hands_module.HandSpec | str", obj, config: SceneConfig = 
         discrete_contact_approximation="sap" if simulation else "",
     )
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
-    hand_model = hands_module.add_hand_to_plant(plant, spec)
+    # Optimization scenes hold couplings as linear equalities (see synthesis.py), not couplers.
+    hand_model = hands_module.add_hand_to_plant(plant, spec, allow_uncoupled=not simulation)
     hand_root = plant.GetBodyByName(spec.hand_frame, hand_model)
     object_model, object_body_name, object_parts = _add_object(plant, obj, config)
     object_body = plant.GetBodyByName(object_body_name, object_model)

@@ -49,6 +49,9 @@ class ProgramConfig:
         wrist_translation_weight / wrist_rotation_weight / joint_weight: the weighted change cost
             (per m^2, per quaternion-component^2, per rad^2).
         max_iterations: SNOPT major iteration limit.
+        optimality_tolerance / feasibility_tolerance: SNOPT's major tolerances. Distance constraints
+            on convex pieces are only piecewise smooth; SNOPT's defaults (1e-6) make it chase the
+            optimum for seconds, 1e-3 / 1e-5 (10 micrometres) solves in milliseconds.
     """
 
     standoff_m: float = 0.12
@@ -61,7 +64,9 @@ class ProgramConfig:
     wrist_translation_weight: float = 100.0
     wrist_rotation_weight: float = 10.0
     joint_weight: float = 1.0
-    max_iterations: int = 200
+    max_iterations: int = 300
+    optimality_tolerance: float = 1e-3
+    feasibility_tolerance: float = 1e-5
 
 
 @dataclass(frozen=True)
@@ -291,6 +296,8 @@ class GraspProgram:
         cost.evaluator().set_description("weighted change from the start pose")
         options = SolverOptions()
         options.SetOption(SnoptSolver.id(), "Major iterations limit", config.max_iterations)
+        options.SetOption(SnoptSolver.id(), "Major optimality tolerance", config.optimality_tolerance)
+        options.SetOption(SnoptSolver.id(), "Major feasibility tolerance", config.feasibility_tolerance)
         result = SnoptSolver().Solve(prog, q_start, options)
         if not result.is_success():
             return ProgramFailure(

@@ -209,7 +209,6 @@ class Verifier:
         self.mesh = obj.mesh
         plant = self.scene.plant
         self.simulator = Simulator(self.scene.diagram)
-        self.simulator.set_publish_every_time_step(False)
         self.context = self.simulator.get_mutable_context()
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
         self.object_body = self.scene.object_body

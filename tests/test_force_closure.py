@@ -256,3 +256,14 @@ def test_qhull_failure_gives_zero_epsilon_and_logs_reason(monkeypatch, caplog):
 def test_duplicate_contacts_give_a_flat_hull_without_crashing():
     contacts = [contact([HALF_M, 0, 0], [1, 0, 0])] * 5
     assert ferrari_canny_epsilon(contacts) == 0.0
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_fast_path_epsilon_agrees_with_full_hull(seed):
+    # evaluate_force_closure skips the hull when the residual shows the origin is outside it;
+    # that shortcut must never change epsilon (mix of closing and non-closing grasps).
+    contacts = random_sphere_contacts(3 + seed % 4, seed=100 + seed)
+    config = ForceClosureConfig(friction=0.2 + 0.1 * seed)
+    result = evaluate_force_closure(contacts, config)
+    hull_epsilon = force_closure._epsilon_from_wrenches(primitive_wrenches(contacts, config))[0]
+    assert result.epsilon == pytest.approx(hull_epsilon, abs=1e-12)

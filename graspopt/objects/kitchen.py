@@ -201,7 +201,7 @@ CATEGORIES = (
     CategorySpec("wine_glass", "stemmed glass (solid bowl); stands on its foot", ("base", "stem", "bowl", "rim"), {
         "foot_radius": (0.03, 0.04), "foot_height": (0.004, 0.007), "stem_radius": (0.004, 0.006),
         "stem_height": (0.05, 0.09), "bowl_radius": (0.035, 0.045), "bowl_height": (0.07, 0.10),
-        "rim_height": (0.005, 0.01)}, 900.0, _wine_glass),
+        "rim_height": (0.005, 0.01)}, 700.0, _wine_glass),
     CategorySpec("bowl", "open bowl (real cavity, the rim is its thin wall); stands on its foot",
                  ("base", "body", "rim"), {
         "foot_radius": (0.03, 0.04), "foot_height": (0.006, 0.01), "floor_radius": (0.045, 0.058),

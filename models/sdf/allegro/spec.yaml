@@ -55,6 +55,6 @@ fingertips:
   ring: {link: link_11, point_L: [0, 0, 0.0267]}
   thumb: {link: link_15, point_L: [0, 0, 0.0423]}
 open_pose: {joint_0: 0.0, joint_1: 0.0, joint_2: 0.0, joint_3: 0.0, joint_4: 0.0, joint_5: 0.0, joint_6: 0.0, joint_7: 0.0,
-            joint_8: 0.0, joint_9: 0.0, joint_10: 0.0, joint_11: 0.0, joint_12: 1.0, joint_13: 0.2, joint_14: 0.0, joint_15: 0.0}
-closed_pose: {joint_0: 0.0, joint_1: 0.9, joint_2: 0.9, joint_3: 0.6, joint_4: 0.0, joint_5: 0.9, joint_6: 0.9, joint_7: 0.6,
-              joint_8: 0.0, joint_9: 0.9, joint_10: 0.9, joint_11: 0.6, joint_12: 1.3, joint_13: 0.6, joint_14: 0.6, joint_15: 0.6}
+            joint_8: 0.0, joint_9: 0.0, joint_10: 0.0, joint_11: 0.0, joint_12: 0.5, joint_13: 0.2, joint_14: 0.0, joint_15: 0.0}
+closed_pose: {joint_0: 0.0, joint_1: 0.7, joint_2: 0.6, joint_3: 0.4, joint_4: 0.0, joint_5: 0.7, joint_6: 0.6, joint_7: 0.4,
+              joint_8: 0.0, joint_9: 0.7, joint_10: 0.6, joint_11: 0.4, joint_12: 1.3, joint_13: 0.6, joint_14: 0.5, joint_15: 0.5}

@@ -1,0 +1,18 @@
+"""Graspable objects: a seeded procedural library with semantic parts, and mesh import.
+
+Every object is an `ObjectInstance` in frame O (z up, origin at the bounding-box centre, metres):
+a watertight mesh with a part label per face, convex pieces (labelled by part) for collision
+queries, and mass properties. CLI: `python -m graspopt.objects --help`.
+"""
+
+from graspopt.objects.cli import main
+from graspopt.objects.importer import default_cache_dir, import_mesh, load_object
+from graspopt.objects.instance import (
+    ConvexPiece, ObjectError, ObjectInstance, SurfaceSamples, export_object, sample_surface)
+from graspopt.objects.library import category_info, list_categories, make_object
+
+__all__ = [
+    "ConvexPiece", "ObjectError", "ObjectInstance", "SurfaceSamples", "category_info",
+    "default_cache_dir", "export_object", "import_mesh", "list_categories", "load_object", "main",
+    "make_object", "sample_surface",
+]
