@@ -23,6 +23,34 @@ import numpy as np
 from graspopt import force_closure, metrics
 
 CONTACT_THRESHOLD_M = 0.002
+PATCH_POINTS_PER_LINK = 4  # force-closure contacts per touching link (a patch, not a point)
+
+
+def patch_contacts(link_points: dict[str, np.ndarray], link_fingers: dict[str, str], mesh, threshold_m: float,
+                   points_per_link: int = PATCH_POINTS_PER_LINK) -> list:
+    """Force-closure contacts: up to ``points_per_link`` spread-out surface points per touching link.
+
+    A link pressed on a surface touches it over a patch; several points of the patch let the
+    linearised-cone model resist torsion about the contact normal, as a soft finger does. Points
+    are chosen by farthest-point selection among the link's samples within ``threshold_m``.
+    """
+    contacts = []
+    face_normals = np.asarray(mesh.face_normals)
+    for link, points in link_points.items():
+        signed, closest, faces = metrics.closest_surface_points(points, mesh)
+        near = np.flatnonzero(signed <= threshold_m)
+        if len(near) == 0:
+            continue
+        chosen = [near[np.argmin(signed[near])]]
+        while len(chosen) < min(points_per_link, len(near)):
+            gaps = np.min(np.linalg.norm(closest[near][:, None] - closest[chosen][None], axis=2), axis=1)
+            if gaps.max() < 1e-3:
+                break
+            chosen.append(near[int(np.argmax(gaps))])
+        for index in chosen:
+            contacts.append(force_closure.Contact(
+                point_O=closest[index], normal_O=face_normals[faces[index]], finger=link_fingers[link], link=link))
+    return contacts
 
 
 def grasp_metrics(
@@ -55,10 +83,7 @@ def grasp_metrics(
     annotations = metrics.annotate_contacts(
         link_points, link_fingers, mesh, obj.face_labels, obj.part_names, threshold_m=contact_threshold_m
     )
-    contacts = [
-        force_closure.Contact(point_O=a.point_O, normal_O=a.normal_O, finger=a.finger, link=a.link, part=a.part)
-        for a in annotations
-    ]
+    contacts = patch_contacts(link_points, link_fingers, mesh, contact_threshold_m)
     closure = force_closure.evaluate_force_closure(
         contacts, force_closure.ForceClosureConfig(friction=friction), center_O=np.asarray(obj.com_O, float)
     )

@@ -526,6 +526,24 @@ class HandKinematics:
             p_O[rows] = (X_OL[self._geometries[i][0]] @ p_L[rows].T).T
         return p_O
 
+    def sample_link_surface_points(self, X_OH: RigidTransform, q: np.ndarray, points_per_geometry: int = 64,
+                                   seed: int = 0) -> dict[str, np.ndarray]:
+        """Link name -> (K, 3) points on that link's collision primitives, posed at (X_OH, q), in O.
+
+        Every primitive gets ``points_per_geometry`` samples whatever its size (contact
+        annotation must see small fingertip pads too). Deterministic; link-frame samples cached.
+        """
+        key = ("per_geometry", int(points_per_geometry), int(seed))
+        if key not in self._surface_cache:
+            rng = np.random.default_rng(seed)
+            per_link: dict[str, list[np.ndarray]] = {}
+            for link, shape, X_LG, _ in self._geometries:
+                points = (X_LG @ _sample_shape_surface(shape, points_per_geometry, rng).T).T
+                per_link.setdefault(link, []).append(points)
+            self._surface_cache[key] = {link: np.vstack(chunks) for link, chunks in per_link.items()}
+        X_OL = self.link_poses(X_OH, q)
+        return {link: (X_OL[link] @ p_L.T).T for link, p_L in self._surface_cache[key].items()}
+
 
 # ----------------------------------------------------------------------------- CLI
 

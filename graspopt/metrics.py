@@ -179,6 +179,12 @@ def signed_distance_to_mesh(points_O: np.ndarray, mesh: trimesh.Trimesh) -> np.n
     return _query_mesh(points_O, mesh).signed_distance
 
 
+def closest_surface_points(points_O: np.ndarray, mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Signed distance (N,) m, closest surface point (N, 3) in O and closest face index (N,)."""
+    result = _query_mesh(points_O, mesh)
+    return result.signed_distance, result.closest_O, result.face
+
+
 def penetration_depth_cm(hand_points_O: np.ndarray, mesh: trimesh.Trimesh) -> float:
     """Deepest penetration of hand surface samples into the object, in centimetres.
 

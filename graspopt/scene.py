@@ -69,9 +69,10 @@ class SceneConfig:
         friction: Coulomb friction coefficient, static and dynamic, of every hand and object geometry.
         point_stiffness_N_per_m: point-contact stiffness of hand and object geometries.
         dissipation_s: Hunt-Crossley / SAP relaxation dissipation (s).
-        pd_kp_per_effort: proportional gain as a multiple of each actuator's effort limit
-            (kp = effort * this, i.e. the effort saturates at 1/this rad or m of error).
-        pd_kd_ratio: derivative gain as a fraction of kp.
+        pd_saturation_revolute_rad / pd_saturation_prismatic_m: position error at which an
+            actuator's PD force reaches its effort limit (kp = effort / this). Verification sets
+            them to its squeeze offsets, so a squeezing finger pushes with its full rated effort.
+        pd_kd_ratio: derivative gain as a fraction of kp (s).
     """
 
     mode: SceneMode = "optimization"
@@ -79,7 +80,8 @@ class SceneConfig:
     friction: float = 0.6
     point_stiffness_N_per_m: float = 2.0e4
     dissipation_s: float = 0.05
-    pd_kp_per_effort: float = 20.0
+    pd_saturation_revolute_rad: float = 0.15
+    pd_saturation_prismatic_m: float = 0.005
     pd_kd_ratio: float = 0.05
 
 
@@ -204,7 +206,9 @@ def _set_pd_gains(plant: MultibodyPlant, model, config: SceneConfig) -> None:
         actuator = plant.get_mutable_joint_actuator(JointActuatorIndex(index))
         if actuator.model_instance() != model:
             continue
-        kp = actuator.effort_limit() * config.pd_kp_per_effort
+        prismatic = actuator.joint().type_name() == "prismatic"
+        saturation = config.pd_saturation_prismatic_m if prismatic else config.pd_saturation_revolute_rad
+        kp = actuator.effort_limit() / saturation
         actuator.set_controller_gains(PdControllerGains(p=kp, d=kp * config.pd_kd_ratio))
 
 

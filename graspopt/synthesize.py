@@ -124,6 +124,7 @@ def _attempt(task, rng, attempt_index, tools, stats) -> dict | None:
     if measured["penetration_cm"] > config.max_penetration_cm:
         stats["penetrating"] += 1
         return None
+    LOG.debug("attempt %d: residual %.3g, contacts %s", attempt_index, measured["fc_residual"], measured["contacts"])
     if measured["fc_residual"] > config.max_fc_residual or len(set(measured["contacts"])) < needed:
         stats["not_force_closure"] += 1
         return None

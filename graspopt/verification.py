@@ -165,22 +165,17 @@ def minimum_jerk_acceleration(t: float, duration: float, height: float) -> float
     return height / duration**2 * (60 * tau - 180 * tau**2 + 120 * tau**3)
 
 
-def squeeze_target(spec: "hands_module.HandSpec", q: np.ndarray, protocol: Protocol) -> np.ndarray:
+def squeeze_target(spec: "hands_module.HandSpec", q: np.ndarray, protocol: Protocol, prismatic: set[str]) -> np.ndarray:
     """The PD target: each independent joint moved past ``q`` in the hand's closing direction.
 
-    Revolute joints move by ``squeeze_revolute_rad``, prismatic by ``squeeze_prismatic_m`` (the
-    joint kind is read from the limits' units in the spec is not possible, so from the SDF via
-    `HandSpec.joint_kinds` when present, else from the range: ranges under 0.2 are prismatic).
+    Revolute joints move by ``squeeze_revolute_rad``, prismatic ones (names in ``prismatic``) by
+    ``squeeze_prismatic_m``; the closing direction is the sign of closed_pose - open_pose.
     """
     q_independent = spec.reduce(q)
     closing = spec.reduce(spec.closed_pose) - spec.reduce(spec.open_pose)
-    names = spec.independent_joint_names
-    joints = {joint.name: joint for joint in spec.joints}
     step = np.zeros_like(q_independent)
-    for index, name in enumerate(names):
-        joint = joints[name]
-        prismatic = (joint.upper - joint.lower) < 0.2
-        amount = protocol.squeeze_prismatic_m if prismatic else protocol.squeeze_revolute_rad
+    for index, name in enumerate(spec.independent_joint_names):
+        amount = protocol.squeeze_prismatic_m if name in prismatic else protocol.squeeze_revolute_rad
         step[index] = math.copysign(amount, closing[index]) if abs(closing[index]) > 1e-9 else 0.0
     return np.clip(spec.expand(q_independent + step), spec.lower, spec.upper)
 
@@ -203,7 +198,13 @@ class Verifier:
         self.scene: Scene = build_scene(
             self.spec,
             obj,
-            SceneConfig(mode="simulation", time_step_s=self.protocol.time_step_s, friction=self.protocol.friction),
+            SceneConfig(
+                mode="simulation",
+                time_step_s=self.protocol.time_step_s,
+                friction=self.protocol.friction,
+                pd_saturation_revolute_rad=self.protocol.squeeze_revolute_rad,
+                pd_saturation_prismatic_m=self.protocol.squeeze_prismatic_m,
+            ),
         )
         self.kinematics = hands_module.HandKinematics(self.spec)
         self.mesh = obj.mesh
@@ -213,6 +214,10 @@ class Verifier:
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
         self.object_body = self.scene.object_body
         self._actuated_joint_indices = self._actuator_joint_order()
+        self._prismatic = {
+            name for name in self.spec.joint_names
+            if plant.GetJointByName(name, self.scene.hand_model).type_name() == "prismatic"
+        }
         self._desired_port = plant.get_desired_state_input_port(self.scene.hand_model)
         self._force_port = plant.get_applied_spatial_force_input_port()
         self._actuation_port = plant.get_actuation_input_port(self.scene.hand_model)
@@ -305,7 +310,7 @@ class Verifier:
             return result
         X_HO = X_OH.inverse()
         R_HW = X_HO.rotation().matrix()  # W here: the object's canonical frame at the grasp
-        target = squeeze_target(self.spec, q, protocol)
+        target = squeeze_target(self.spec, q, protocol, self._prismatic)
         sim_time = 0.0
         first = True
         for trial in protocol.trials:

@@ -158,6 +158,7 @@ def test_closed_pose_closes_fingers_toward_the_approach_side(name):
     tips_open = hk.fingertip_positions(RigidTransform(), spec.open_pose)
     tips_closed = hk.fingertip_positions(RigidTransform(), spec.closed_pose)
     assert _fingertip_spread(tips_closed) < 0.8 * _fingertip_spread(tips_open)
+    assert hk.self_collisions(spec.closed_pose) == []
     for finger in tips_open:
         assert (tips_closed[finger] - tips_open[finger]) @ spec.approach_axis_H > -1e-3, finger
 

@@ -1,0 +1,66 @@
+"""The main job on an embedded default: verified grasps of a mug for two hands, with HTML views.
+
+    python -m graspopt.demo --out demo_output
+
+Runs `graspopt.synthesize` (Drake NLP + force-closure QP + simulated lift, all on the CPU) for the
+Panda gripper and the Barrett hand on the library mug (seed 0), writes the grasp records, the
+attempt summary and one MeshCat HTML file per hand (one grasp per second of its animation).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+DEFAULT_HANDS = ("panda", "barrett")
+DEFAULT_OBJECT = "mug"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m graspopt.demo",
+        description="Synthesize and verify a few grasps of a mug for two hands; write records and HTML views.",
+        epilog="example: python -m graspopt.demo --out demo_output --num 3",
+    )
+    parser.add_argument("--out", type=Path, default=Path("demo_output"))
+    parser.add_argument("--hands", default=",".join(DEFAULT_HANDS))
+    parser.add_argument("--object", default=DEFAULT_OBJECT)
+    parser.add_argument("--num", type=int, default=3, help="verified grasps per hand")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=1)
+    args = parser.parse_args(argv)
+
+    from graspopt import hands, objects, synthesize, viz
+    from graspopt.record import atomic_write_text, read_records
+
+    started = time.perf_counter()
+    hand_names = [h.strip() for h in args.hands.split(",")]
+    obj = objects.load_object(args.object, seed=args.seed)
+    print(f"object {obj.object_id}: parts {', '.join(obj.part_names)}, mass {obj.mass_kg:.3f} kg")
+    code = synthesize.main([
+        "--hand", ",".join(hand_names), "--object", obj.object_id, "--num", str(args.num),
+        "--seed", str(args.seed), "--out", str(args.out), "--workers", str(args.workers),
+    ])
+    if code != 0:
+        return code
+    records = [record for _, record in read_records(args.out / "grasps.jsonl")[0]]
+    for name in hand_names:
+        spec = hands.load_hand_spec(name)
+        poses = [(r.X_OH(), spec.joint_vector(r.joints)) for r in records if r.hand == name]
+        if not poses:
+            print(f"{name}: no verified grasps; see {args.out / 'summary.json'}")
+            continue
+        path = atomic_write_text(args.out / f"{name}.html", viz.scene_html(spec, obj, poses))
+        passed = sum(r.metrics["verification"]["passed"] for r in records if r.hand == name)
+        print(f"{name}: {len(poses)} grasps ({passed} verified by '{records[0].metrics['verification']['protocol']}'), view {path}")
+    summary = json.loads((args.out / "summary.json").read_text())
+    total = sum(row["kept"] for row in summary["rows"])
+    print(f"done: {total} verified grasps in {time.perf_counter() - started:.0f} s; records in {args.out / 'grasps.jsonl'}")
+    return 0 if total else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
