@@ -2,7 +2,7 @@
 
     python -m graspopt.evaluate RESULTS.jsonl
 
-`grasp_metrics` measures penetration (cm, hand surface samples against the real mesh), the
+`GraspAnalyzer.measure` gives penetration (cm, hand surface samples against the real mesh), the
 contact annotation (which link/finger touches which part) and force closure (Clarabel QP residual
 and Ferrari-Canny epsilon). `summarize` / `format_table` turn verified records into the table
 (Suc, mean/max Pen, contacts, epsilon) per hand.
@@ -21,83 +21,91 @@ from typing import Any
 import numpy as np
 
 from graspopt import force_closure, metrics
+from graspopt.scene import SceneConfig, SceneQuery, build_scene
 
 CONTACT_THRESHOLD_M = 0.002
-PATCH_POINTS_PER_LINK = 4  # force-closure contacts per touching link (a patch, not a point)
+PATCH_RADIUS_M = 0.004  # force-closure contacts are small patches (see `patch_contacts`)
 
 
-def patch_contacts(link_points: dict[str, np.ndarray], link_fingers: dict[str, str], mesh, threshold_m: float,
-                   points_per_link: int = PATCH_POINTS_PER_LINK) -> list:
-    """Force-closure contacts: up to ``points_per_link`` spread-out surface points per touching link.
+def patch_contacts(annotations, radius_m: float = PATCH_RADIUS_M) -> list:
+    """Force-closure contacts: each annotated contact as a patch of four points.
 
-    A link pressed on a surface touches it over a patch; several points of the patch let the
-    linearised-cone model resist torsion about the contact normal, as a soft finger does. Points
-    are chosen by farthest-point selection among the link's samples within ``threshold_m``.
+    A link pressed on a surface touches it over a patch, which resists torsion about the contact
+    normal as a soft finger does; a single point with a linearised cone cannot (two opposing
+    point contacts never reach force closure). Each contact becomes its witness point plus
+    three points on a ``radius_m`` circle in the tangent plane, all with the same normal.
     """
     contacts = []
-    face_normals = np.asarray(mesh.face_normals)
-    for link, points in link_points.items():
-        signed, closest, faces = metrics.closest_surface_points(points, mesh)
-        near = np.flatnonzero(signed <= threshold_m)
-        if len(near) == 0:
-            continue
-        chosen = [near[np.argmin(signed[near])]]
-        while len(chosen) < min(points_per_link, len(near)):
-            gaps = np.min(np.linalg.norm(closest[near][:, None] - closest[chosen][None], axis=2), axis=1)
-            if gaps.max() < 1e-3:
-                break
-            chosen.append(near[int(np.argmax(gaps))])
-        for index in chosen:
+    for annotation in annotations:
+        normal = np.asarray(annotation.normal_O, float)
+        helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        u = np.cross(normal, helper)
+        u /= np.linalg.norm(u)
+        v = np.cross(normal, u)
+        offsets = [np.zeros(3)] + [radius_m * (np.cos(a) * u + np.sin(a) * v) for a in (0.0, 2.094, 4.189)]
+        for offset in offsets:
             contacts.append(force_closure.Contact(
-                point_O=closest[index], normal_O=face_normals[faces[index]], finger=link_fingers[link], link=link))
+                point_O=np.asarray(annotation.point_O, float) + offset, normal_O=normal,
+                finger=annotation.finger, link=annotation.link, part=annotation.part))
     return contacts
 
 
-def grasp_metrics(
-    kinematics,
-    obj,
-    X_OH,
-    q: np.ndarray,
-    *,
-    contact_threshold_m: float = CONTACT_THRESHOLD_M,
-    friction: float = 0.6,
-) -> dict[str, Any]:
-    """Penetration, contacts and force closure of a posed hand on an object.
+class GraspAnalyzer:
+    """Measures grasps of one hand on one object; its Drake scene is built once.
 
-    Args:
-        kinematics: `graspopt.hands.HandKinematics` of the grasp's hand.
-        obj: `graspopt.objects.ObjectInstance` (frame O).
-        X_OH: wrist pose (RigidTransform, H in O).
-        q: joints in hand-spec order (rad or m).
-        contact_threshold_m: a link within this distance of the surface is in contact.
-        friction: friction coefficient for the force-closure test.
-
-    Returns:
-        penetration_cm, contacts (finger -> part), contact_details (list of dicts),
-        num_contacts, epsilon (Ferrari-Canny, L1), fc_residual (QP residual).
+    Contacts are exact: Drake's signed distance between each hand collision primitive and each
+    convex piece of the object (the pieces tile the mesh); the contact normal is the mesh's
+    outward face normal at the witness point. Penetration uses 512 hand surface samples against
+    the real mesh (`graspopt.metrics.penetration_depth_cm`).
     """
-    mesh = obj.mesh
-    hand_points = kinematics.sample_surface_points(X_OH, q)
-    link_points = kinematics.sample_link_surface_points(X_OH, q)
-    link_fingers = {link: kinematics.spec.finger_of_link(link) or "palm" for link in link_points}
-    annotations = metrics.annotate_contacts(
-        link_points, link_fingers, mesh, obj.face_labels, obj.part_names, threshold_m=contact_threshold_m
-    )
-    contacts = patch_contacts(link_points, link_fingers, mesh, contact_threshold_m)
-    closure = force_closure.evaluate_force_closure(
-        contacts, force_closure.ForceClosureConfig(friction=friction), center_O=np.asarray(obj.com_O, float)
-    )
-    return {
-        "penetration_cm": float(metrics.penetration_depth_cm(hand_points, mesh)),
-        "contacts": metrics.finger_part_map(annotations),
-        "contact_details": [
-            {key: (value.tolist() if isinstance(value, np.ndarray) else value) for key, value in asdict(a).items()}
-            for a in annotations
-        ],
-        "num_contacts": len(annotations),
-        "epsilon": float(closure.epsilon),
-        "fc_residual": float(closure.residual),
-    }
+
+    def __init__(self, spec, obj, query: SceneQuery | None = None, kinematics=None):
+        from graspopt.hands import HandKinematics
+
+        self.spec = spec
+        self.object = obj
+        self.mesh = obj.mesh
+        self.query = query or SceneQuery(build_scene(spec, obj, SceneConfig(mode="optimization")))
+        self.kinematics = kinematics or HandKinematics(spec)
+
+    def contacts(self, X_OH, q: np.ndarray, threshold_m: float = CONTACT_THRESHOLD_M) -> list:
+        """One `metrics.ContactAnnotation` per hand link within ``threshold_m`` of the object."""
+        closest: dict[str, object] = {}
+        for pair in self.query.hand_object_distances(X_OH, q, threshold_m):
+            if pair.distance_m <= threshold_m and (pair.link not in closest or pair.distance_m < closest[pair.link].distance_m):
+                closest[pair.link] = pair
+        if not closest:
+            return []
+        pairs = list(closest.values())
+        points = np.array([pair.p_O_object for pair in pairs])
+        _, _, faces = metrics.closest_surface_points(points, self.mesh)
+        normals = np.asarray(self.mesh.face_normals)[faces]
+        return [
+            metrics.ContactAnnotation(
+                link=pair.link, finger=self.spec.finger_of_link(pair.link) or "palm", part=pair.part,
+                point_O=pair.p_O_object, normal_O=normal, distance_m=pair.distance_m)
+            for pair, normal in zip(pairs, normals)
+        ]
+
+    def measure(self, X_OH, q: np.ndarray, *, contact_threshold_m: float = CONTACT_THRESHOLD_M,
+                friction: float = 0.6) -> dict[str, Any]:
+        """penetration_cm, contacts (finger -> part), contact_details, num_contacts, epsilon, fc_residual."""
+        annotations = self.contacts(X_OH, q, contact_threshold_m)
+        closure = force_closure.evaluate_force_closure(
+            patch_contacts(annotations), force_closure.ForceClosureConfig(friction=friction),
+            center_O=np.asarray(self.object.com_O, float))
+        hand_points = self.kinematics.sample_surface_points(X_OH, q)
+        return {
+            "penetration_cm": float(metrics.penetration_depth_cm(hand_points, self.mesh)),
+            "contacts": metrics.finger_part_map(annotations),
+            "contact_details": [
+                {key: (value.tolist() if isinstance(value, np.ndarray) else value) for key, value in asdict(a).items()}
+                for a in annotations
+            ],
+            "num_contacts": len(annotations),
+            "epsilon": float(closure.epsilon),
+            "fc_residual": float(closure.residual),
+        }
 
 
 def summarize(results: list[dict[str, Any]]) -> list[dict[str, Any]]:

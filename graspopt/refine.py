@@ -18,7 +18,6 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -119,49 +118,34 @@ def refine_pose(
 
 
 # --- command line -----------------------------------------------------------------------------
-_CACHE: dict[tuple, Any] = {}
-
-
-def _tools(record, protocol: str | None, hand_dirs: tuple[str, ...]):
-    from graspopt import hands, objects
-    from graspopt.verification import Verifier
-
-    key = (record.hand, record.object.ref, record.object.scale, protocol)
-    if key not in _CACHE:
-        spec = hands.load_hand_spec(record.hand, extra_dirs=hand_dirs)
-        scale = record.object.scale if record.object.path is not None else None
-        obj = objects.load_object(record.object.ref, scale=scale)
-        program = GraspProgram(spec, obj)
-        verifier = Verifier(spec, obj, protocol) if protocol else None
-        _CACHE[key] = (spec, obj, program, verifier)
-    return _CACHE[key]
-
-
 def refine_one(task: tuple[int, dict, str | None, tuple[str, ...]]) -> tuple[int, dict | None, str | None]:
     """Refine one record (JSON form); returns (line, output record or None, error or None)."""
+    from graspopt.workbench import get_workbench
+
     line, data, protocol, hand_dirs = task
+    config = RefineConfig()
     try:
         record = record_from_dict(data)
-        spec, obj, program, verifier = _tools(record, protocol, hand_dirs)
-        q = spec.joint_vector(record.joints)
-        q = np.clip(q, spec.lower, spec.upper)  # proposals may step over a limit; refinement owns that
+        scale = record.object.scale if record.object.path is not None else None
+        bench = get_workbench(record.hand, record.object.ref, scale, hand_dirs)
+        spec = bench.spec
+        # Proposals may step over a joint limit; bringing them back is part of refinement.
+        q = np.clip(spec.joint_vector(record.joints), spec.lower, spec.upper)
         record = record.with_updates(joints=dict(zip(spec.joint_names, q)))
         validate_record(record, spec)
-        before = evaluate.grasp_metrics(verifier.kinematics if verifier else _kinematics(spec), obj, record.X_OH(), q)
-        outcome = refine_pose(program, HandPose(record.X_OH(), q), record.contacts or None)
+        before = bench.analyzer.measure(record.X_OH(), q)
+        outcome = refine_pose(bench.program, HandPose(record.X_OH(), q), record.contacts or None, config)
         pose = outcome.pose
-        kinematics = verifier.kinematics if verifier else _kinematics(spec)
-        after = evaluate.grasp_metrics(kinematics, obj, pose.X_OH, pose.q)
-        success = outcome.success and after["penetration_cm"] <= RefineConfig.max_penetration_cm
-        diagnostics = {"success": success, "reason": outcome.reason if outcome.success or not success else "",
-                       "steps": outcome.steps, "time_s": outcome.time_s,
-                       "before": {k: before[k] for k in ("penetration_cm", "num_contacts", "epsilon", "fc_residual")}}
-        if outcome.success and not success:
-            diagnostics["reason"] = f"penetration {after['penetration_cm']:.2f} cm after projection"
-        metrics = {**record.metrics, **{k: v for k, v in after.items() if k not in ("contacts", "contact_details")},
-                   "refine": diagnostics}
-        if verifier is not None:
-            metrics["verification"] = verifier.verify(pose.X_OH, pose.q).to_json()
+        after = bench.analyzer.measure(pose.X_OH, pose.q)
+        reason = outcome.reason
+        if outcome.success and after["penetration_cm"] > config.max_penetration_cm:
+            reason = f"penetration {after['penetration_cm']:.2f} cm after projection"
+        keys = ("penetration_cm", "num_contacts", "epsilon", "fc_residual")
+        diagnostics = {"success": not reason, "reason": reason, "steps": outcome.steps, "time_s": outcome.time_s,
+                       "before": {key: before[key] for key in keys}}
+        metrics = {**record.metrics, **{key: after[key] for key in keys}, "refine": diagnostics}
+        if protocol:
+            metrics["verification"] = bench.verifier(protocol).verify(pose.X_OH, pose.q).to_json()
         quaternion = pose.X_OH.rotation().ToQuaternion()
         wxyz = np.array([quaternion.w(), quaternion.x(), quaternion.y(), quaternion.z()])
         refined = record.with_updates(
@@ -173,17 +157,6 @@ def refine_one(task: tuple[int, dict, str | None, tuple[str, ...]]) -> tuple[int
         return line, record_to_dict(refined), None
     except (RecordError, ValueError, FileNotFoundError) as error:
         return line, None, str(error)
-
-
-_KINEMATICS: dict[str, Any] = {}
-
-
-def _kinematics(spec):
-    from graspopt.hands import HandKinematics
-
-    if spec.name not in _KINEMATICS:
-        _KINEMATICS[spec.name] = HandKinematics(spec)
-    return _KINEMATICS[spec.name]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -276,3 +276,53 @@ def build_scene(hand: "hands_module.HandSpec | str", obj, config: SceneConfig = 
         hand_geometry_links=hand_links,
         object_geometry_parts=object_parts,
     )
+
+
+@dataclass(frozen=True)
+class PairDistance:
+    """Signed distance between one hand collision geometry and one object convex piece.
+
+    ``p_O_object`` / ``p_O_hand`` are the witness points in O (the object is welded at W == O).
+    """
+
+    link: str
+    part: str
+    hand_geometry: GeometryId
+    object_geometry: GeometryId
+    distance_m: float
+    p_O_object: np.ndarray
+    p_O_hand: np.ndarray
+
+
+class SceneQuery:
+    """Kinematic distance queries on an optimization scene, with its own contexts."""
+
+    def __init__(self, scene: Scene):
+        if scene.floating_q_slice is None:
+            raise ValueError("SceneQuery needs an optimization scene (object welded, hand floating)")
+        self.scene = scene
+        self.diagram_context = scene.diagram.CreateDefaultContext()
+        self.plant_context = scene.plant.GetMyMutableContextFromRoot(self.diagram_context)
+        self.scene_graph_context = scene.scene_graph.GetMyContextFromRoot(self.diagram_context)
+        self._query_port = scene.scene_graph.get_query_output_port()
+
+    def set_pose(self, X_OH: RigidTransform, q_hand: np.ndarray) -> None:
+        plant = self.scene.plant
+        plant.SetPositions(self.plant_context, self.scene.plant_positions(X_OH, q_hand, base=plant.GetPositions(self.plant_context)))
+
+    def hand_object_distances(self, X_OH: RigidTransform, q_hand: np.ndarray, max_distance_m: float = 0.05) -> list[PairDistance]:
+        """Every hand-geometry / object-piece pair closer than ``max_distance_m`` (m)."""
+        self.set_pose(X_OH, q_hand)
+        query = self._query_port.Eval(self.scene_graph_context)
+        links, parts = self.scene.hand_geometry_links, self.scene.object_geometry_parts
+        pairs = []
+        for result in query.ComputeSignedDistancePairwiseClosestPoints(max_distance_m):
+            a, b, p_A, p_B = result.id_A, result.id_B, result.p_ACa, result.p_BCb
+            if b in links and a in parts:
+                a, b, p_A, p_B = b, a, p_B, p_A
+            if a not in links or b not in parts:
+                continue
+            X_WA = query.GetPoseInWorld(a)
+            X_WB = query.GetPoseInWorld(b)
+            pairs.append(PairDistance(links[a], parts[b], a, b, float(result.distance), X_WB @ p_B, X_WA @ p_A))
+        return pairs

@@ -29,7 +29,7 @@ from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import SnoptSolver, SolverOptions
 
 from graspopt import hands as hands_module
-from graspopt.scene import Scene, SceneConfig, build_scene
+from graspopt.scene import PairDistance, Scene, SceneConfig, SceneQuery, build_scene
 
 LOG = logging.getLogger(__name__)
 
@@ -58,7 +58,7 @@ class ProgramConfig:
     approach_gap_m: float = 0.004
     close_steps: int = 24
     close_contact_m: float = 0.003
-    contact_upper_m: float = 0.002
+    contact_upper_m: float = 0.001
     penetration_tolerance_m: float = 0.0003
     influence_distance_m: float = 0.01
     wrist_translation_weight: float = 100.0
@@ -147,12 +147,9 @@ class GraspProgram:
         self.object = obj
         self.config = config
         self.scene: Scene = build_scene(self.spec, obj, SceneConfig(mode="optimization"))
-        self.diagram_context = self.scene.diagram.CreateDefaultContext()
-        self.plant_context = self.scene.plant.GetMyMutableContextFromRoot(self.diagram_context)
-        self.scene_graph_context = self.scene.scene_graph.GetMyContextFromRoot(self.diagram_context)
-        self._query_port = self.scene.scene_graph.get_query_output_port()
+        self.query = SceneQuery(self.scene)
+        self.plant_context = self.query.plant_context
         self._finger_of_independent = self._independent_joint_fingers()
-        self._inspector = self.scene.scene_graph.model_inspector()
 
     # --- kinematic helpers -------------------------------------------------------------------
     def _independent_joint_fingers(self) -> list[str | None]:
@@ -163,31 +160,13 @@ class GraspProgram:
             fingers.append(self.spec.finger_of_link(joint.child_body().name()))
         return fingers
 
-    def set_pose(self, pose: HandPose) -> None:
-        q = self.scene.plant_positions(pose.X_OH, pose.q, base=self.scene.plant.GetPositions(self.plant_context))
-        self.scene.plant.SetPositions(self.plant_context, q)
-
-    def hand_object_distances(self, pose: HandPose, max_distance_m: float = 0.05):
-        """Signed distances (m) of hand-object geometry pairs within ``max_distance_m``.
-
-        Returns a list of (hand GeometryId, object GeometryId, distance, p_O on object).
-        """
-        self.set_pose(pose)
-        query = self._query_port.Eval(self.scene_graph_context)
-        pairs = []
-        hand_links = self.scene.hand_geometry_links
-        parts = self.scene.object_geometry_parts
-        for result in query.ComputeSignedDistancePairwiseClosestPoints(max_distance_m):
-            a, b = result.id_A, result.id_B
-            if a in hand_links and b in parts:
-                pairs.append((a, b, result.distance, result.p_BCb))
-            elif b in hand_links and a in parts:
-                pairs.append((b, a, result.distance, result.p_ACa))
-        return pairs
+    def hand_object_distances(self, pose: HandPose, max_distance_m: float = 0.05) -> list[PairDistance]:
+        """Hand-geometry / object-piece pairs closer than ``max_distance_m`` at ``pose``."""
+        return self.query.hand_object_distances(pose.X_OH, pose.q, max_distance_m)
 
     def min_distance(self, pose: HandPose, max_distance_m: float = 0.5) -> float:
-        pairs = self.hand_object_distances(pose, max_distance_m)
-        return min((d for _, _, d, _ in pairs), default=max_distance_m)
+        """Smallest hand-object signed distance (m), capped at ``max_distance_m``."""
+        return min((pair.distance_m for pair in self.hand_object_distances(pose, max_distance_m)), default=max_distance_m)
 
     # --- step 1: approach and close --------------------------------------------------------
     def approach(self, pose: HandPose, max_steps: int = 40) -> HandPose | ProgramFailure:
@@ -237,9 +216,9 @@ class GraspProgram:
 
     def _touching_fingers(self, pose: HandPose) -> set[str]:
         touching = set()
-        for hand_geometry, _, distance, _ in self.hand_object_distances(pose, self.config.close_contact_m):
-            if distance <= self.config.close_contact_m:
-                finger = self.spec.finger_of_link(self.scene.hand_geometry_links[hand_geometry])
+        for pair in self.hand_object_distances(pose, self.config.close_contact_m):
+            if pair.distance_m <= self.config.close_contact_m:
+                finger = self.spec.finger_of_link(pair.link)
                 if finger is not None:
                     touching.add(finger)
         return touching
@@ -251,17 +230,16 @@ class GraspProgram:
         """For each finger (or each finger in ``fingers_to_parts``), its link geometry nearest the
         object (restricted to the wanted part if given) and that object piece."""
         best: dict[str, tuple[float, ContactTarget]] = {}
-        for hand_geometry, object_geometry, distance, _ in self.hand_object_distances(pose, max_distance_m):
-            link = self.scene.hand_geometry_links[hand_geometry]
+        for pair in self.hand_object_distances(pose, max_distance_m):
+            link, part, distance = pair.link, pair.part, pair.distance_m
             finger = self.spec.finger_of_link(link) or "palm"
-            part = self.scene.object_geometry_parts[object_geometry]
             if fingers_to_parts is not None:
                 if finger not in fingers_to_parts or fingers_to_parts[finger] != part:
                     continue
             elif finger == "palm":
                 continue
             if finger not in best or distance < best[finger][0]:
-                best[finger] = (distance, ContactTarget(link, finger, hand_geometry, object_geometry, part))
+                best[finger] = (distance, ContactTarget(link, finger, pair.hand_geometry, pair.object_geometry, part))
         return [target for _, target in best.values()]
 
     def project(self, start: HandPose, targets: list[ContactTarget]) -> HandPose | ProgramFailure:

@@ -25,7 +25,6 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from graspopt import evaluate, metrics
 from graspopt.record import GraspRecord, ObjectRef, atomic_write_text, record_to_dict, write_records
 from graspopt.synthesis import GraspProgram, HandPose, ProgramConfig, ProgramFailure, approach_pose
 
@@ -52,7 +51,7 @@ class SynthesisConfig:
     attempts_per_batch: int = 8
     max_batches: int = 12
     max_penetration_cm: float = 0.1
-    max_fc_residual: float = 0.2
+    max_fc_residual: float = 0.1
     min_contact_fingers: int = 2
     protocol: str = "lift"
     part: str | None = None
@@ -70,21 +69,19 @@ class BatchTask:
     hand_dirs: tuple[str, ...] = ()
 
 
-# Per-process caches: one program, verifier and surface sample per (hand, object).
-_CACHE: dict[tuple, Any] = {}
-
-
 def _tools(task: BatchTask):
-    from graspopt import hands, objects
-    from graspopt.verification import Verifier
+    """(spec, object, surface samples, workbench) of this process for the task's hand and object."""
+    from graspopt import objects
+    from graspopt.workbench import get_workbench
 
-    key = (task.hand, task.object_ref, task.config.protocol, task.config.program)
-    if key not in _CACHE:
-        spec = hands.load_hand_spec(task.hand, extra_dirs=task.hand_dirs)
-        obj = objects.load_object(task.object_ref)
-        surface = objects.sample_surface(obj, 4096, seed=0)
-        _CACHE[key] = (spec, obj, surface, GraspProgram(spec, obj, task.config.program), Verifier(spec, obj, task.config.protocol))
-    return _CACHE[key]
+    bench = get_workbench(task.hand, task.object_ref, None, task.hand_dirs)
+    surface = _SURFACES.get(bench.object.object_id)
+    if surface is None:
+        surface = _SURFACES[bench.object.object_id] = objects.sample_surface(bench.object, 4096, seed=0)
+    return bench.spec, bench.object, surface, bench
+
+
+_SURFACES: dict[str, Any] = {}
 
 
 def batch_seed(task: BatchTask) -> np.random.Generator:
@@ -94,7 +91,8 @@ def batch_seed(task: BatchTask) -> np.random.Generator:
 
 
 def _attempt(task, rng, attempt_index, tools, stats) -> dict | None:
-    spec, obj, surface, program, verifier = tools
+    spec, obj, surface, bench = tools
+    program, verifier = bench.program, bench.verifier(task.config.protocol)
     config = task.config
     parts = [config.part] if config.part else sorted(set(obj.part_names) & {surface.part_names[i] for i in np.unique(surface.labels)})
     part = parts[(task.batch * config.attempts_per_batch + attempt_index) % len(parts)]
@@ -107,6 +105,7 @@ def _attempt(task, rng, attempt_index, tools, stats) -> dict | None:
     X0 = approach_pose(spec, surface.points_O[pick], surface.normals_O[pick], roll, config.program.standoff_m)
     approached = program.approach(HandPose(X0, spec.open_pose.copy()))
     if isinstance(approached, ProgramFailure):
+        LOG.debug("attempt %d: %s", attempt_index, approached)
         stats["approach_failed"] += 1
         return None
     closed = program.close(approached)
@@ -120,7 +119,7 @@ def _attempt(task, rng, attempt_index, tools, stats) -> dict | None:
         stats["projection_failed"] += 1
         LOG.debug("attempt %d: %s", attempt_index, projected)
         return None
-    measured = evaluate.grasp_metrics(verifier.kinematics, obj, projected.X_OH, projected.q)
+    measured = bench.analyzer.measure(projected.X_OH, projected.q)
     if measured["penetration_cm"] > config.max_penetration_cm:
         stats["penetrating"] += 1
         return None
@@ -137,9 +136,12 @@ def _attempt(task, rng, attempt_index, tools, stats) -> dict | None:
         return None
     result = verifier.verify(projected.X_OH, projected.q)
     if not result.passed:
+        LOG.debug("attempt %d: verification failed: %s (residual %.3f, eps %.4f, contacts %s)", attempt_index,
+                  result.reason, measured["fc_residual"], measured["epsilon"], measured["contacts"])
         stats["failed_verification"] += 1
         return None
     stats["verified"] += 1
+    LOG.debug("attempt %d: verified (residual %.3f, eps %.4f)", attempt_index, measured["fc_residual"], measured["epsilon"])
     quaternion = projected.X_OH.rotation().ToQuaternion()
     wxyz = np.array([quaternion.w(), quaternion.x(), quaternion.y(), quaternion.z()])
     record = GraspRecord(

@@ -62,6 +62,9 @@ class Protocol:
         max_translation_m / max_rotation_deg: allowed motion of the object relative to the hand,
             measured from its pose after the squeeze.
         max_initial_penetration_m: deeper grasps fail outright, before simulation.
+        max_squeeze_translation_m / max_squeeze_rotation_deg: the squeeze may settle the object
+            a little (gravity is off, so nothing else holds it); a squeeze that moves it farther
+            than this has not held the grasp that was proposed ("pushed away while squeezing").
     """
 
     name: str
@@ -76,6 +79,8 @@ class Protocol:
     max_translation_m: float = 0.02
     max_rotation_deg: float = 15.0
     max_initial_penetration_m: float = 0.01
+    max_squeeze_translation_m: float = 0.05
+    max_squeeze_rotation_deg: float = 45.0
     monitor_interval_s: float = 0.02
 
 
@@ -191,7 +196,7 @@ def _relative_motion(X_ref: RigidTransform, X_now: RigidTransform) -> tuple[floa
 class Verifier:
     """Runs a protocol on grasps of one hand on one object; the diagram is built once."""
 
-    def __init__(self, hand: "hands_module.HandSpec | str", obj, protocol: Protocol | str = LIFT):
+    def __init__(self, hand: "hands_module.HandSpec | str", obj, protocol: Protocol | str = LIFT, kinematics=None):
         self.protocol = get_protocol(protocol) if isinstance(protocol, str) else protocol
         self.spec = hands_module.load_hand_spec(hand) if isinstance(hand, str) else hand
         self.object = obj
@@ -206,7 +211,7 @@ class Verifier:
                 pd_saturation_prismatic_m=self.protocol.squeeze_prismatic_m,
             ),
         )
-        self.kinematics = hands_module.HandKinematics(self.spec)
+        self.kinematics = kinematics or hands_module.HandKinematics(self.spec)
         self.mesh = obj.mesh
         plant = self.scene.plant
         self.simulator = Simulator(self.scene.diagram)
@@ -323,11 +328,11 @@ class Verifier:
                     result.contacts_after_squeeze = contacts
                 X_ref = self._object_pose()
                 squeeze_motion, squeeze_rotation = _relative_motion(X_HO, X_ref)
+                if squeeze_motion > protocol.max_squeeze_translation_m or squeeze_rotation > protocol.max_squeeze_rotation_deg:
+                    result.reason = f"pushed away while squeezing ({squeeze_motion * 100:.1f} cm, {squeeze_rotation:.0f} deg)"
+                    break
                 if contacts == 0:
                     result.reason = "no contact after squeeze"
-                    break
-                if squeeze_motion > protocol.max_translation_m or squeeze_rotation > protocol.max_rotation_deg:
-                    result.reason = f"pushed away while squeezing ({squeeze_motion * 100:.1f} cm, {squeeze_rotation:.0f} deg)"
                     break
                 first = False
             for phase in trial:

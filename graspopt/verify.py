@@ -14,7 +14,6 @@ import logging
 import multiprocessing
 import sys
 from pathlib import Path
-from typing import Any
 
 from tqdm import tqdm
 
@@ -24,8 +23,6 @@ from graspopt.verification import PROTOCOLS
 
 LOG = logging.getLogger("graspopt.verify")
 
-# Per-process caches: one Verifier (one Drake diagram) per (hand, object, protocol).
-_VERIFIERS: dict[tuple, Any] = {}
 _HAND_DIRS: tuple[str, ...] = ()
 
 
@@ -34,32 +31,21 @@ def _init_worker(hand_dirs: tuple[str, ...]) -> None:
     _HAND_DIRS = hand_dirs
 
 
-def _verifier_for(record, protocol: str):
-    from graspopt import hands, objects
-    from graspopt.verification import Verifier
-
-    key = (record.hand, record.object.ref, record.object.scale, protocol)
-    if key not in _VERIFIERS:
-        spec = hands.load_hand_spec(record.hand, extra_dirs=_HAND_DIRS)
-        scale = record.object.scale if record.object.path is not None else None
-        obj = objects.load_object(record.object.ref, scale=scale)
-        _VERIFIERS[key] = Verifier(spec, obj, protocol)
-    return _VERIFIERS[key]
-
-
 def verify_one(task: tuple[int, dict, str]) -> tuple[int, dict | None, str | None]:
     """Verify one record (JSON form). Returns (line, output record or None, error or None)."""
+    from graspopt.workbench import get_workbench
+
     line_number, data, protocol = task
     try:
         record = record_from_dict(data)
-        verifier = _verifier_for(record, protocol)
-        validate_record(record, verifier.spec)
-        q = verifier.spec.joint_vector(record.joints)
+        scale = record.object.scale if record.object.path is not None else None
+        bench = get_workbench(record.hand, record.object.ref, scale, _HAND_DIRS)
+        validate_record(record, bench.spec)
+        q = bench.spec.joint_vector(record.joints)
         X_OH = record.X_OH()
-        result = verifier.verify(X_OH, q)
-        measured = evaluate.grasp_metrics(verifier.kinematics, verifier.object, X_OH, q)
+        result = bench.verifier(protocol).verify(X_OH, q)
         metrics = dict(record.metrics)
-        metrics.update(measured)
+        metrics.update(bench.analyzer.measure(X_OH, q))
         metrics["verification"] = result.to_json()
         return line_number, record_to_dict(record.with_updates(metrics=metrics)), None
     except (RecordError, ValueError, FileNotFoundError) as error:

@@ -1,0 +1,69 @@
+"""Per-process cache of the Drake machinery for one (hand, object): built once, reused per grasp.
+
+Worker processes (local pools or Ray) cannot receive pydrake objects, so each builds its own
+workbench on first use from plain names; `synthesize`, `refine` and `verify` all go through here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from graspopt import hands, objects
+
+
+@dataclass
+class Workbench:
+    """The hand spec, the object, and lazily built program, analyzer and verifiers."""
+
+    spec: "hands.HandSpec"
+    object: "objects.ObjectInstance"
+    _program: Any = None
+    _analyzer: Any = None
+    _verifiers: dict[str, Any] = field(default_factory=dict)
+    _kinematics: Any = None
+
+    @property
+    def kinematics(self):
+        if self._kinematics is None:
+            self._kinematics = hands.HandKinematics(self.spec)
+        return self._kinematics
+
+    @property
+    def program(self):
+        """The grasp program (`graspopt.synthesis.GraspProgram`, optimization scene)."""
+        if self._program is None:
+            from graspopt.synthesis import GraspProgram
+
+            self._program = GraspProgram(self.spec, self.object)
+        return self._program
+
+    @property
+    def analyzer(self):
+        """The grasp metrics (`graspopt.evaluate.GraspAnalyzer`), sharing the program's scene."""
+        if self._analyzer is None:
+            from graspopt.evaluate import GraspAnalyzer
+
+            self._analyzer = GraspAnalyzer(self.spec, self.object, query=self.program.query, kinematics=self.kinematics)
+        return self._analyzer
+
+    def verifier(self, protocol: str):
+        """The simulation (`graspopt.verification.Verifier`) for a protocol name."""
+        if protocol not in self._verifiers:
+            from graspopt.verification import Verifier
+
+            self._verifiers[protocol] = Verifier(self.spec, self.object, protocol, kinematics=self.kinematics)
+        return self._verifiers[protocol]
+
+
+_WORKBENCHES: dict[tuple, Workbench] = {}
+
+
+def get_workbench(hand: str, object_ref: str, scale: float | None = None, hand_dirs: tuple[str, ...] = ()) -> Workbench:
+    """The cached workbench of this process for (hand, object reference, scale)."""
+    key = (hand, object_ref, scale, tuple(hand_dirs))
+    if key not in _WORKBENCHES:
+        spec = hands.load_hand_spec(hand, extra_dirs=hand_dirs)
+        obj = objects.load_object(object_ref, scale=scale)
+        _WORKBENCHES[key] = Workbench(spec, obj)
+    return _WORKBENCHES[key]
