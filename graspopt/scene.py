@@ -14,7 +14,9 @@ from typing import Literal
 import numpy as np
 from pydrake.common import MemoryFile
 from pydrake.geometry import (
+    AddCompliantHydroelasticProperties,
     AddContactMaterial,
+    AddRigidHydroelasticProperties,
     Convex,
     GeometryId,
     InMemoryMesh,
@@ -83,6 +85,9 @@ class SceneConfig:
     pd_saturation_revolute_rad: float = 0.15
     pd_saturation_prismatic_m: float = 0.005
     pd_kd_ratio: float = 0.05
+    hydroelastic: bool = False
+    hydroelastic_modulus_Pa: float = 2.0e6
+    hydroelastic_resolution_m: float = 0.005
 
 
 @dataclass
@@ -146,7 +151,9 @@ def _convex_from_vertices(vertices: np.ndarray, name: str) -> Convex:
     return Convex(InMemoryMesh(mesh_file=memory))
 
 
-def _contact_properties(config: SceneConfig) -> ProximityProperties:
+def _contact_properties(config: SceneConfig, compliant: bool | None = None) -> ProximityProperties:
+    """Contact material; with hydroelastic contact, hand geometry is compliant (soft pads that
+    touch over a patch and so resist torsion) and object pieces are rigid."""
     properties = ProximityProperties()
     AddContactMaterial(
         dissipation=config.dissipation_s,
@@ -154,6 +161,11 @@ def _contact_properties(config: SceneConfig) -> ProximityProperties:
         friction=CoulombFriction(config.friction, config.friction),
         properties=properties,
     )
+    if config.hydroelastic and compliant is not None:
+        if compliant:
+            AddCompliantHydroelasticProperties(config.hydroelastic_resolution_m, config.hydroelastic_modulus_Pa, properties)
+        else:
+            AddRigidHydroelasticProperties(config.hydroelastic_resolution_m, properties)
     return properties
 
 
@@ -167,7 +179,7 @@ def _add_object(plant: MultibodyPlant, obj, config: SceneConfig) -> tuple[ModelI
         RotationalInertia(I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]),
     )
     body = plant.AddRigidBody("object", model, inertia)
-    properties = _contact_properties(config)
+    properties = _contact_properties(config, compliant=False)
     geometry_parts: dict[GeometryId, str] = {}
     for index, piece in enumerate(obj.convex_pieces):
         shape = _convex_from_vertices(piece.vertices_O, f"piece_{index}.obj")
@@ -194,7 +206,7 @@ def _set_hand_contact_properties(plant: MultibodyPlant, scene_graph: SceneGraph,
     for body_index in plant.GetBodyIndices(model):
         body = plant.get_body(body_index)
         for geometry_id in plant.GetCollisionGeometriesForBody(body):
-            scene_graph.AssignRole(source_id, geometry_id, _contact_properties(config), RoleAssign.kReplace)
+            scene_graph.AssignRole(source_id, geometry_id, _contact_properties(config, compliant=True), RoleAssign.kReplace)
             links[geometry_id] = body.name()
     return links
 
@@ -232,6 +244,7 @@ def build_scene(hand: "hands_module.HandSpec | str", obj, config: SceneConfig = 
     plant_config = MultibodyPlantConfig(
         time_step=config.time_step_s if simulation else 0.0,
         discrete_contact_approximation="sap" if simulation else "",
+        contact_model="hydroelastic_with_fallback" if (simulation and config.hydroelastic) else "point",
     )
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     # Optimization scenes hold couplings as linear equalities (see synthesis.py), not couplers.

@@ -101,22 +101,48 @@ class HandPose:
     q: np.ndarray
 
 
-def approach_pose(spec, p_O: np.ndarray, n_O: np.ndarray, roll_rad: float, standoff_m: float) -> RigidTransform:
+def approach_pose(spec, p_O: np.ndarray, n_O: np.ndarray, roll_rad: float, standoff_m: float,
+                  closing_axis_H: np.ndarray | None = None, grip_direction_O: np.ndarray | None = None) -> RigidTransform:
     """X_OH with the approach axis along -n_O and the palm point ``standoff_m`` out along n_O.
 
     Args:
-        p_O: surface point (m, O). n_O: outward unit normal there. roll_rad: rotation about the
-        approach axis.
+        p_O: surface point (m, O). n_O: outward unit normal there.
+        roll_rad: rotation about the approach axis; with ``closing_axis_H`` and
+            ``grip_direction_O`` it is added to the roll that lines the hand's closing axis up with
+            the grip direction (e.g. across a handle).
+        standoff_m: distance of the palm point from the surface point.
     """
     approach_H = np.asarray(spec.approach_axis_H, float)
     approach_H = approach_H / np.linalg.norm(approach_H)
     target_O = -np.asarray(n_O, float) / np.linalg.norm(n_O)
     # Rotation taking approach_H to target_O, then a roll about target_O.
     R_align = _rotation_between(approach_H, target_O)
+    if closing_axis_H is not None and grip_direction_O is not None:
+        c_O = R_align @ np.asarray(closing_axis_H, float)
+        g_O = np.asarray(grip_direction_O, float)
+        roll_rad += math.atan2(float(np.dot(np.cross(c_O, g_O), target_O)), float(np.dot(c_O, g_O)))
     R_OH = RotationMatrix(_axis_angle(target_O, roll_rad) @ R_align)
     palm_O = np.asarray(p_O, float) + standoff_m * np.asarray(n_O, float) / np.linalg.norm(n_O)
     p_OH = palm_O - R_OH.matrix() @ np.asarray(spec.palm_point_H, float)
     return RigidTransform(R_OH, p_OH)
+
+
+def grip_direction(points_O: np.ndarray, p_O: np.ndarray, n_O: np.ndarray, radius_m: float = 0.04) -> np.ndarray:
+    """The direction across which a part is thinnest near ``p_O``, in its tangent plane (unit, O).
+
+    The minor principal axis of the part's surface points within ``radius_m``, projected on the
+    plane orthogonal to ``n_O``: across a handle, around a can.
+    """
+    n = np.asarray(n_O, float) / np.linalg.norm(n_O)
+    near = points_O[np.linalg.norm(points_O - p_O, axis=1) < radius_m] - p_O
+    tangent = near - np.outer(near @ n, n)
+    if len(tangent) < 3:
+        helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        axis = np.cross(n, helper)
+        return axis / np.linalg.norm(axis)
+    _, _, vt = np.linalg.svd(tangent - tangent.mean(axis=0), full_matrices=False)
+    axis = vt[1] - np.dot(vt[1], n) * n
+    return axis / np.linalg.norm(axis)
 
 
 def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -150,6 +176,8 @@ class GraspProgram:
         self.query = SceneQuery(self.scene)
         self.plant_context = self.query.plant_context
         self._finger_of_independent = self._independent_joint_fingers()
+        self._closing_axis_H: np.ndarray | None = None
+        self._candidate_links = {candidate.link for candidate in self.spec.contact_candidates}
 
     # --- kinematic helpers -------------------------------------------------------------------
     def _independent_joint_fingers(self) -> list[str | None]:
@@ -170,13 +198,21 @@ class GraspProgram:
 
     # --- step 1: approach and close --------------------------------------------------------
     def approach(self, pose: HandPose, max_steps: int = 40) -> HandPose | ProgramFailure:
-        """Sphere-trace the hand along its approach axis until it is ``approach_gap_m`` away."""
+        """Sphere-trace the hand along its approach axis until it is ``approach_gap_m`` away.
+
+        A start that already penetrates (the hand is wide, the object concave) is first backed out
+        against the approach axis, in standoff-sized steps, up to three times.
+        """
         approach_O = pose.X_OH.rotation().matrix() @ (
             np.asarray(self.spec.approach_axis_H, float) / np.linalg.norm(self.spec.approach_axis_H)
         )
         X = pose.X_OH
+        for _ in range(3):
+            if self.min_distance(HandPose(X, pose.q)) > 0:
+                break
+            X = RigidTransform(X.rotation(), X.translation() - self.config.standoff_m * approach_O)
         travelled = 0.0
-        limit = self.config.standoff_m * 2.5
+        limit = self.config.standoff_m * 5.0
         for _ in range(max_steps):
             distance = self.min_distance(HandPose(X, pose.q))
             if distance < 0:
@@ -189,6 +225,29 @@ class GraspProgram:
                 return ProgramFailure("approach", "the approach axis misses the object")
             X = RigidTransform(X.rotation(), X.translation() + step * approach_O)
         return HandPose(X, pose.q)
+
+    def closing_axis_H(self) -> np.ndarray:
+        """The hand's grip direction in H: the principal axis of its fingertips' open-to-closed motion
+        across the approach axis (the Panda's finger axis, the thumb-fingers axis of a hand)."""
+        if self._closing_axis_H is None:
+            approach = np.asarray(self.spec.approach_axis_H, float)
+            approach = approach / np.linalg.norm(approach)
+            plant, context = self.scene.plant, self.plant_context
+            tips = {}
+            for label, q in (("open", self.spec.open_pose), ("closed", self.spec.closed_pose)):
+                self.query.set_pose(RigidTransform(), q)
+                tips[label] = np.array([
+                    plant.CalcPointsPositions(context, plant.GetBodyByName(link, self.scene.hand_model).body_frame(),
+                                              np.asarray(p_L, float).reshape(3, 1), plant.world_frame()).ravel()
+                    for link, p_L in self.spec.fingertips.values()
+                ])
+            moves = tips["closed"] - tips["open"]
+            centred = tips["open"] - tips["open"].mean(axis=0)
+            spread = np.vstack([moves, centred])
+            spread = spread - np.outer(spread @ approach, approach)
+            _, _, vt = np.linalg.svd(spread, full_matrices=False)
+            self._closing_axis_H = vt[0] / np.linalg.norm(vt[0])
+        return self._closing_axis_H
 
     def close(self, pose: HandPose) -> HandPose:
         """Close each finger from ``pose.q`` toward the closed pose until it touches."""
@@ -214,6 +273,32 @@ class GraspProgram:
             active -= touching
         return HandPose(pose.X_OH, np.clip(spec.expand(u), spec.lower, spec.upper))
 
+    def initialise(self, p_O: np.ndarray, n_O: np.ndarray, rolls_rad, grip_direction_O: np.ndarray | None = None,
+                   score=None) -> HandPose | ProgramFailure:
+        """Approach ``p_O`` against its normal ``n_O`` at each roll, close, and keep the best start.
+
+        ``score(pose)`` ranks the closed starts (higher is better; default: how many fingers touch);
+        ties keep the first. ``grip_direction_O`` makes the rolls relative to the one that lines
+        the closing axis up with it.
+        """
+        score = score or (lambda pose: len(self._touching_fingers(pose)))
+        best: tuple[object, HandPose] | None = None
+        failure: ProgramFailure | None = None
+        closing = self.closing_axis_H() if grip_direction_O is not None else None
+        for roll in rolls_rad:
+            X0 = approach_pose(self.spec, p_O, n_O, float(roll), self.config.standoff_m, closing, grip_direction_O)
+            approached = self.approach(HandPose(X0, self.spec.open_pose.copy()))
+            if isinstance(approached, ProgramFailure):
+                failure = approached
+                continue
+            closed = self.close(approached)
+            value = score(closed)
+            if best is None or value > best[0]:
+                best = (value, closed)
+        if best is None:
+            return failure or ProgramFailure("approach", "no roll reached the object")
+        return best[1]
+
     def _touching_fingers(self, pose: HandPose) -> set[str]:
         touching = set()
         for pair in self.hand_object_distances(pose, self.config.close_contact_m):
@@ -227,11 +312,13 @@ class GraspProgram:
     def contact_targets(
         self, pose: HandPose, fingers_to_parts: dict[str, str] | None = None, max_distance_m: float = 0.03
     ) -> list[ContactTarget]:
-        """For each finger (or each finger in ``fingers_to_parts``), its link geometry nearest the
-        object (restricted to the wanted part if given) and that object piece."""
+        """For each finger (or each finger in ``fingers_to_parts``), its contact-candidate link
+        geometry (hand spec) nearest the object (on the wanted part if given) and that piece."""
         best: dict[str, tuple[float, ContactTarget]] = {}
         for pair in self.hand_object_distances(pose, max_distance_m):
             link, part, distance = pair.link, pair.part, pair.distance_m
+            if link not in self._candidate_links:
+                continue  # knuckles and bases may touch, but are not where a grasp is held
             finger = self.spec.finger_of_link(link) or "palm"
             if fingers_to_parts is not None:
                 if finger not in fingers_to_parts or fingers_to_parts[finger] != part:

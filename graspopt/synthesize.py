@@ -26,7 +26,7 @@ import numpy as np
 from tqdm import tqdm
 
 from graspopt.record import GraspRecord, ObjectRef, atomic_write_text, record_to_dict, write_records
-from graspopt.synthesis import GraspProgram, HandPose, ProgramConfig, ProgramFailure, approach_pose
+from graspopt.synthesis import HandPose, ProgramConfig, ProgramFailure, approach_pose, grip_direction
 
 LOG = logging.getLogger("graspopt.synthesize")
 VERSION = "0.1.0"
@@ -46,6 +46,9 @@ class SynthesisConfig:
         protocol: verification protocol every kept grasp passes.
         part: if set, start on and keep only grasps whose contacts all lie on this part.
         contacts: if set, finger -> part contacts every kept grasp must make.
+        rolls_aligned / rolls_free: initial rolls tried per attempt, relative to the roll that lines
+            the hand's closing axis up with the part's thinnest direction / uniformly random; the
+            one whose closed fingers touch the object most goes on to the NLP.
     """
 
     attempts_per_batch: int = 8
@@ -56,6 +59,8 @@ class SynthesisConfig:
     protocol: str = "lift"
     part: str | None = None
     contacts: dict[str, str] | None = None
+    rolls_aligned: int = 4
+    rolls_free: int = 2
     program: ProgramConfig = field(default_factory=ProgramConfig)
 
 
@@ -90,6 +95,23 @@ def batch_seed(task: BatchTask) -> np.random.Generator:
     return np.random.default_rng(words)
 
 
+def start_score(bench, threshold_m: float):
+    """Rank closed starts: more touching fingers first, then a smaller force-closure residual
+    (fingertips resting on one face touch but do not oppose each other)."""
+    from graspopt.evaluate import patch_contacts
+    from graspopt.force_closure import ForceClosureConfig, grasp_wrench_residual
+
+    def score(pose: HandPose) -> tuple[int, float]:
+        annotations = bench.analyzer.contacts(pose.X_OH, pose.q, threshold_m)
+        fingers = {a.finger for a in annotations if a.finger != "palm"}
+        if len(annotations) == 0:
+            return (0, -float("inf"))
+        residual = grasp_wrench_residual(patch_contacts(annotations), ForceClosureConfig())
+        return (min(len(fingers), 3), -float(residual))
+
+    return score
+
+
 def _attempt(task, rng, attempt_index, tools, stats) -> dict | None:
     spec, obj, surface, bench = tools
     program, verifier = bench.program, bench.verifier(task.config.protocol)
@@ -101,14 +123,23 @@ def _attempt(task, rng, attempt_index, tools, stats) -> dict | None:
         stats["no_surface_on_part"] += 1
         return None
     pick = int(rng.choice(candidates))
-    roll = float(rng.uniform(-np.pi, np.pi))
-    X0 = approach_pose(spec, surface.points_O[pick], surface.normals_O[pick], roll, config.program.standoff_m)
-    approached = program.approach(HandPose(X0, spec.open_pose.copy()))
-    if isinstance(approached, ProgramFailure):
-        LOG.debug("attempt %d: %s", attempt_index, approached)
+    p_O, n_O = surface.points_O[pick], surface.normals_O[pick]
+    # Rolls about the approach axis: relative to the one lining the hand's closing axis up with the
+    # part's thinnest direction at the point (jittered, both ways and crossed), plus free rolls.
+    grip = grip_direction(surface.points_O[candidates], p_O, n_O)
+    jitter = rng.normal(0.0, np.radians(15.0), size=4)
+    rolls = list(jitter + np.array([0.0, np.pi, np.pi / 2, -np.pi / 2]))
+    score = start_score(bench, config.program.close_contact_m)
+    rolls += list(rng.uniform(-np.pi, np.pi, size=config.rolls_free))
+    closed = program.initialise(p_O, n_O, rolls[: config.rolls_aligned], grip, score=score)
+    if config.rolls_free:
+        free = program.initialise(p_O, n_O, rolls[4:], score=score)
+        if isinstance(closed, ProgramFailure) or (not isinstance(free, ProgramFailure) and score(free) > score(closed)):
+            closed = free
+    if closed is None or isinstance(closed, ProgramFailure):
+        LOG.debug("attempt %d: %s", attempt_index, closed)
         stats["approach_failed"] += 1
         return None
-    closed = program.close(approached)
     targets = program.contact_targets(closed, config.contacts)
     needed = min(config.min_contact_fingers, len(spec.fingers))
     if len(targets) < needed:

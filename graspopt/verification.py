@@ -57,6 +57,8 @@ class Protocol:
     Attributes:
         trials: sequences of phases. With ``reset_each_trial`` every trial starts again from the
             grasp and re-squeezes; otherwise the trials run back to back after one squeeze.
+        squeeze_duration_s / squeeze_ramp_s: the squeeze lasts this long; its PD targets ramp
+            from the grasp to the squeeze target over the first ``squeeze_ramp_s``.
         squeeze_revolute_rad / squeeze_prismatic_m: how far past the grasp each independent
             joint's PD target goes, in the hand's closing direction (closed_pose - open_pose).
         max_translation_m / max_rotation_deg: allowed motion of the object relative to the hand,
@@ -73,7 +75,8 @@ class Protocol:
     reset_each_trial: bool = False
     friction: float = 0.6
     time_step_s: float = 0.002
-    squeeze_duration_s: float = 0.3
+    squeeze_duration_s: float = 0.4
+    squeeze_ramp_s: float = 0.25
     squeeze_revolute_rad: float = 0.15
     squeeze_prismatic_m: float = 0.005
     max_translation_m: float = 0.02
@@ -82,6 +85,7 @@ class Protocol:
     max_squeeze_translation_m: float = 0.05
     max_squeeze_rotation_deg: float = 45.0
     monitor_interval_s: float = 0.02
+    hydroelastic: bool = False
 
 
 def _directions(accel: float) -> list[tuple[str, tuple[float, float, float]]]:
@@ -209,6 +213,7 @@ class Verifier:
                 friction=self.protocol.friction,
                 pd_saturation_revolute_rad=self.protocol.squeeze_revolute_rad,
                 pd_saturation_prismatic_m=self.protocol.squeeze_prismatic_m,
+                hydroelastic=self.protocol.hydroelastic,
             ),
         )
         self.kinematics = kinematics or hands_module.HandKinematics(self.spec)
@@ -266,13 +271,30 @@ class Verifier:
             info = results.point_pair_contact_info(i)
             if (info.bodyA_index() == object_index) != (info.bodyB_index() == object_index):
                 count += 1
+        object_geometries = self.scene.object_geometry_parts
+        for i in range(results.num_hydroelastic_contacts()):
+            surface = results.hydroelastic_contact_info(i).contact_surface()
+            if (surface.id_M() in object_geometries) != (surface.id_N() in object_geometries):
+                count += 1
         return count
 
-    def _squeeze(self, target: np.ndarray) -> None:
-        desired = np.concatenate([target[self._actuated_joint_indices], np.zeros(len(self._actuated_joint_indices))])
-        self._desired_port.FixValue(self.plant_context, desired)
+    def _squeeze(self, start: np.ndarray, target: np.ndarray) -> None:
+        """Ramp the PD targets from the grasp to the squeeze target, then hold them.
+
+        A ramp, not a step: fingers that reach the surface a moment apart would otherwise knock
+        the free (weightless) object out of the grasp before the others arrive.
+        """
+        protocol = self.protocol
         self._apply_force(np.zeros(3))
-        self.simulator.AdvanceTo(self.context.get_time() + self.protocol.squeeze_duration_s)
+        actuated = self._actuated_joint_indices
+        ramp_steps = max(1, int(round(protocol.squeeze_ramp_s / protocol.monitor_interval_s)))
+        begin = self.context.get_time()
+        for step in range(1, ramp_steps + 1):
+            fraction = step / ramp_steps
+            desired = start + fraction * (target - start)
+            self._desired_port.FixValue(self.plant_context, np.concatenate([desired[actuated], np.zeros(len(actuated))]))
+            self.simulator.AdvanceTo(begin + fraction * protocol.squeeze_ramp_s)
+        self.simulator.AdvanceTo(begin + protocol.squeeze_duration_s)
 
     def _run_phase(self, phase: ForcePhase, X_ref: RigidTransform, R_HW: np.ndarray) -> PhaseResult:
         """Advance through one phase; stop early once the object has moved too far."""
@@ -321,7 +343,7 @@ class Verifier:
         for trial in protocol.trials:
             if first or protocol.reset_each_trial:
                 self._reset(X_HO, q)
-                self._squeeze(target)
+                self._squeeze(q, target)
                 sim_time += protocol.squeeze_duration_s
                 contacts = self._hand_object_contacts()
                 if first:

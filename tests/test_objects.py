@@ -1,0 +1,242 @@
+"""Specification of graspopt.objects: the procedural library, mesh import, COACD cache and CLI."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from graspopt.objects import (
+    ObjectError, category_info, export_object, import_mesh, list_categories, load_object, main,
+    make_object, sample_surface)
+
+FIXTURES = Path(__file__).parent / "fixtures" / "meshes"
+SEEDS = (0, 1, 2)
+# Small COACD settings so that a decomposition takes well under a second in tests.
+FAST_COACD = {"preprocess_resolution": 20, "resolution": 500, "mcts_iterations": 30,
+              "mcts_nodes": 10, "max_convex_hull": 4}
+CATEGORIES = list_categories()
+
+
+@pytest.fixture(scope="module")
+def library_objects():
+    return {(c, s): make_object(c, s) for c in CATEGORIES for s in SEEDS}
+
+
+def _covered_distance_m(points: np.ndarray, pieces) -> np.ndarray:
+    """Max plane violation to the best piece: <= 0 inside some piece (a lower bound otherwise)."""
+    best = np.full(len(points), np.inf)
+    for piece in pieces:
+        planes = piece.halfspaces()
+        violation = (points @ planes[:, :3].T + planes[:, 3]).max(axis=1)
+        best = np.minimum(best, violation)
+    return best
+
+
+def test_library_has_at_least_18_categories_each_with_two_or_more_parts():
+    info = category_info()
+    assert len(info) >= 18 and [entry["name"] for entry in info] == CATEGORIES
+    for entry in info:
+        assert len(entry["parts"]) >= 2, entry["name"]
+        assert all(lo < hi for lo, hi in entry["dimension_ranges_m"].values())
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+def test_every_category_is_a_watertight_volume_with_every_face_labelled(category, library_objects):
+    for seed in SEEDS:
+        obj = library_objects[category, seed]
+        assert obj.mesh.is_watertight and obj.mesh.is_volume, obj.object_id
+        assert obj.face_labels.shape == (len(obj.faces),)
+        assert obj.face_labels.min() >= 0 and obj.face_labels.max() < len(obj.part_names)
+        present = {obj.part_names[i] for i in np.unique(obj.face_labels)}
+        assert present == set(obj.part_names), f"{obj.object_id} misses {set(obj.part_names) - present}"
+        assert {piece.part for piece in obj.convex_pieces} == set(obj.part_names)
+        assert len(obj.convex_pieces) <= 24
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+def test_object_frame_is_the_bbox_centre_and_extents_are_graspable(category, library_objects):
+    for seed in SEEDS:
+        obj = library_objects[category, seed]
+        lo, hi = obj.vertices_O.min(axis=0), obj.vertices_O.max(axis=0)
+        np.testing.assert_allclose(lo + hi, 0.0, atol=1e-9)
+        assert 0.05 <= obj.extent_m.max() <= 0.35, (obj.object_id, obj.extent_m)
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+def test_convex_pieces_cover_the_surface_and_do_not_stick_out(category, library_objects):
+    for seed in SEEDS:
+        obj = library_objects[category, seed]
+        samples = sample_surface(obj, 2000, seed=seed)
+        distance = _covered_distance_m(samples.points_O, obj.convex_pieces)
+        assert (distance <= 1e-3).mean() >= 0.99, obj.object_id
+        for index, piece in enumerate(obj.convex_pieces):
+            points, _ = trimesh.sample.sample_surface(piece.hull_mesh(), 30, seed=index)
+            signed = trimesh.proximity.signed_distance(obj.mesh, points)  # > 0 inside
+            assert signed.min() >= -2e-3, f"{obj.object_id} piece {index} ({piece.part})"
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+def test_surface_sample_labels_agree_with_the_nearest_face(category, library_objects):
+    obj = library_objects[category, 0]
+    samples = sample_surface(obj, 1000, seed=3)
+    np.testing.assert_array_equal(samples.labels, obj.face_labels[samples.face_index])
+    _, _, nearest_face = trimesh.proximity.closest_point(obj.mesh, samples.points_O)
+    assert (obj.face_labels[nearest_face] == samples.labels).mean() >= 0.99
+    np.testing.assert_allclose(np.linalg.norm(samples.normals_O, axis=1), 1.0, atol=1e-9)
+    outside = ~obj.mesh.contains(samples.points_O + 5e-4 * samples.normals_O)
+    assert outside.mean() >= 0.98, "normals must point out of the solid"
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+def test_dimensions_vary_with_seed_and_stay_in_declared_ranges(category, library_objects):
+    ranges = next(e for e in category_info() if e["name"] == category)["dimension_ranges_m"]
+    params = [library_objects[category, seed].params for seed in SEEDS]
+    for sampled in params:
+        assert set(sampled) == set(ranges)
+        assert all(ranges[k][0] <= v <= ranges[k][1] for k, v in sampled.items())
+    for name in ranges:
+        assert len({round(p[name], 12) for p in params}) == len(SEEDS), name
+    ids = {library_objects[category, seed].object_id for seed in SEEDS}
+    assert len(ids) == len(SEEDS)
+    extents = [library_objects[category, seed].extent_m for seed in SEEDS]
+    assert not np.allclose(extents[0], extents[1])
+
+
+def test_same_seed_gives_identical_mesh_and_id():
+    first, second = make_object("mug", 5), make_object("mug", 5)
+    assert first.object_id == second.object_id and first.object_id.startswith("mug-s5-")
+    np.testing.assert_array_equal(first.vertices_O, second.vertices_O)
+    np.testing.assert_array_equal(first.faces, second.faces)
+    np.testing.assert_array_equal(first.face_labels, second.face_labels)
+
+
+def test_library_ids_and_category_names_round_trip_through_load_object():
+    obj = make_object("teapot", 4)
+    again = load_object(obj.object_id)
+    assert again.object_id == obj.object_id
+    np.testing.assert_array_equal(again.vertices_O, obj.vertices_O)
+    assert load_object("teapot", seed=4).object_id == obj.object_id
+    with pytest.raises(ObjectError, match="does not match this library version"):
+        load_object(obj.object_id[:-8] + "00000000")
+    with pytest.raises(ObjectError, match="known categories: .*mug"):
+        make_object("mugg")
+    with pytest.raises(ObjectError, match="not a category"):
+        load_object("no such thing")
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+def test_mass_properties_are_liftable_and_physical(category, library_objects):
+    for seed in SEEDS:
+        obj = library_objects[category, seed]
+        assert 0.05 <= obj.mass_kg <= 1.0, (obj.object_id, obj.mass_kg)
+        np.testing.assert_allclose(obj.inertia_O, obj.inertia_O.T, atol=1e-12)
+        assert np.linalg.eigvalsh(obj.inertia_O).min() > 0.0
+        assert obj.mesh.contains(obj.com_O[None])[0] or category in ("bowl", "pan")
+        np.testing.assert_allclose(obj.mass_kg, obj.mesh.volume * obj.density_kg_m3, rtol=1e-9)
+
+
+def test_part_meshes_and_pieces_are_available_by_name():
+    mug = make_object("mug", 0)
+    handle = mug.part_mesh("handle")
+    assert 0 < len(handle.faces) < len(mug.faces)
+    assert all(piece.part == "handle" for piece in mug.part_pieces("handle"))
+    with pytest.raises(ObjectError, match="its parts are"):
+        mug.part_mesh("spout")
+
+
+def test_export_writes_mesh_labels_pieces_and_meta(tmp_path):
+    obj = make_object("pot", 1)
+    written = export_object(obj, tmp_path)
+    mesh = trimesh.load(written["mesh"], force="mesh", process=False)
+    assert len(mesh.faces) == len(obj.faces)
+    labels = json.loads(written["face_labels"].read_text())
+    assert labels["part_names"] == list(obj.part_names) and len(labels["face_labels"]) == len(obj.faces)
+    pieces = json.loads(written["pieces"].read_text())
+    assert len(pieces) == len(obj.convex_pieces)
+    assert all(trimesh.load(tmp_path / p["file"], force="mesh").is_volume for p in pieces)
+    meta = json.loads(written["meta"].read_text())
+    assert meta["object_id"] == obj.object_id and meta["part_names"] == list(obj.part_names)
+    assert not list(tmp_path.rglob("*.tmp")), "atomic writes leave no temporary files"
+
+
+def test_import_with_part_files_labels_faces_by_file(tmp_path):
+    obj = import_mesh(FIXTURES / "peg_body.obj", part_files={"handle": FIXTURES / "peg_handle.obj"},
+                      cache_dir=tmp_path, coacd_options=FAST_COACD)
+    assert obj.part_names == ("body", "handle") and obj.mesh.is_volume
+    assert set(np.unique(obj.face_labels)) == {0, 1}
+    assert {piece.part for piece in obj.convex_pieces} == {"body", "handle"}
+    np.testing.assert_allclose(obj.vertices_O.min(axis=0) + obj.vertices_O.max(axis=0), 0, atol=1e-9)
+    assert obj.object_id.startswith("mesh-") and obj.seed is None
+
+
+def test_import_with_per_face_labels_and_without_labels(tmp_path):
+    labelled = load_object(FIXTURES / "peg.obj", face_labels=FIXTURES / "peg_labels.json",
+                           cache_dir=tmp_path, coacd_options=FAST_COACD)
+    assert labelled.part_names == ("body", "handle")
+    names = json.loads((FIXTURES / "peg_labels.json").read_text())
+    handle_share = names.count("handle") / len(names)
+    assert np.isclose((labelled.face_labels == 1).mean(), handle_share)
+    plain = import_mesh(FIXTURES / "peg.obj", cache_dir=tmp_path, coacd_options=FAST_COACD)
+    assert plain.part_names == ("body",) and (plain.face_labels == 0).all()
+    samples = sample_surface(plain, 2000)
+    assert (_covered_distance_m(samples.points_O, plain.convex_pieces) <= 2e-3).mean() >= 0.95
+    with pytest.raises(ObjectError, match="faces but 3 face labels"):
+        import_mesh(FIXTURES / "peg.obj", face_labels=["body"] * 3, cache_dir=tmp_path)
+
+
+def test_import_rejects_wrong_units_and_accepts_scale(tmp_path):
+    with pytest.raises(ObjectError, match=r"extent 40 .*--scale 0\.001"):
+        import_mesh(FIXTURES / "cube_mm.stl", cache_dir=tmp_path)
+    cube = import_mesh(FIXTURES / "cube_mm.stl", scale=0.001, cache_dir=tmp_path,
+                       coacd_options=FAST_COACD)
+    np.testing.assert_allclose(cube.extent_m, 0.04, atol=1e-9)
+
+
+@pytest.mark.parametrize("name, message", [
+    ("empty.obj", "contains no triangles"), ("nan_vertex.obj", "NaN or infinite"),
+    ("open_box.obj", "not a closed .* 4 open boundary edges"), ("garbage.glb", "could not read"),
+    ("missing.obj", "does not exist")])
+def test_import_reports_broken_meshes_clearly(name, message, tmp_path):
+    with pytest.raises(ObjectError, match=message):
+        import_mesh(FIXTURES / name, cache_dir=tmp_path)
+
+
+def test_import_repair_closes_a_simple_hole(tmp_path):
+    obj = import_mesh(FIXTURES / "open_box.obj", repair=True, cache_dir=tmp_path,
+                      coacd_options=FAST_COACD)
+    assert obj.mesh.is_volume and np.isclose(obj.mesh.volume, 0.05 ** 3)
+
+
+def test_coacd_cache_makes_the_second_load_fast_and_identical(tmp_path):
+    kwargs = dict(face_labels=FIXTURES / "peg_labels.json", cache_dir=tmp_path,
+                  coacd_options=FAST_COACD, coacd_threshold=0.05)
+    start = time.perf_counter()
+    first = import_mesh(FIXTURES / "peg.obj", **kwargs)
+    first_s = time.perf_counter() - start
+    start = time.perf_counter()
+    second = import_mesh(FIXTURES / "peg.obj", **kwargs)
+    second_s = time.perf_counter() - start
+    assert len(list(tmp_path.glob("*.npz"))) == 1
+    assert second_s < 0.5 * first_s, (first_s, second_s)
+    assert [p.part for p in first.convex_pieces] == [p.part for p in second.convex_pieces]
+    for a, b in zip(first.convex_pieces, second.convex_pieces):
+        np.testing.assert_array_equal(a.vertices_O, b.vertices_O)
+    import_mesh(FIXTURES / "peg.obj", **{**kwargs, "coacd_threshold": 0.2})
+    assert len(list(tmp_path.glob("*.npz"))) == 2, "a different threshold is a different entry"
+
+
+def test_cli_lists_exports_and_reports_user_errors(tmp_path, capsys):
+    assert main(["--json"]) == 0
+    listed = json.loads(capsys.readouterr().out)
+    assert {entry["name"] for entry in listed} == set(CATEGORIES)
+    assert main(["--export", "can", "--seed", "2", "--out", str(tmp_path / "can")]) == 0
+    assert json.loads((tmp_path / "can" / "meta.json").read_text())["category"] == "can"
+    capsys.readouterr()
+    assert main(["--import", str(FIXTURES / "cube_mm.stl"), "--out", str(tmp_path / "x")]) == 2
+    error = capsys.readouterr().err.strip()
+    assert error.startswith("error:") and "--scale" in error and "\n" not in error
