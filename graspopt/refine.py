@@ -36,7 +36,8 @@ class RefineConfig:
     deep_penetration_m: deeper than this, back off before projecting.
     far_m: farther than this from the object, re-approach and close before projecting.
     backoff_step_m: step of the back-off along the approach axis.
-    restarts: how many back-off/re-approach restarts after a failed projection.
+    restarts: how many restarts (rolled about the approach axis by +-restart_roll_rad, +-2x, ...,
+        then backed off and re-approached) after the direct attempts fail.
     min_contact_fingers: fewer targets than this triggers a re-approach.
     max_penetration_cm / max_fc_residual: acceptance of the refined grasp.
     """
@@ -45,10 +46,11 @@ class RefineConfig:
     deep_penetration_m: float = 0.004
     far_m: float = 0.01
     backoff_step_m: float = 0.01
-    restarts: int = 3
+    restarts: int = 4
+    restart_roll_rad: float = 0.35
     min_contact_fingers: int = 2
     max_penetration_cm: float = 0.1
-    max_fc_residual: float = 0.2
+    max_fc_residual: float = 0.1
 
 
 @dataclass
@@ -77,47 +79,101 @@ def back_off(program: GraspProgram, pose: HandPose, config: RefineConfig, max_st
     return HandPose(X, q_open)
 
 
+def _starts(program: GraspProgram, proposal: HandPose, config: RefineConfig):
+    """Start poses for the projection, nearest first: the proposal itself (backed off if deep,
+    re-approached if far), then its wrist with the fingers re-closed from the open pose, then
+    backed off and re-approached along the approach axis."""
+    distance = program.min_distance(proposal, max_distance_m=0.5)
+    if distance < -config.deep_penetration_m:
+        yield f"back off ({distance * 1000:.1f} mm inside)", program.close(back_off(program, proposal, config))
+    elif distance > config.far_m:
+        approached = program.approach(HandPose(proposal.X_OH, program.spec.open_pose.copy()))
+        if not isinstance(approached, ProgramFailure):
+            yield f"re-approach ({distance * 1000:.1f} mm away)", program.close(approached)
+    else:
+        yield "as proposed", proposal
+    opened = HandPose(proposal.X_OH, program.spec.open_pose.copy())
+    if program.min_distance(opened, max_distance_m=0.05) >= 0:
+        yield "fingers re-closed", program.close(opened)
+    for restart in range(config.restarts):
+        roll = config.restart_roll_rad * (restart // 2 + 1) * (1 if restart % 2 == 0 else -1)
+        backed = back_off(program, HandPose(_rolled(program, proposal.X_OH, roll), proposal.q), config)
+        approached = program.approach(backed)
+        if not isinstance(approached, ProgramFailure):
+            yield f"rolled {np.degrees(roll):+.0f} deg and re-approached", program.close(approached)
+
+
+def _rolled(program: GraspProgram, X_OH: RigidTransform, roll_rad: float) -> RigidTransform:
+    """X_OH rotated by ``roll_rad`` about the approach axis through the palm point."""
+    from pydrake.common.eigen_geometry import AngleAxis
+    from pydrake.math import RotationMatrix
+
+    axis = _approach_axis_O(program, X_OH)
+    palm_O = X_OH @ np.asarray(program.spec.palm_point_H, float)
+    R = RotationMatrix(AngleAxis(roll_rad, axis))
+    return RigidTransform(R, palm_O - R @ palm_O) @ X_OH
+
+
 def refine_pose(
-    program: GraspProgram, start: HandPose, contacts: dict[str, str] | None, config: RefineConfig = RefineConfig()
+    program: GraspProgram,
+    start: HandPose,
+    contacts: dict[str, str] | None,
+    config: RefineConfig = RefineConfig(),
+    accept=None,
 ) -> RefineOutcome:
-    """Refine one proposal. ``contacts`` (finger -> part) are kept if given."""
+    """Refine one proposal: the first start (see `_starts`) whose projection is accepted.
+
+    Args:
+        program: the grasp program of the proposal's hand and object.
+        start: the proposal (X_OH, q).
+        contacts: finger -> part contacts to keep; None keeps the fingers already near the surface.
+        accept: optional ``accept(pose) -> str`` returning "" if the projected pose is good enough
+            (e.g. the force-closure residual test), else why not; by default every projection is.
+    """
     began = time.perf_counter()
     steps: list[str] = []
     needed = min(config.min_contact_fingers, len(program.spec.fingers))
-    pose = start
-    reason = ""
-    for restart in range(config.restarts + 1):
-        distance = program.min_distance(pose, max_distance_m=0.5)
-        if distance < -config.deep_penetration_m or (restart > 0):
-            steps.append(f"back off ({distance * 1000:.1f} mm)")
-            pose = back_off(program, pose, config)
-            distance = program.min_distance(pose, max_distance_m=0.5)
-        if distance > config.far_m or restart > 0:
-            steps.append(f"re-approach ({distance * 1000:.1f} mm)")
-            approached = program.approach(HandPose(pose.X_OH, program.spec.open_pose.copy()))
-            if isinstance(approached, ProgramFailure):
-                reason = str(approached)
-                break
-            pose = program.close(approached)
+    reason = "no start reached the object"
+    seen = 0
+    for label, pose in _starts(program, start, config):
+        seen += 1
+        if seen > config.restarts + 2:
+            break
         targets = program.contact_targets(pose, contacts, max_distance_m=0.03)
         if len(targets) < needed:
-            steps.append(f"only {len(targets)} contact targets")
-            reason = f"too few contact targets ({len(targets)} < {needed})"
-            pose = HandPose(pose.X_OH, program.close(pose).q)
-            targets = program.contact_targets(pose, contacts, max_distance_m=0.03)
-            if len(targets) < needed:
-                continue
+            reason = f"{label}: too few contact targets ({len(targets)} < {needed})"
+            steps.append(reason)
+            continue
         projected = program.project(pose, targets)
         if isinstance(projected, ProgramFailure):
-            steps.append(str(projected))
-            reason = str(projected)
+            reason = f"{label}: {projected}"
+            steps.append(reason)
             continue
-        steps.append(f"projected with {len(targets)} contacts")
+        verdict = accept(projected) if accept else ""
+        if verdict:
+            reason = f"{label}: {verdict}"
+            steps.append(reason)
+            continue
+        steps.append(f"{label}: projected with {len(targets)} contacts")
         return RefineOutcome(projected, True, "", steps, time.perf_counter() - began)
-    return RefineOutcome(pose, False, reason or "no feasible grasp found", steps, time.perf_counter() - began)
+    return RefineOutcome(start, False, reason, steps, time.perf_counter() - began)
 
 
 # --- command line -----------------------------------------------------------------------------
+def _acceptance(bench, config: RefineConfig):
+    """The refined grasp must not penetrate and must pass the force-closure residual test."""
+
+    def accept(pose: HandPose) -> str:
+        measured = bench.analyzer.measure(pose.X_OH, pose.q)
+        if measured["penetration_cm"] > config.max_penetration_cm:
+            return f"penetration {measured['penetration_cm']:.2f} cm"
+        if measured["fc_residual"] > config.max_fc_residual:
+            return f"force-closure residual {measured['fc_residual']:.2f}"
+        return ""
+
+    return accept
+
+
 def refine_one(task: tuple[int, dict, str | None, tuple[str, ...]]) -> tuple[int, dict | None, str | None]:
     """Refine one record (JSON form); returns (line, output record or None, error or None)."""
     from graspopt.workbench import get_workbench
@@ -134,7 +190,8 @@ def refine_one(task: tuple[int, dict, str | None, tuple[str, ...]]) -> tuple[int
         record = record.with_updates(joints=dict(zip(spec.joint_names, q)))
         validate_record(record, spec)
         before = bench.analyzer.measure(record.X_OH(), q)
-        outcome = refine_pose(bench.program, HandPose(record.X_OH(), q), record.contacts or None, config)
+        outcome = refine_pose(bench.program, HandPose(record.X_OH(), q), record.contacts or None, config,
+                              accept=_acceptance(bench, config))
         pose = outcome.pose
         after = bench.analyzer.measure(pose.X_OH, pose.q)
         reason = outcome.reason

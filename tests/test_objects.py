@@ -162,6 +162,11 @@ def test_export_writes_mesh_labels_pieces_and_meta(tmp_path):
     meta = json.loads(written["meta"].read_text())
     assert meta["object_id"] == obj.object_id and meta["part_names"] == list(obj.part_names)
     assert not list(tmp_path.rglob("*.tmp")), "atomic writes leave no temporary files"
+    again = load_object(tmp_path)
+    assert again.object_id == obj.object_id and again.part_names == obj.part_names
+    np.testing.assert_allclose(again.vertices_O, obj.vertices_O, atol=1e-8)
+    np.testing.assert_array_equal(again.face_labels, obj.face_labels)
+    assert np.isclose(again.mass_kg, obj.mass_kg, rtol=1e-6)
 
 
 def test_import_with_part_files_labels_faces_by_file(tmp_path):

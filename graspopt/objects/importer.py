@@ -320,10 +320,13 @@ def load_object(ref, *, scale: float | None = None, seed: int = 0, part_files=No
 
     Args:
         ref: a library id ("mug-s3-1a2b3c4d": regenerated, hash checked), a category name
-            ("mug": make_object(ref, seed)), or a mesh path (imported with `import_mesh`).
+            ("mug": make_object(ref, seed)), a mesh path (imported with `import_mesh`), or a
+            folder written by `export_object` (read back as is, no COACD).
         import_options: further `import_mesh` keywords (part_names, repair, density_kg_m3, ...).
     """
     text = str(ref)
+    if Path(text).is_dir():
+        return load_exported(text)
     is_path = isinstance(ref, Path) or text.lower().endswith(MESH_SUFFIXES) or os.sep in text
     if is_path or Path(text).is_file():
         return import_mesh(text, scale=scale, part_files=part_files, face_labels=face_labels,
@@ -336,3 +339,24 @@ def load_object(ref, *, scale: float | None = None, seed: int = 0, part_files=No
         raise ObjectError(f"{text!r} is an imported-mesh id; load the original mesh file instead")
     raise ObjectError(f"{text!r} is not a category, a library object id (e.g. mug-s3-1a2b3c4d) or "
                       f"a mesh file; categories: {', '.join(list_categories())}")
+
+
+def load_exported(folder) -> ObjectInstance:
+    """Read back a folder written by `export_object` (mesh, labels, pieces and meta) as is."""
+    folder = Path(folder)
+    missing = [name for name in ("mesh.obj", "face_labels.json", "pieces.json", "meta.json")
+               if not (folder / name).is_file()]
+    if missing:
+        raise ObjectError(f"{str(folder)!r} is not an exported object folder: missing {missing}")
+    meta = json.loads((folder / "meta.json").read_text())
+    labels = json.loads((folder / "face_labels.json").read_text())
+    vertices, faces = _read_mesh(folder / "mesh.obj")
+    if len(labels["face_labels"]) != len(faces):
+        raise ObjectError(f"{folder}: face_labels.json does not match mesh.obj; re-export it")
+    pieces = tuple(ConvexPiece(_read_mesh(folder / entry["file"])[0], entry["part"])
+                   for entry in json.loads((folder / "pieces.json").read_text()))
+    return instance_from_mesh(
+        object_id=meta["object_id"], category=meta["category"], seed=meta["seed"],
+        params=meta["params"], vertices_O=vertices, faces=faces,
+        face_labels=np.asarray(labels["face_labels"], np.int64), part_names=labels["part_names"],
+        convex_pieces=pieces, density_kg_m3=meta["density_kg_m3"], source=str(folder))

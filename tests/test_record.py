@@ -1,0 +1,114 @@
+"""The grasp record: JSON round trip, flat vector round trip, and clear errors on bad input."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from graspopt import hands
+from graspopt.record import (
+    GraspRecord,
+    ObjectRef,
+    RecordError,
+    read_records,
+    record_from_dict,
+    record_to_dict,
+    record_to_vector,
+    validate_record,
+    vector_to_record,
+    write_records,
+)
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return hands.load_hand_spec("panda")
+
+
+def panda_record(**overrides) -> dict:
+    data = {
+        "hand": "panda",
+        "object": "can-s0-d4bcc473",
+        "X_OH": {"position_m": [0.1, 0.0, 0.0], "quaternion_wxyz": [0.7071068, 0.0, -0.7071068, 0.0]},
+        "joints": {"panda_finger_joint1": 0.03, "panda_finger_joint2": 0.03},
+        "contacts": {"left": "body", "right": "body"},
+        "instruction": "pick up the can from the side",
+        "source": "manual",
+        "provenance": {"seed": 3},
+    }
+    data.update(overrides)
+    return data
+
+
+def test_json_round_trip_keeps_every_field():
+    record = record_from_dict(panda_record())
+    again = record_from_dict(json.loads(json.dumps(record_to_dict(record))))
+    assert record_to_dict(again) == record_to_dict(record)
+    assert again.object == ObjectRef(id="can-s0-d4bcc473")
+    assert again.contacts == {"left": "body", "right": "body"}
+
+
+def test_vector_round_trip_in_spec_order(panda):
+    record = record_from_dict(panda_record())
+    vector = record_to_vector(record, panda)
+    assert vector.shape == (7 + panda.num_joints,)
+    back = vector_to_record(vector, panda, record.object)
+    np.testing.assert_allclose(record_to_vector(back, panda), vector, atol=1e-7)
+
+
+def test_vector_to_record_normalises_the_quaternion_and_fixes_its_sign(panda):
+    vector = np.array([0, 0, 0.1, -2.0, 0, 0, 0, 0.01, 0.01])
+    record = vector_to_record(vector, panda, ObjectRef(id="x"))
+    np.testing.assert_allclose(record.quaternion_wxyz, [1, 0, 0, 0])
+
+
+@pytest.mark.parametrize(
+    "joints, message",
+    [
+        ({"panda_finger_joint1": 0.03, "panda_finger_joint2": 0.03, "thumb": 0.1}, "unknown joints"),
+        ({"panda_finger_joint1": 0.03}, "missing joints"),
+        ({"panda_finger_joint1": 0.09, "panda_finger_joint2": 0.03}, "outside its limits"),
+    ],
+)
+def test_bad_joints_are_refused_with_the_reason(panda, joints, message):
+    with pytest.raises(RecordError, match=message):
+        validate_record(record_from_dict(panda_record(joints=joints)), panda)
+
+
+def test_non_unit_quaternion_is_refused(panda):
+    bad = panda_record(X_OH={"position_m": [0, 0, 0], "quaternion_wxyz": [1, 1, 0, 0]})
+    with pytest.raises(RecordError, match="unit quaternion"):
+        validate_record(record_from_dict(bad), panda)
+
+
+def test_nan_is_refused():
+    bad = panda_record(X_OH={"position_m": [0, math.nan, 0], "quaternion_wxyz": [1, 0, 0, 0]})
+    with pytest.raises(RecordError, match="NaN"):
+        record_from_dict(bad)
+    with pytest.raises(RecordError, match="NaN"):
+        vector_to_record(np.full(9, np.nan), hands.load_hand_spec("panda"), ObjectRef(id="x"))
+
+
+def test_missing_field_names_the_field():
+    data = panda_record()
+    del data["X_OH"]
+    with pytest.raises(RecordError, match="X_OH"):
+        record_from_dict(data)
+
+
+def test_read_records_reports_bad_lines_with_their_numbers(tmp_path):
+    path = tmp_path / "grasps.jsonl"
+    good = json.dumps(panda_record())
+    path.write_text("\n".join([good, "{not json", "", json.dumps({"hand": "panda"}), good]) + "\n")
+    records, errors = read_records(path)
+    assert [line for line, _ in records] == [1, 5]
+    assert [line for line, _ in errors] == [2, 4]
+    assert "invalid JSON" in errors[0][1] and "missing the required field" in errors[1][1]
+
+
+def test_write_records_is_atomic_and_leaves_no_temporary_files(tmp_path):
+    path = tmp_path / "out" / "grasps.jsonl"
+    write_records(path, [record_from_dict(panda_record())])
+    assert [p.name for p in path.parent.iterdir()] == ["grasps.jsonl"]
+    assert len(read_records(path)[0]) == 1

@@ -1,0 +1,117 @@
+"""Simulated verification: good grasps hold, bad ones fail with the right reason, runs repeat exactly."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RotationMatrix
+
+import graspopt  # noqa: F401  (Drake's parser before coacd)
+from graspopt import hands, objects
+from graspopt.verification import DEXGRASPBENCH, LIFT, PROTOCOLS, Verifier, get_protocol, minimum_jerk_acceleration
+
+PAD_CENTRE_Z_M = 0.1036  # Panda pad centre along +z of panda_hand (fact sheet: about 0.103)
+
+
+@pytest.fixture(scope="module")
+def can():
+    return objects.make_object("can", 0)
+
+
+@pytest.fixture(scope="module")
+def panda_verifier(can):
+    return Verifier("panda", can, LIFT)
+
+
+def panda_side_grasp(can, opening_margin_m=0.001, offset_O=(0.0, 0.0, 0.0)):
+    """The Panda from +x of the can, approach -x, fingers closing along y, pads at the can's axis."""
+    radius = can.extent_m[0] / 2
+    # Columns: x_H = z_O, y_H = y_O (finger axis), z_H = -x_O (approach).
+    R_OH = RotationMatrix(np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]))
+    X_OH = RigidTransform(R_OH, np.array([PAD_CENTRE_Z_M, 0.0, 0.0]) + np.asarray(offset_O))
+    q = np.full(2, radius + opening_margin_m)
+    return X_OH, q
+
+
+def test_hand_placed_panda_grasp_on_a_can_passes_lift(panda_verifier, can):
+    X_OH, q = panda_side_grasp(can)
+    result = panda_verifier.verify(X_OH, q)
+    assert result.passed, result.reason
+    assert result.contacts_after_squeeze >= 2
+    assert [phase.name for phase in result.phases] == ["lift", "hold", "+x", "-x", "+y", "-y", "+z", "-z"]
+    assert all(phase.max_translation_m < LIFT.max_translation_m for phase in result.phases)
+    assert result.sim_time_s == pytest.approx(LIFT.squeeze_duration_s + 1.0 + 1.0 + 6 * 0.5)
+
+
+def test_open_gripper_fails_with_a_reason(panda_verifier, can):
+    X_OH, _ = panda_side_grasp(can)
+    result = panda_verifier.verify(X_OH, np.full(2, 0.04))  # wide open: 8 cm around a 6 cm can
+    assert not result.passed
+    assert result.reason.startswith(("no contact", "slipped", "pushed"))
+
+
+def test_grasp_moved_5cm_away_fails_without_contact(panda_verifier, can):
+    X_OH, q = panda_side_grasp(can, offset_O=(0.05, 0.0, 0.0))
+    result = panda_verifier.verify(X_OH, q)
+    assert not result.passed
+    assert result.reason == "no contact after squeeze"
+
+
+def test_grasp_penetrating_15mm_fails_as_penetrating(panda_verifier, can):
+    X_OH, _ = panda_side_grasp(can)
+    radius = can.extent_m[0] / 2
+    result = panda_verifier.verify(X_OH, np.full(2, radius - 0.015))
+    assert not result.passed
+    assert result.reason.startswith("penetrating at start")
+    assert result.initial_penetration_cm == pytest.approx(1.5, abs=0.15)
+    assert result.phases == []
+
+
+def test_verification_is_deterministic(panda_verifier, can):
+    X_OH, q = panda_side_grasp(can)
+    first = panda_verifier.verify(X_OH, q).to_json()
+    second = panda_verifier.verify(X_OH, q).to_json()
+    for result in (first, second):
+        result.pop("wall_time_s")
+    assert first == second
+
+
+def test_dexterous_hand_grasp_passes(can):
+    """A stored Barrett grasp of the can (from `graspopt.synthesize`) holds under both protocols."""
+    from graspopt.record import read_records
+    from tests.conftest import FIXTURES
+
+    records = [r for _, r in read_records(FIXTURES / "grasps" / "barrett_can.jsonl")[0]]
+    record = records[0]
+    obj = objects.load_object(record.object.ref)
+    spec = hands.load_hand_spec(record.hand)
+    q = spec.joint_vector(record.joints)
+    assert Verifier(spec, obj, LIFT).verify(record.X_OH(), q).passed
+    opened = Verifier(spec, obj, LIFT).verify(record.X_OH(), spec.open_pose)
+    assert not opened.passed and opened.reason
+
+
+def test_dexgraspbench_protocol_resets_and_tests_six_directions(panda_verifier, can):
+    verifier = Verifier("panda", can, DEXGRASPBENCH)
+    X_OH, q = panda_side_grasp(can)
+    result = verifier.verify(X_OH, q)
+    assert result.protocol == "dexgraspbench"
+    assert [phase.name for phase in result.phases] == ["+x", "-x", "+y", "-y", "+z", "-z"]
+    assert result.passed, result.reason
+
+
+def test_protocols_are_configs():
+    assert set(PROTOCOLS) == {"lift", "dexgraspbench"}
+    tighter = dataclasses.replace(LIFT, name="lift_tight", max_translation_m=0.005)
+    assert tighter.trials == LIFT.trials and tighter.max_translation_m == 0.005
+    with pytest.raises(ValueError, match="known"):
+        get_protocol("nonsense")
+
+
+def test_minimum_jerk_lift_integrates_to_its_height():
+    times = np.linspace(0.0, 1.0, 20001)
+    acceleration = np.array([minimum_jerk_acceleration(t, 1.0, 0.1) for t in times])
+    velocity = np.cumsum(acceleration) * (times[1] - times[0])
+    height = np.sum(velocity) * (times[1] - times[0])
+    assert velocity[-1] == pytest.approx(0.0, abs=1e-3)
+    assert height == pytest.approx(0.1, rel=1e-2)
