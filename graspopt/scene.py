@@ -67,6 +67,8 @@ class SceneConfig:
     Attributes:
         mode: ``optimization`` (object welded, hand floating, continuous plant) or ``simulation``
             (hand welded at W == H, object free, discrete SAP plant with coupler constraints).
+        contact_approximation: Drake's discrete contact approximation (sap, lagged, similar);
+            all are SAP-based, which coupler constraints and implicit PD need.
         time_step_s: discrete step of the simulation plant (s).
         friction: Coulomb friction coefficient, static and dynamic, of every hand and object geometry.
         point_stiffness_N_per_m: point-contact stiffness of hand and object geometries.
@@ -78,6 +80,7 @@ class SceneConfig:
     """
 
     mode: SceneMode = "optimization"
+    contact_approximation: str = "sap"
     time_step_s: float = 0.002
     friction: float = 0.6
     point_stiffness_N_per_m: float = 2.0e4
@@ -243,7 +246,7 @@ def build_scene(hand: "hands_module.HandSpec | str", obj, config: SceneConfig = 
     simulation = config.mode == "simulation"
     plant_config = MultibodyPlantConfig(
         time_step=config.time_step_s if simulation else 0.0,
-        discrete_contact_approximation="sap" if simulation else "",
+        discrete_contact_approximation=config.contact_approximation if simulation else "",
         contact_model="hydroelastic_with_fallback" if (simulation and config.hydroelastic) else "point",
     )
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)

@@ -127,19 +127,28 @@ def approach_pose(spec, p_O: np.ndarray, n_O: np.ndarray, roll_rad: float, stand
     return RigidTransform(R_OH, p_OH)
 
 
-def grip_direction(points_O: np.ndarray, p_O: np.ndarray, n_O: np.ndarray, radius_m: float = 0.04) -> np.ndarray:
-    """The direction across which a part is thinnest near ``p_O``, in its tangent plane (unit, O).
+def grip_direction(points_O: np.ndarray, p_O: np.ndarray, n_O: np.ndarray, radius_m: float = 0.03,
+                   normals_O: np.ndarray | None = None) -> np.ndarray:
+    """The direction, in the tangent plane at ``p_O``, across which a hand should close (unit, O).
 
-    The minor principal axis of the part's surface points within ``radius_m``, projected on the
-    plane orthogonal to ``n_O``: across a handle, around a can.
+    Where the part curves (a can's side, a handle's tube) it is the direction in which the
+    nearby surface normals turn most: closing along it wraps the part. On flat patches (a box
+    face) it is the direction in which the part's nearby surface is narrowest.
     """
     n = np.asarray(n_O, float) / np.linalg.norm(n_O)
-    near = points_O[np.linalg.norm(points_O - p_O, axis=1) < radius_m] - p_O
-    tangent = near - np.outer(near @ n, n)
-    if len(tangent) < 3:
+    near_mask = np.linalg.norm(points_O - p_O, axis=1) < radius_m
+    if near_mask.sum() < 3:
         helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
         axis = np.cross(n, helper)
         return axis / np.linalg.norm(axis)
+    if normals_O is not None:
+        turned = normals_O[near_mask] - np.outer(normals_O[near_mask] @ n, n)
+        _, singular, vt = np.linalg.svd(turned, full_matrices=False)
+        if singular[0] / np.sqrt(len(turned)) > 0.15:  # normals turn by more than ~9 degrees
+            axis = vt[0] - np.dot(vt[0], n) * n
+            return axis / np.linalg.norm(axis)
+    near = points_O[near_mask] - p_O
+    tangent = near - np.outer(near @ n, n)
     _, _, vt = np.linalg.svd(tangent - tangent.mean(axis=0), full_matrices=False)
     axis = vt[1] - np.dot(vt[1], n) * n
     return axis / np.linalg.norm(axis)
@@ -363,7 +372,10 @@ class GraspProgram:
         options.SetOption(SnoptSolver.id(), "Major iterations limit", config.max_iterations)
         options.SetOption(SnoptSolver.id(), "Major optimality tolerance", config.optimality_tolerance)
         options.SetOption(SnoptSolver.id(), "Major feasibility tolerance", config.feasibility_tolerance)
-        result = SnoptSolver().Solve(prog, q_start, options)
+        try:
+            result = SnoptSolver().Solve(prog, q_start, options)
+        except RuntimeError as error:  # e.g. a distance query Drake cannot evaluate for this pair
+            return ProgramFailure("project", f"SNOPT raised: {error}")
         if not result.is_success():
             return ProgramFailure(
                 "project", f"SNOPT: {result.get_solution_result()}", list(result.GetInfeasibleConstraintNames(prog))

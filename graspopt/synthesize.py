@@ -95,19 +95,26 @@ def batch_seed(task: BatchTask) -> np.random.Generator:
     return np.random.default_rng(words)
 
 
-def start_score(bench, threshold_m: float):
-    """Rank closed starts: more touching fingers first, then a smaller force-closure residual
+def start_score(bench, threshold_m: float, wanted: dict[str, str] | None = None):
+    """Rank closed starts: more touching fingers first (only those on their wanted part, less one
+    per finger elsewhere, when parts are asked for), then a smaller force-closure residual
     (fingertips resting on one face touch but do not oppose each other)."""
     from graspopt.evaluate import patch_contacts
     from graspopt.force_closure import ForceClosureConfig, grasp_wrench_residual
 
     def score(pose: HandPose) -> tuple[int, float]:
         annotations = bench.analyzer.contacts(pose.X_OH, pose.q, threshold_m)
-        fingers = {a.finger for a in annotations if a.finger != "palm"}
         if len(annotations) == 0:
             return (0, -float("inf"))
+        fingers = {a.finger for a in annotations if a.finger != "palm"}
+        if wanted:
+            on_part = {a.finger for a in annotations if wanted.get(a.finger) == a.part}
+            off_part = {a.finger for a in annotations if a.finger in wanted and wanted[a.finger] != a.part}
+            fingers_score = len(on_part) - len(off_part)
+        else:
+            fingers_score = min(len(fingers), 3)
         residual = grasp_wrench_residual(patch_contacts(annotations), ForceClosureConfig())
-        return (min(len(fingers), 3), -float(residual))
+        return (fingers_score, -float(residual))
 
     return score
 
@@ -126,10 +133,11 @@ def _attempt(task, rng, attempt_index, tools, stats) -> dict | None:
     p_O, n_O = surface.points_O[pick], surface.normals_O[pick]
     # Rolls about the approach axis: relative to the one lining the hand's closing axis up with the
     # part's thinnest direction at the point (jittered, both ways and crossed), plus free rolls.
-    grip = grip_direction(surface.points_O[candidates], p_O, n_O)
+    grip = grip_direction(surface.points_O[candidates], p_O, n_O, normals_O=surface.normals_O[candidates])
     jitter = rng.normal(0.0, np.radians(15.0), size=4)
     rolls = list(jitter + np.array([0.0, np.pi, np.pi / 2, -np.pi / 2]))
-    score = start_score(bench, config.program.close_contact_m)
+    wanted = config.contacts or ({finger: config.part for finger in spec.fingers} if config.part else None)
+    score = start_score(bench, config.program.close_contact_m, wanted)
     rolls += list(rng.uniform(-np.pi, np.pi, size=config.rolls_free))
     closed = program.initialise(p_O, n_O, rolls[: config.rolls_aligned], grip, score=score)
     if config.rolls_free:
@@ -140,7 +148,7 @@ def _attempt(task, rng, attempt_index, tools, stats) -> dict | None:
         LOG.debug("attempt %d: %s", attempt_index, closed)
         stats["approach_failed"] += 1
         return None
-    targets = program.contact_targets(closed, config.contacts)
+    targets = program.contact_targets(closed, wanted)
     needed = min(config.min_contact_fingers, len(spec.fingers))
     if len(targets) < needed:
         stats["too_few_contacts"] += 1
@@ -159,7 +167,7 @@ def _attempt(task, rng, attempt_index, tools, stats) -> dict | None:
         stats["not_force_closure"] += 1
         return None
     annotations = measured["contact_details"]
-    if config.part and not all(a["part"] == config.part for a in annotations):
+    if config.part and not all(a["part"] == config.part for a in annotations if a["finger"] != "palm"):
         stats["off_part"] += 1
         return None
     if config.contacts and not all(measured["contacts"].get(f) == p for f, p in config.contacts.items()):
@@ -241,12 +249,30 @@ def _run_tasks(tasks: list[BatchTask], workers: int, backend: str, address: str 
             yield task, output
 
 
+def check_request(hands: list[str], object_refs: list[str], config: SynthesisConfig, hand_dirs=()) -> None:
+    """Refuse a part or contact request that no hand or object can meet, naming what exists."""
+    from graspopt.workbench import get_workbench
+
+    for hand in hands:
+        for ref in object_refs:
+            bench = get_workbench(hand, ref, None, tuple(hand_dirs))
+            parts = set(bench.object.part_names)
+            if config.part and config.part not in parts:
+                raise ValueError(f"object {bench.object.object_id} has no part '{config.part}'; its parts: {sorted(parts)}")
+            for finger, part in (config.contacts or {}).items():
+                if finger not in bench.spec.fingers:
+                    raise ValueError(f"hand '{hand}' has no finger '{finger}'; its fingers: {list(bench.spec.fingers)}")
+                if part not in parts:
+                    raise ValueError(f"object {bench.object.object_id} has no part '{part}'; its parts: {sorted(parts)}")
+
+
 def synthesize(
     hands: list[str], object_refs: list[str], num: int, seed: int, out: Path, config: SynthesisConfig,
     workers: int = 1, backend: str = "local", address: str | None = None, hand_dirs: tuple[str, ...] = (),
     progress: bool = True,
 ) -> dict:
     """Synthesize ``num`` verified grasps per (hand, object) into ``out``; resumable. Returns the summary."""
+    check_request(hands, object_refs, config, hand_dirs)
     out.mkdir(parents=True, exist_ok=True)
     found: dict[tuple[str, str], dict[int, dict]] = {(h, o): {} for h in hands for o in object_refs}
     for (hand, ref), batches in found.items():

@@ -59,6 +59,11 @@ class Protocol:
             grasp and re-squeezes; otherwise the trials run back to back after one squeeze.
         squeeze_duration_s / squeeze_ramp_s: the squeeze lasts this long; its PD targets ramp
             from the grasp to the squeeze target over the first ``squeeze_ramp_s``.
+        support_during_squeeze: hold the object with a critically damped spring
+            (``support_frequency_hz``, updated every ``support_interval_s``) to where the grasp
+            puts it while the fingers close, as a table would; released before the loads.
+        saturation_revolute_rad / saturation_prismatic_m: PD position error at which an actuator
+            reaches its effort limit (kp = effort / saturation).
         squeeze_revolute_rad / squeeze_prismatic_m: how far past the grasp each independent
             joint's PD target goes, in the hand's closing direction (closed_pose - open_pose).
         max_translation_m / max_rotation_deg: allowed motion of the object relative to the hand,
@@ -77,15 +82,23 @@ class Protocol:
     time_step_s: float = 0.002
     squeeze_duration_s: float = 0.4
     squeeze_ramp_s: float = 0.25
-    squeeze_revolute_rad: float = 0.15
-    squeeze_prismatic_m: float = 0.005
+    squeeze_revolute_rad: float = 0.3
+    squeeze_prismatic_m: float = 0.01
+    saturation_revolute_rad: float = 0.1
+    saturation_prismatic_m: float = 0.005
     max_translation_m: float = 0.02
     max_rotation_deg: float = 15.0
     max_initial_penetration_m: float = 0.01
     max_squeeze_translation_m: float = 0.05
     max_squeeze_rotation_deg: float = 45.0
     monitor_interval_s: float = 0.02
+    support_during_squeeze: bool = True
+    support_frequency_hz: float = 4.0
+    support_interval_s: float = 0.005
     hydroelastic: bool = False
+    contact_approximation: str = "sap"
+    point_stiffness_N_per_m: float = 2.0e4
+    dissipation_s: float = 0.05
 
 
 def _directions(accel: float) -> list[tuple[str, tuple[float, float, float]]]:
@@ -101,7 +114,8 @@ def _directions(accel: float) -> list[tuple[str, tuple[float, float, float]]]:
 LIFT = Protocol(
     name="lift",
     description=(
-        "friction 0.6; squeeze with gravity off; gravity on, lift 10 cm along +z in 1 s, hold 1 s; "
+        "friction 0.6; squeeze (targets 0.3 rad / 1 cm past the grasp, full effort from 0.1 rad / 5 mm) "
+        "with gravity off and the object on a soft support; gravity on, lift 10 cm along +z in 1 s, hold 1 s; "
         "then 10 m/s^2 x mass along +-x, +-y, +-z for 0.5 s each; pass within 2 cm and 15 deg"
     ),
     trials=(
@@ -122,6 +136,7 @@ DEXGRASPBENCH = Protocol(
     trials=tuple((ForcePhase(name, 2.0, gravity=False, accel_W=accel),) for name, accel in _directions(10.0)),
     reset_each_trial=True,
     max_translation_m=0.05,
+    support_during_squeeze=False,
 )
 
 PROTOCOLS: dict[str, Protocol] = {protocol.name: protocol for protocol in (LIFT, DEXGRASPBENCH)}
@@ -211,9 +226,12 @@ class Verifier:
                 mode="simulation",
                 time_step_s=self.protocol.time_step_s,
                 friction=self.protocol.friction,
-                pd_saturation_revolute_rad=self.protocol.squeeze_revolute_rad,
-                pd_saturation_prismatic_m=self.protocol.squeeze_prismatic_m,
+                pd_saturation_revolute_rad=self.protocol.saturation_revolute_rad,
+                pd_saturation_prismatic_m=self.protocol.saturation_prismatic_m,
                 hydroelastic=self.protocol.hydroelastic,
+                contact_approximation=self.protocol.contact_approximation,
+                point_stiffness_N_per_m=self.protocol.point_stiffness_N_per_m,
+                dissipation_s=self.protocol.dissipation_s,
             ),
         )
         self.kinematics = kinematics or hands_module.HandKinematics(self.spec)
@@ -253,12 +271,32 @@ class Verifier:
         plant.SetFreeBodyPose(self.plant_context, self.object_body, X_HO)
         self.simulator.Initialize()
 
-    def _apply_force(self, force_H: np.ndarray) -> None:
+    def _apply_force(self, force_H: np.ndarray, torque_H: np.ndarray | None = None) -> None:
+        """A force (N) at the object's COM and a torque (N m), both expressed in H (== W here)."""
         applied = ExternallyAppliedSpatialForce()
         applied.body_index = self.object_body.index()
         applied.p_BoBq_B = np.asarray(self.object.com_O, float)
-        applied.F_Bq_W = SpatialForce(np.zeros(3), np.asarray(force_H, float))
+        torque = np.zeros(3) if torque_H is None else np.asarray(torque_H, float)
+        applied.F_Bq_W = SpatialForce(torque, np.asarray(force_H, float))
         self._force_port.FixValue(self.plant_context, [applied])
+
+    def _support_wrench(self, X_ref: RigidTransform) -> tuple[np.ndarray, np.ndarray]:
+        """Spring-damper (critically damped, ``support_frequency_hz``) pulling the object back to
+        ``X_ref``: the support (a table, a fixture) it rests on while the fingers close."""
+        plant, body = self.scene.plant, self.object_body
+        omega = 2.0 * math.pi * self.protocol.support_frequency_hz
+        mass = self.object.mass_kg
+        inertia = float(np.max(np.linalg.eigvalsh(np.asarray(self.object.inertia_O, float))))
+        X_now = self._object_pose()
+        velocity = plant.EvalBodySpatialVelocityInWorld(self.plant_context, body)
+        com_now = X_now @ np.asarray(self.object.com_O, float)
+        com_ref = X_ref @ np.asarray(self.object.com_O, float)
+        com_velocity = velocity.translational() + np.cross(velocity.rotational(), com_now - X_now.translation())
+        force = -mass * (omega**2 * (com_now - com_ref) + 2.0 * omega * com_velocity)
+        error = X_now.rotation().multiply(X_ref.rotation().inverse()).ToAngleAxis()
+        rotation_vector = error.axis() * error.angle()
+        torque = -inertia * (omega**2 * rotation_vector + 2.0 * omega * velocity.rotational())
+        return force, torque
 
     def _object_pose(self) -> RigidTransform:
         return self.scene.plant.EvalBodyPoseInWorld(self.plant_context, self.object_body)
@@ -281,20 +319,26 @@ class Verifier:
     def _squeeze(self, start: np.ndarray, target: np.ndarray) -> None:
         """Ramp the PD targets from the grasp to the squeeze target, then hold them.
 
-        A ramp, not a step: fingers that reach the surface a moment apart would otherwise knock
-        the free (weightless) object out of the grasp before the others arrive.
+        A ramp, not a step, and (``support_during_squeeze``) the object held by a soft support
+        while the fingers close, as it rests on a table before a lift; fingers that reach the
+        surface a moment apart would otherwise knock the weightless object away. The support is
+        released before the first load phase.
         """
         protocol = self.protocol
-        self._apply_force(np.zeros(3))
         actuated = self._actuated_joint_indices
-        ramp_steps = max(1, int(round(protocol.squeeze_ramp_s / protocol.monitor_interval_s)))
+        X_rest = self._object_pose()
         begin = self.context.get_time()
-        for step in range(1, ramp_steps + 1):
-            fraction = step / ramp_steps
+        steps = max(1, int(round(protocol.squeeze_duration_s / protocol.support_interval_s)))
+        for step in range(1, steps + 1):
+            time_s = step * protocol.squeeze_duration_s / steps
+            fraction = min(1.0, time_s / protocol.squeeze_ramp_s)
             desired = start + fraction * (target - start)
             self._desired_port.FixValue(self.plant_context, np.concatenate([desired[actuated], np.zeros(len(actuated))]))
-            self.simulator.AdvanceTo(begin + fraction * protocol.squeeze_ramp_s)
-        self.simulator.AdvanceTo(begin + protocol.squeeze_duration_s)
+            if protocol.support_during_squeeze:
+                self._apply_force(*self._support_wrench(X_rest))
+            else:
+                self._apply_force(np.zeros(3))
+            self.simulator.AdvanceTo(begin + time_s)
 
     def _run_phase(self, phase: ForcePhase, X_ref: RigidTransform, R_HW: np.ndarray) -> PhaseResult:
         """Advance through one phase; stop early once the object has moved too far."""

@@ -20,6 +20,7 @@ SEEDS = (0, 1, 2)
 FAST_COACD = {"preprocess_resolution": 20, "resolution": 500, "mcts_iterations": 30,
               "mcts_nodes": 10, "max_convex_hull": 4}
 CATEGORIES = list_categories()
+OPEN_VESSELS = ("bowl", "cup", "mug", "pan")
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +56,7 @@ def test_every_category_is_a_watertight_volume_with_every_face_labelled(category
         present = {obj.part_names[i] for i in np.unique(obj.face_labels)}
         assert present == set(obj.part_names), f"{obj.object_id} misses {set(obj.part_names) - present}"
         assert {piece.part for piece in obj.convex_pieces} == set(obj.part_names)
-        assert len(obj.convex_pieces) <= 24
+        assert len(obj.convex_pieces) <= 32
 
 
 @pytest.mark.parametrize("category", CATEGORIES)
@@ -136,7 +137,10 @@ def test_mass_properties_are_liftable_and_physical(category, library_objects):
         assert 0.05 <= obj.mass_kg <= 1.0, (obj.object_id, obj.mass_kg)
         np.testing.assert_allclose(obj.inertia_O, obj.inertia_O.T, atol=1e-12)
         assert np.linalg.eigvalsh(obj.inertia_O).min() > 0.0
-        assert obj.mesh.contains(obj.com_O[None])[0] or category in ("bowl", "pan")
+        if category in OPEN_VESSELS:  # the COM of a hollow vessel lies in its cavity
+            assert obj.mesh.convex_hull.contains(obj.com_O[None])[0], obj.object_id
+        else:
+            assert obj.mesh.contains(obj.com_O[None])[0], obj.object_id
         np.testing.assert_allclose(obj.mass_kg, obj.mesh.volume * obj.density_kg_m3, rtol=1e-9)
 
 
@@ -245,3 +249,48 @@ def test_cli_lists_exports_and_reports_user_errors(tmp_path, capsys):
     assert main(["--import", str(FIXTURES / "cube_mm.stl"), "--out", str(tmp_path / "x")]) == 2
     error = capsys.readouterr().err.strip()
     assert error.startswith("error:") and "--scale" in error and "\n" not in error
+
+
+@pytest.mark.parametrize("category", ["mug", "cup"])
+def test_mug_and_cup_are_open_hollow_vessels_with_a_thin_rim(category, library_objects):
+    for seed in SEEDS:
+        obj = library_objects[category, seed]
+        wall_m, height_m = obj.params["wall_thickness"], obj.extent_m[2]
+        base = obj.part_pieces("base")[0].vertices_O
+        axis_O = 0.5 * (base.min(axis=0) + base.max(axis=0))  # the vessel axis passes here
+        z_floor = obj.vertices_O[:, 2].min() + obj.params["base_height"]
+        probes = np.array([[axis_O[0], axis_O[1], z] for z in
+                           (z_floor + 0.002, 0.0, obj.vertices_O[:, 2].max() - 0.001)])
+        assert not obj.mesh.contains(probes).any(), f"{obj.object_id}: the cavity must be empty"
+        samples = sample_surface(obj, 4000, seed=seed)
+        rim = samples.labels == obj.part_index("rim")
+        radius = np.linalg.norm(samples.points_O[:, :2] - axis_O[:2], axis=1)
+        assert np.ptp(radius[rim]) <= 1.5 * wall_m + 0.01, "rim = both faces of the thin wall"
+        rim_z = samples.points_O[rim, 2] - obj.vertices_O[:, 2].min()
+        assert height_m - rim_z.min() <= obj.params["rim_height"] + 1e-6
+        # Assumes: the Panda opens 8 cm, so the rim wall (not the whole vessel) is its grasp.
+        assert wall_m < 0.08 < 2 * radius[rim].max() + 0.02
+        if "handle" in obj.part_names:
+            handle = samples.labels == obj.part_index("handle")
+            inner_radius_m = 0.5 * (obj.extent_m[1]) - wall_m
+            assert radius[handle].min() >= inner_radius_m, "the handle must not enter the cavity"
+
+
+def _winding_number(triangles: np.ndarray, point: np.ndarray) -> float:
+    """Exact generalised winding number of a closed triangle soup about `point` (1 inside)."""
+    a, b, c = (triangles[:, k] - point for k in range(3))
+    la, lb, lc = (np.linalg.norm(v, axis=1) for v in (a, b, c))
+    numerator = np.einsum("ij,ij->i", a, np.cross(b, c))
+    denominator = (la * lb * lc + np.einsum("ij,ij->i", a, b) * lc
+                   + np.einsum("ij,ij->i", b, c) * la + np.einsum("ij,ij->i", c, a) * lb)
+    return float(2.0 * np.arctan2(numerator, denominator).sum() / (4.0 * np.pi))
+
+
+@pytest.mark.parametrize("category", OPEN_VESSELS)
+def test_segmented_walls_leave_no_internal_faces(category, library_objects):
+    """A face with solid in front of it is a crack left by the union, not surface."""
+    for seed in SEEDS:
+        mesh = library_objects[category, seed].mesh
+        probes = mesh.triangles_center + 1e-6 * mesh.face_normals
+        internal = np.array([_winding_number(mesh.triangles, p) > 0.5 for p in probes])
+        assert mesh.area_faces[internal].sum() < 1e-7, (category, seed, int(internal.sum()))

@@ -68,7 +68,7 @@ class ObjectInstance:
         face_labels: (F,) int64 index into `part_names` for every face.
         part_names: the object's parts, e.g. ("body", "rim", "handle").
         convex_pieces: convex solids, each labelled by its part, whose union covers the mesh.
-        density_kg_m3: uniform bulk density (a solid stand-in for a hollow object).
+        density_kg_m3: uniform density (material, or bulk for a solid stand-in of a hollow object).
         mass_kg: mass.
         com_O: (3,) centre of mass in O, metres.
         inertia_O: (3, 3) rotational inertia about the COM, expressed in O, kg m^2.

@@ -13,19 +13,42 @@ from graspopt.objects.spec import CategorySpec
 
 HALF_PI = 0.5 * np.pi
 WALL_SEGMENTS = 16  # angular pieces of an open (concave) wall; sagitta at r = 8 cm is 1.5 mm
+# Mug and cup walls have a body band and a rim band of this many pieces each (2N + base + handle
+# <= 32 pieces): sagitta r (1 - cos(pi / N)) = 1.6 mm at the largest mug (r = 4.8 cm, N = 12) and
+# 1.0 mm at the largest cup mouth (r = 4.5 cm, N = 15).
+MUG_WALL_SEGMENTS = 12
+CUP_WALL_SEGMENTS = 15
+CERAMIC_DENSITY = 2000.0  # kg/m^3, of the real (hollow) mug and cup walls
+
+
+def _hollow_wall(radius_at, wall_m, z_base, z_rim, z_top, segments):
+    """An open-topped wall of thickness wall_m on a solid base: `body` below z_rim, `rim` above.
+
+    radius_at(z) is the outer radius at height z; the inner face is wall_m further in. Both bands
+    are `segments` angular shell pieces with the same edges as a `frustum(..., sides=segments)`
+    base, so the cavity floor, the inner faces and the outer faces meet without steps. The body
+    band is buried a little in the base below and the rim band above (see `shell_segments`).
+    """
+    def band(z0, z1, **bury):
+        return shell_segments(radius_at(z0) - wall_m, radius_at(z0), z0,
+                              radius_at(z1) - wall_m, radius_at(z1), z1, segments, **bury)
+
+    return ([("body", points) for points in band(z_base, z_rim, bury_bottom=True, bury_top=True)]
+            + [("rim", points) for points in band(z_rim, z_top)])
 
 
 def _mug(p):
-    r, height = p["body_radius"], p["body_height"]
-    z_rim = height - p["rim_height"]
+    r, height, wall = p["body_radius"], p["body_height"], p["wall_thickness"]
+    z_base, z_rim = p["base_height"], height - p["rim_height"]
+    pieces = [("base", frustum(r - p["base_inset"], 0.0, r, z_base, sides=MUG_WALL_SEGMENTS))]
+    pieces += _hollow_wall(lambda z: r, wall, z_base, z_rim, height, MUG_WALL_SEGMENTS)
     thickness = p["handle_thickness"]
-    pieces = [("base", frustum(r - p["base_inset"], 0.0, r, p["base_height"])),
-              ("body", frustum(r, p["base_height"], r, z_rim)),
-              ("rim", frustum(r + p["rim_lip"], z_rim, r + p["rim_lip"], height))]
-    span = min(p["handle_height"], z_rim - p["base_height"] - thickness)
-    z_center = 0.5 * (p["base_height"] + z_rim)
-    # Attachment centres sit one thickness inside the wall so the tube ends are buried in the body.
-    arc = ellipse_arc((r - thickness, 0.0, z_center), p["handle_reach"] + thickness, 0.5 * span,
+    span = min(p["handle_height"], z_rim - z_base - thickness)
+    z_center = 0.5 * (z_base + z_rim)
+    # The end capsules overlap the outer wall but stop 0.5 mm short of the inner face (at angle 0
+    # the inner polygon has a vertex, radius r - wall), so nothing pokes into the cavity.
+    x_attach = r - wall + 0.5 * thickness + 0.0005
+    arc = ellipse_arc((x_attach, 0.0, z_center), r + p["handle_reach"] - x_attach, 0.5 * span,
                       -HALF_PI, HALF_PI, 7)
     return pieces + [("handle", points) for points in tube(arc, 0.5 * thickness)]
 
@@ -37,9 +60,10 @@ def _cup(p):
         return r_bottom + (r_top - r_bottom) * z / height
 
     z_base, z_rim = p["base_height"], height - p["rim_height"]
-    return [("base", frustum(r_bottom - 0.002, 0.0, radius_at(z_base), z_base)),
-            ("body", frustum(radius_at(z_base), z_base, radius_at(z_rim), z_rim)),
-            ("rim", frustum(radius_at(z_rim) + p["rim_lip"], z_rim, r_top + p["rim_lip"], height))]
+    pieces = [("base", frustum(r_bottom - 0.002, 0.0, radius_at(z_base), z_base,
+                               sides=CUP_WALL_SEGMENTS))]
+    return pieces + _hollow_wall(radius_at, p["wall_thickness"], z_base, z_rim, height,
+                                 CUP_WALL_SEGMENTS)
 
 
 def _bottle(p):
@@ -83,7 +107,8 @@ def _open_vessel(p, sides=WALL_SEGMENTS):
     pieces = [("base", frustum(p["foot_radius"] - 0.002, 0.0, p["foot_radius"], p["foot_height"],
                                sides=sides)),
               ("body", frustum(p["foot_radius"], p["foot_height"], r_floor, z_floor, sides=sides))]
-    walls = shell_segments(r_floor - wall, r_floor, z_floor, r_top - wall, r_top, z_top, sides)
+    walls = shell_segments(r_floor - wall, r_floor, z_floor, r_top - wall, r_top, z_top, sides,
+                           bury_bottom=True)
     return pieces + [("rim", points) for points in walls], z_floor, z_top
 
 
@@ -184,15 +209,18 @@ def _ladle(p):
 
 
 CATEGORIES = (
-    CategorySpec("mug", "ceramic mug with a D handle on +x; stands on its base", ("body", "rim", "base", "handle"), {
+    CategorySpec("mug", "hollow ceramic mug (open cavity, `rim` is the top band of the wall) with a "
+                 "D handle on +x; stands on its base", ("body", "rim", "base", "handle"), {
         "body_radius": (0.036, 0.048), "body_height": (0.08, 0.11), "rim_height": (0.008, 0.012),
-        "rim_lip": (0.0015, 0.003), "base_height": (0.005, 0.008), "base_inset": (0.003, 0.006),
-        "handle_height": (0.05, 0.075), "handle_reach": (0.022, 0.035),
-        "handle_thickness": (0.010, 0.016)}, 650.0, _mug),
-    CategorySpec("cup", "tapered tumbler without handle; stands on its base", ("body", "rim", "base"), {
+        "wall_thickness": (0.004, 0.007), "base_height": (0.005, 0.008),
+        "base_inset": (0.003, 0.006), "handle_height": (0.05, 0.075),
+        "handle_reach": (0.022, 0.035), "handle_thickness": (0.010, 0.016)},
+        CERAMIC_DENSITY, _mug, version=2),
+    CategorySpec("cup", "hollow tapered ceramic tumbler without handle (open cavity, `rim` is the top band "
+                 "of the wall); stands on its base", ("body", "rim", "base"), {
         "bottom_radius": (0.025, 0.033), "top_radius": (0.035, 0.045), "height": (0.08, 0.12),
-        "rim_height": (0.004, 0.007), "rim_lip": (0.001, 0.002), "base_height": (0.004, 0.008)},
-        500.0, _cup),
+        "rim_height": (0.008, 0.012), "wall_thickness": (0.004, 0.007),
+        "base_height": (0.005, 0.008)}, CERAMIC_DENSITY, _cup, version=2),
     CategorySpec("bottle", "round bottle with cap; stands on its base",
                  ("body", "base", "shoulder", "neck", "cap"), {
         "body_radius": (0.028, 0.038), "body_height": (0.11, 0.16), "shoulder_height": (0.025, 0.045),
@@ -206,13 +234,13 @@ CATEGORIES = (
                  ("base", "body", "rim"), {
         "foot_radius": (0.03, 0.04), "foot_height": (0.006, 0.01), "floor_radius": (0.045, 0.058),
         "floor_height": (0.012, 0.02), "rim_radius": (0.065, 0.085), "wall_height": (0.025, 0.04),
-        "wall_thickness": (0.004, 0.007)}, 900.0, _bowl),
+        "wall_thickness": (0.004, 0.007)}, 900.0, _bowl, version=2),
     CategorySpec("pan", "open frying pan with a long handle on +x, tilted up", ("base", "body", "rim", "handle"), {
         "foot_radius": (0.055, 0.065), "foot_height": (0.003, 0.005), "floor_radius": (0.068, 0.078),
         "floor_height": (0.006, 0.01), "rim_radius": (0.08, 0.095), "wall_height": (0.025, 0.04),
         "wall_thickness": (0.003, 0.005), "handle_length": (0.11, 0.14),
         "handle_width": (0.022, 0.03), "handle_thickness": (0.012, 0.018),
-        "handle_angle_rad": (0.05, 0.25)}, 1100.0, _pan),
+        "handle_angle_rad": (0.05, 0.25)}, 1100.0, _pan, version=2),
     CategorySpec("pot", "cooking pot with lid and two loop handles on +-x", ("body", "lid", "knob", "handle"), {
         "body_radius": (0.055, 0.07), "body_height": (0.07, 0.10), "lid_lip": (0.002, 0.004),
         "lid_height": (0.008, 0.014), "knob_radius": (0.01, 0.015), "knob_height": (0.012, 0.02),

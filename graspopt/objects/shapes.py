@@ -14,6 +14,10 @@ import numpy as np
 DEFAULT_SIDES = 24
 SPHERE_LATITUDES = 6
 SPHERE_LONGITUDES = 12
+# A shell segment reaches this fraction of a chord into its neighbour, that far under its surface.
+SHELL_OVERLAP = 0.25
+SHELL_INSET_M = 1e-6
+SHELL_BURY_M = 2e-4  # depth of a shell's cap inside the solid below or above it
 
 
 def circle(radius_m: float, s_m: float, *, axis: str = "z", sides: int = DEFAULT_SIDES,
@@ -105,20 +109,42 @@ def tube(polyline, radius_m: float | list[float]) -> list[np.ndarray]:
 
 
 def shell_segments(inner_r0_m: float, outer_r0_m: float, z0_m: float, inner_r1_m: float,
-                   outer_r1_m: float, z1_m: float, segments: int) -> list[np.ndarray]:
+                   outer_r1_m: float, z1_m: float, segments: int, *, bury_bottom: bool = False,
+                   bury_top: bool = False) -> list[np.ndarray]:
     """An open-topped conical wall split into `segments` angular pieces, each exactly convex.
 
-    In every horizontal slice a piece is a trapezoid (outer chord, inner chord, two radial edges),
-    so the union of the pieces is the polygonal shell itself, with the cavity left empty.
+    In every horizontal slice a piece is a trapezoid (outer chord, inner chord, two radial edges)
+    plus a wedge reaching into the next piece, so the union of the pieces is the polygonal shell
+    itself, with the cavity left empty. Edge k sits at angle 2 pi k / segments.
+
+    manifold3d keeps a zero-width crack (internal faces) between solids that merely share a face,
+    so neighbours overlap (the wedge), and `bury_bottom` / `bury_top` add a thin tapered cap,
+    SHELL_BURY_M deep, that sinks into the solid the wall stands on / the band stacked on top
+    (which must reach at least half the wall thickness out from the inner face there).
     """
-    edges = np.linspace(0.0, 2.0 * np.pi, segments + 1)
+    angles = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
+    # Index segments + 1 wraps to edge 1; the closing edge is exactly edge 0 (cos 2 pi != 1.0).
+    unit = np.column_stack([np.cos(angles), np.sin(angles)])
+    unit = np.vstack([unit, unit[:2]])
+    rings = [(inner_r0_m, outer_r0_m, z0_m), (inner_r1_m, outer_r1_m, z1_m)]
+    if bury_bottom:
+        wall = outer_r0_m - inner_r0_m
+        rings.append((inner_r0_m + 0.25 * wall, outer_r0_m - 0.5 * wall, z0_m - SHELL_BURY_M))
+    if bury_top:
+        wall = outer_r1_m - inner_r1_m
+        rings.append((inner_r1_m + 0.25 * wall, outer_r1_m - 0.5 * wall, z1_m + SHELL_BURY_M))
     pieces = []
-    for a0, a1 in zip(edges[:-1], edges[1:]):
-        c, s = np.cos([a0, a1]), np.sin([a0, a1])
-        rings = []
-        for r, z in ((inner_r0_m, z0_m), (outer_r0_m, z0_m), (inner_r1_m, z1_m), (outer_r1_m, z1_m)):
-            rings.append(np.column_stack([r * c, r * s, [z, z]]))
-        pieces.append(np.vstack(rings))
+    for i in range(segments):
+        u0, u1, u2 = unit[i], unit[i + 1], unit[i + 2]
+        points = []
+        for r_in, r_out, z in rings:
+            # The wedge runs along this piece's own inner chord, which continues inside the next
+            # piece's wall, and just under the next piece's outer chord.
+            inner_end = r_in * u1 + SHELL_OVERLAP * r_in * (u1 - u0)
+            outer_end = (r_out - SHELL_INSET_M) * (u1 + SHELL_OVERLAP * (u2 - u1))
+            flat = np.array([r_in * u0, r_out * u0, r_in * u1, r_out * u1, inner_end, outer_end])
+            points.append(np.column_stack([flat, np.full(len(flat), z)]))
+        pieces.append(np.vstack(points))
     return pieces
 
 

@@ -22,8 +22,9 @@ class CategorySpec:
         parts: every part the builder emits, in label order.
         param_ranges_m: parameter -> (low, high), sampled uniformly per instance (metres unless
             the name ends in _rad).
-        density_kg_m3: bulk density of the SOLID stand-in (hollow real objects get a low value so
-            that the mass is realistic).
+        density_kg_m3: the material density for really hollow categories (mug, cup, bowl, pan:
+            open cavity), else the bulk density of the solid stand-in (a closed hollow object
+            such as a teapot gets a low value, so that the mass is realistic).
         build: the builder.
         version: bump when the builder's geometry changes, so that old object ids stop matching.
     """
