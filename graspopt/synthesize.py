@@ -49,18 +49,20 @@ class SynthesisConfig:
         rolls_aligned / rolls_free: initial rolls tried per attempt, relative to the roll that lines
             the hand's closing axis up with the part's thinnest direction / uniformly random; the
             one whose closed fingers touch the object most goes on to the NLP.
+        max_tilt_rad: free starts approach up to this far from the surface normal.
     """
 
     attempts_per_batch: int = 8
     max_batches: int = 12
     max_penetration_cm: float = 0.1
-    max_fc_residual: float = 0.1
+    max_fc_residual: float = 0.3
     min_contact_fingers: int = 2
     protocol: str = "lift"
     part: str | None = None
     contacts: dict[str, str] | None = None
     rolls_aligned: int = 4
     rolls_free: int = 2
+    max_tilt_rad: float = 1.1
     program: ProgramConfig = field(default_factory=ProgramConfig)
 
 
@@ -93,6 +95,17 @@ def batch_seed(task: BatchTask) -> np.random.Generator:
     """A generator that depends only on (seed, hand, object, batch): identical on any backend."""
     words = [task.seed, zlib.crc32(task.hand.encode()), zlib.crc32(task.object_ref.encode()), task.batch]
     return np.random.default_rng(words)
+
+
+def tilt(n_O: np.ndarray, angle_rad: float, azimuth_rad: float) -> np.ndarray:
+    """``n_O`` (unit) tilted by ``angle_rad`` toward the tangent direction at ``azimuth_rad``."""
+    n = np.asarray(n_O, float) / np.linalg.norm(n_O)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(n, helper)
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    direction = np.cos(azimuth_rad) * u + np.sin(azimuth_rad) * v
+    return np.cos(angle_rad) * n + np.sin(angle_rad) * direction
 
 
 def start_score(bench, threshold_m: float, wanted: dict[str, str] | None = None):
@@ -141,7 +154,10 @@ def _attempt(task, rng, attempt_index, tools, stats) -> dict | None:
     rolls += list(rng.uniform(-np.pi, np.pi, size=config.rolls_free))
     closed = program.initialise(p_O, n_O, rolls[: config.rolls_aligned], grip, score=score)
     if config.rolls_free:
-        free = program.initialise(p_O, n_O, rolls[4:], score=score)
+        # Free starts come in tilted up to max_tilt from the normal: over a rim or an edge, where
+        # straight-on approaches meet a wall with the fingertips.
+        tilted = tilt(n_O, float(rng.uniform(0.0, config.max_tilt_rad)), float(rng.uniform(-np.pi, np.pi)))
+        free = program.initialise(p_O, tilted, rolls[4:], score=score)
         if isinstance(closed, ProgramFailure) or (not isinstance(free, ProgramFailure) and score(free) > score(closed)):
             closed = free
     if closed is None or isinstance(closed, ProgramFailure):

@@ -7,7 +7,9 @@ notes: >-
   menagerie equality F3). Joint origins z 0.0584 (F1/F2), masses hand 0.73 kg with F2's inertia,
   fingers 0.015 kg (F2/F3), finger collision boxes from F2 (right finger mirrored in y), hand body
   a box 0.063 x 0.204 x 0.058 m below the finger slides (our fit to F1/F2's spheres and capsules).
-  Effort 20 N per finger (F1; F2 says 100), velocity 0.2 m/s, damping 0.3 N*s/m (F2); the
+  Effort 100 N per finger (franka_ros F2; F1 says 20: 20 N cannot hold a mug by its rim
+  against torsion in simulation; the maker quotes 70 N continuous), velocity 0.2 m/s,
+  damping 0.3 N*s/m (F2); the
   follower has effort 0 (no actuator) and is driven through the coupler. Pad centre 0.1036 m from
   H along +z. No collision filter groups are needed (fingers are adjacent to the hand body, and
   the two fingers only touch at q = 0). Units m, kg.
