@@ -349,17 +349,55 @@ def _parse_contacts(text: str | None) -> dict[str, str] | None:
     return pairs
 
 
+def object_refs(spec, seed: int) -> list[str]:
+    """Object references from a CLI string ("mug,can", ids, paths) or a config mapping
+    ``{categories: all | [names], seeds: [..] | N}`` (N: seeds 0..N-1)."""
+    from graspopt import objects
+
+    if isinstance(spec, dict):
+        categories = objects.list_categories() if spec.get("categories", "all") == "all" else list(spec["categories"])
+        seeds = spec.get("seeds", 1)
+        seeds = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
+        return [objects.make_object(category, s).object_id for category in categories for s in seeds]
+    refs = []
+    for ref in (spec if isinstance(spec, list) else str(spec).split(",")):
+        ref = str(ref).strip()
+        refs.append(ref if Path(ref).exists() else objects.load_object(ref, seed=seed).object_id)
+    return refs
+
+
+def per_hand_table(rows: list[dict]) -> str:
+    """Attempts, verified, kept, yield and CPU seconds per verified grasp, per hand."""
+    totals: dict[str, dict[str, float]] = {}
+    for row in rows:
+        total = totals.setdefault(row["hand"], {"objects": 0, "attempts": 0, "verified": 0, "kept": 0, "cpu_s": 0.0})
+        total["objects"] += 1
+        for key in ("attempts", "verified", "kept", "cpu_s"):
+            total[key] += row.get(key, 0)
+    lines = [f"{'hand':<10} {'objects':>7} {'attempts':>8} {'verified':>8} {'kept':>6} {'yield':>6} {'cpu s/grasp':>11}"]
+    for hand, t in totals.items():
+        rate = t["verified"] / t["attempts"] if t["attempts"] else float("nan")
+        per = t["cpu_s"] / t["verified"] if t["verified"] else float("nan")
+        lines.append(f"{hand:<10} {t['objects']:>7} {t['attempts']:>8} {t['verified']:>8} {t['kept']:>6} "
+                     f"{rate * 100:>5.1f}% {per:>11.2f}")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m graspopt.synthesize",
-        description="Synthesize verified grasps (Drake NLP + force-closure QP + simulated lift).",
-        epilog="example: python -m graspopt.synthesize --hand all --object mug --num 5 --seed 0 --out out/mug",
+        description="Synthesize verified grasps (Drake NLP + force-closure QP + simulated lift). Resumable: "
+                    "run the same command again to continue.",
+        epilog="examples:\n  python -m graspopt.synthesize --hand all --object mug --num 5 --seed 0 --out out/mug\n"
+               "  python -m graspopt.synthesize --config configs/multigraspset_mini.yaml --workers 2",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.add_argument("--config", type=Path, help="YAML file whose keys are these options (CLI flags override)")
     parser.add_argument("--hand", default="all", help="hand name, comma list, or 'all'")
     parser.add_argument("--object", default="mug", help="library id, category, comma list, or mesh path")
     parser.add_argument("--num", type=int, default=5, help="verified grasps per (hand, object)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, required=True, help="output folder (resumable)")
+    parser.add_argument("--out", type=Path, help="output folder (resumable)")
     parser.add_argument("--part", help="only grasps whose contacts lie on this part")
     parser.add_argument("--contacts", help="required contacts, e.g. thumb:handle,index:handle")
     parser.add_argument("--attempts-per-batch", type=int, default=SynthesisConfig.attempts_per_batch)
@@ -371,15 +409,34 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--hand-dir", action="append", default=[])
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
+    objects_spec = args.object
+    if args.config is not None:
+        import yaml
+
+        if not args.config.is_file():
+            print(f"error: config file not found: {args.config}", file=sys.stderr)
+            return 2
+        values = yaml.safe_load(args.config.read_text()) or {}
+        unknown = set(values) - {action.dest for action in parser._actions}
+        if unknown:
+            print(f"error: {args.config}: unknown keys {sorted(unknown)}", file=sys.stderr)
+            return 2
+        objects_spec = values.pop("object", objects_spec)
+        parser.set_defaults(**{k: (Path(v) if k == "out" else v) for k, v in values.items()})
+        args = parser.parse_args(argv)
+        if any(a.startswith("--object") for a in (argv or sys.argv[1:])):
+            objects_spec = args.object
+    if args.out is None:
+        print("error: --out is required (or `out:` in --config)", file=sys.stderr)
+        return 2
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    from graspopt import hands, objects
+    from graspopt import hands
 
     try:
-        hand_names = hands.list_hands(args.hand_dir) if args.hand == "all" else [h.strip() for h in args.hand.split(",")]
+        hand_names = hands.list_hands(args.hand_dir) if args.hand == "all" else [h.strip() for h in str(args.hand).split(",")]
         for name in hand_names:
             hands.load_hand_spec(name, extra_dirs=args.hand_dir)
-        refs = [objects.load_object(ref.strip(), seed=args.seed).object_id if not Path(ref.strip()).exists() else ref.strip()
-                for ref in args.object.split(",")]
+        refs = object_refs(objects_spec, args.seed)
         config = SynthesisConfig(
             attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches, protocol=args.protocol,
             part=args.part, contacts=_parse_contacts(args.contacts),
@@ -389,11 +446,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     summary = synthesize(hand_names, refs, args.num, args.seed, args.out, config, args.workers, args.backend,
                          args.address, tuple(args.hand_dir), progress=not args.quiet)
-    print(f"{'hand':<10} {'object':<24} {'attempts':>8} {'verified':>8} {'kept':>5} {'cpu s/grasp':>11}")
-    for row in summary["rows"]:
-        per = row.get("cpu_s", 0) / row["verified"] if row.get("verified") else float("nan")
-        print(f"{row['hand']:<10} {row['object']:<24} {row.get('attempts', 0):>8} {row.get('verified', 0):>8} "
-              f"{row['kept']:>5} {per:>11.2f}")
+    print(per_hand_table(summary["rows"]))
     print(f"wrote {args.out / 'grasps.jsonl'}")
     return 0
 
