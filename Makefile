@@ -21,7 +21,7 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -n 2 tests
-	$(PY) -m pytest -p no:cacheprovider --nbmake notebooks
+	GRASPOPT_NOTEBOOK_SMALL=1 $(PY) -m pytest -p no:cacheprovider --nbmake notebooks
 
 clean-venv:
 	rm -rf $(VENV)
