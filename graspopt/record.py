@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Iterable
 
 import numpy as np
+
+from graspopt.fileio import atomic_write
 
 SCHEMA_VERSION = "graspopt.grasp/1"
 QUATERNION_TOLERANCE = 1e-3
@@ -276,21 +276,8 @@ def read_records(path: str | Path) -> tuple[list[tuple[int, GraspRecord]], list[
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and an atomic rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(descriptor, "w", encoding="utf-8") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        if os.path.exists(temporary):
-            os.unlink(temporary)
-        raise
-    return path
+    """Write ``text`` to ``path`` atomically (see `graspopt.fileio.atomic_write`)."""
+    return atomic_write(path, text)
 
 
 def write_records(path: str | Path, records: Iterable[GraspRecord | dict[str, Any]]) -> Path:

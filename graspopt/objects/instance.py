@@ -8,8 +8,6 @@ pieces (the import route). Everything is in the object frame O (z up, origin = b
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -18,6 +16,8 @@ import manifold3d
 import numpy as np
 import trimesh
 from scipy.spatial import ConvexHull
+
+from graspopt.fileio import atomic_write
 
 
 class ObjectError(ValueError):
@@ -242,19 +242,8 @@ def sample_surface(obj: ObjectInstance, num_points: int = 8192, seed: int = 0) -
 
 
 def write_atomic(path: Path, data: bytes | str) -> Path:
-    """Write a file via a temporary file in the same folder and os.replace (no torn files)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    payload = data.encode() if isinstance(data, str) else data
-    handle, temp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(payload)
-        os.replace(temp_name, path)
-    except BaseException:
-        Path(temp_name).unlink(missing_ok=True)
-        raise
-    return path
+    """Write a file atomically (see `graspopt.fileio.atomic_write`)."""
+    return atomic_write(path, data)
 
 
 def _obj_text(vertices: np.ndarray, faces: np.ndarray, header: str) -> str:
