@@ -227,7 +227,12 @@ def run_batch(task: BatchTask) -> dict:
     wall_start = time.perf_counter()
     for attempt_index in range(task.config.attempts_per_batch):
         stats["attempts"] += 1
-        grasp = _attempt(task, rng, attempt_index, tools, stats)
+        try:
+            grasp = _attempt(task, rng, attempt_index, tools, stats)
+        except RuntimeError as error:  # a Drake query or solver refusing this configuration
+            LOG.warning("%s on %s, batch %d attempt %d: %s", task.hand, task.object_ref, task.batch, attempt_index, error)
+            stats["errors"] = stats.get("errors", 0) + 1
+            grasp = None
         if grasp is not None:
             grasps.append(grasp)
     stats["cpu_s"] = time.process_time() - cpu_start

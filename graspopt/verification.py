@@ -294,7 +294,7 @@ class Verifier:
         com_velocity = velocity.translational() + np.cross(velocity.rotational(), com_now - X_now.translation())
         force = -mass * (omega**2 * (com_now - com_ref) + 2.0 * omega * com_velocity)
         error = X_now.rotation().multiply(X_ref.rotation().inverse()).ToAngleAxis()
-        rotation_vector = error.axis() * error.angle()
+        rotation_vector = error.axis() * error.angle() if error.angle() > 1e-12 else np.zeros(3)
         torque = -inertia * (omega**2 * rotation_vector + 2.0 * omega * velocity.rotational())
         return force, torque
 
@@ -366,7 +366,19 @@ class Verifier:
 
     # --- public ------------------------------------------------------------------------------
     def verify(self, X_OH: RigidTransform, q: np.ndarray) -> VerificationResult:
-        """Run the protocol on the grasp (X_OH: hand in object frame; q: joints in spec order)."""
+        """Run the protocol on the grasp (X_OH: hand in object frame; q: joints in spec order).
+
+        A simulation that diverges (Drake refuses a non-finite state) is a failed grasp with the
+        reason "simulation diverged", never an exception.
+        """
+        try:
+            return self._verify(X_OH, q)
+        except RuntimeError as error:
+            LOG.warning("simulation diverged for %s on %s: %s", self.spec.name, self.object.object_id, error)
+            return VerificationResult(False, f"simulation diverged ({str(error).splitlines()[0][:120]})",
+                                      self.protocol.name, float("nan"))
+
+    def _verify(self, X_OH: RigidTransform, q: np.ndarray) -> VerificationResult:
         wall_start = time.perf_counter()
         protocol = self.protocol
         q = np.clip(self.spec.expand(self.spec.reduce(np.asarray(q, float))), self.spec.lower, self.spec.upper)

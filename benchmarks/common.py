@@ -1,0 +1,57 @@
+"""Shared helpers for the benchmarks: candidate grasps from the grasp program, a table printer."""
+
+from __future__ import annotations
+
+import statistics
+
+import numpy as np
+
+import graspopt  # noqa: F401  (Drake's parser before coacd)
+import graspopt.synthesize as synthesize_module
+from graspopt.synthesize import BatchTask, SynthesisConfig
+from graspopt.workbench import get_workbench
+
+
+def candidate_grasps(hand: str, object_ref: str, count: int, seed: int = 0, attempts_per_batch: int = 8):
+    """Up to ``count`` grasps that reached verification (passing or not): (X_OH, q, passed) tuples.
+
+    They are what the verifier sees in practice: projected, penetration-free, force-closure-tested
+    proposals of the grasp program.
+    """
+    bench = get_workbench(hand, object_ref)
+    verifier = bench.verifier("lift")
+    captured = []
+    original = verifier.verify
+
+    def capture(X_OH, q):
+        result = original(X_OH, q)
+        captured.append((X_OH, np.array(q), result.passed))
+        return result
+
+    verifier.verify = capture
+    try:
+        batch = 0
+        while len(captured) < count and batch < 12:
+            config = SynthesisConfig(attempts_per_batch=attempts_per_batch)
+            synthesize_module.run_batch(BatchTask(hand, object_ref, batch, seed, config))
+            batch += 1
+    finally:
+        verifier.verify = original
+    return captured[:count]
+
+
+def median(values) -> float:
+    values = [v for v in values if v == v]
+    return statistics.median(values) if values else float("nan")
+
+
+def table(header: list[str], rows: list[list]) -> str:
+    """A Markdown table (the benchmarks' output goes into docs/benchmarks.md as printed)."""
+    def cell(value):
+        if isinstance(value, float):
+            return f"{value:.3f}" if abs(value) < 100 else f"{value:.0f}"
+        return str(value)
+
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines)
