@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import multiprocessing
 import sys
 import time
 from dataclasses import dataclass, field
@@ -21,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform
-from tqdm import tqdm
 
 from graspopt import evaluate
-from graspopt.record import RecordError, read_records, record_from_dict, record_to_dict, validate_record, write_records
+from graspopt.batch import map_records, report_skipped
+from graspopt.record import RecordError, record_from_dict, record_to_dict, validate_record, write_records
 from graspopt.synthesis import GraspProgram, HandPose, ProgramConfig, ProgramFailure
 
 LOG = logging.getLogger("graspopt.refine")
@@ -231,26 +230,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    protocol = args.protocol if args.verify else None
     try:
-        records, errors = read_records(args.grasps)
+        results, errors = map_records(args.grasps, refine_one, (protocol, tuple(args.hand_dir)), args.workers,
+                                      "refine", progress=not args.quiet)
     except RecordError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    protocol = args.protocol if args.verify else None
-    tasks = [(line, record_to_dict(r), protocol, tuple(args.hand_dir)) for line, r in records]
-    if args.workers > 1:
-        with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
-            outcomes = list(tqdm(pool.imap(refine_one, tasks), total=len(tasks), desc="refine", disable=args.quiet))
-    else:
-        outcomes = list(tqdm(map(refine_one, tasks), total=len(tasks), desc="refine", disable=args.quiet))
-    results = []
-    for line, output, error in outcomes:
-        if error is not None:
-            errors.append((line, error))
-        else:
-            results.append(output)
-    for line, message in sorted(errors):
-        print(f"{args.grasps}:{line}: skipped: {message}", file=sys.stderr)
+    report_skipped(args.grasps, errors)
     write_records(args.out, results)
     refined = sum(1 for r in results if r["metrics"]["refine"]["success"])
     print(f"refined {refined}/{len(results)} grasps; skipped {len(errors)} bad lines; wrote {args.out}")

@@ -446,6 +446,7 @@ def main(argv: list[str] | None = None) -> int:
             attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches, protocol=args.protocol,
             part=args.part, contacts=_parse_contacts(args.contacts),
         )
+        check_request(hand_names, refs, config, tuple(args.hand_dir))
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

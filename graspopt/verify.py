@@ -11,35 +11,25 @@ from __future__ import annotations
 
 import argparse
 import logging
-import multiprocessing
 import sys
 from pathlib import Path
 
-from tqdm import tqdm
-
 from graspopt import evaluate
-from graspopt.record import RecordError, read_records, record_from_dict, record_to_dict, validate_record, write_records
+from graspopt.batch import map_records, report_skipped
+from graspopt.record import RecordError, record_from_dict, record_to_dict, validate_record, write_records
 from graspopt.verification import PROTOCOLS
 
 LOG = logging.getLogger("graspopt.verify")
 
-_HAND_DIRS: tuple[str, ...] = ()
-
-
-def _init_worker(hand_dirs: tuple[str, ...]) -> None:
-    global _HAND_DIRS
-    _HAND_DIRS = hand_dirs
-
-
-def verify_one(task: tuple[int, dict, str]) -> tuple[int, dict | None, str | None]:
+def verify_one(task: tuple[int, dict, str, tuple[str, ...]]) -> tuple[int, dict | None, str | None]:
     """Verify one record (JSON form). Returns (line, output record or None, error or None)."""
     from graspopt.workbench import get_workbench
 
-    line_number, data, protocol = task
+    line_number, data, protocol, hand_dirs = task
     try:
         record = record_from_dict(data)
         scale = record.object.scale if record.object.path is not None else None
-        bench = get_workbench(record.hand, record.object.ref, scale, _HAND_DIRS)
+        bench = get_workbench(record.hand, record.object.ref, scale, hand_dirs)
         validate_record(record, bench.spec)
         q = bench.spec.joint_vector(record.joints)
         X_OH = record.X_OH()
@@ -50,18 +40,6 @@ def verify_one(task: tuple[int, dict, str]) -> tuple[int, dict | None, str | Non
         return line_number, record_to_dict(record.with_updates(metrics=metrics)), None
     except (RecordError, ValueError, FileNotFoundError) as error:
         return line_number, None, str(error)
-
-
-def run(tasks: list[tuple[int, dict, str]], workers: int, hand_dirs: tuple[str, ...], progress: bool = True):
-    """Verify tasks on ``workers`` processes (1: in this process). Results keep the input order."""
-    if workers <= 1:
-        _init_worker(hand_dirs)
-        iterator = map(verify_one, tasks)
-        return list(tqdm(iterator, total=len(tasks), desc="verify", unit="grasp", disable=not progress))
-    context = multiprocessing.get_context("spawn")
-    with context.Pool(workers, initializer=_init_worker, initargs=(hand_dirs,)) as pool:
-        iterator = pool.imap(verify_one, tasks, chunksize=4)
-        return list(tqdm(iterator, total=len(tasks), desc="verify", unit="grasp", disable=not progress))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -80,24 +58,16 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
 
     try:
-        records, errors = read_records(args.grasps)
+        results, errors = map_records(args.grasps, verify_one, (args.protocol, tuple(args.hand_dir)),
+                                      args.workers, "verify", progress=not args.quiet)
     except RecordError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    tasks = [(line, record_to_dict(record), args.protocol) for line, record in records]
-    outcomes = run(tasks, args.workers, tuple(args.hand_dir), progress=not args.quiet)
-    results = []
-    for line, output, error in outcomes:
-        if error is not None:
-            errors.append((line, error))
-        else:
-            results.append(output)
-    for line, message in sorted(errors):
-        print(f"{args.grasps}:{line}: skipped: {message}", file=sys.stderr)
+    report_skipped(args.grasps, errors)
     write_records(args.out, results)
     print(evaluate.format_table(evaluate.summarize(results)))
     print(f"wrote {len(results)} results to {args.out}; skipped {len(errors)} bad lines")
-    return 0 if results or not tasks else 1
+    return 0 if results or not errors else 1
 
 
 if __name__ == "__main__":

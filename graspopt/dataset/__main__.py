@@ -1,0 +1,5 @@
+import sys
+
+from graspopt.dataset.cli import main
+
+sys.exit(main())

@@ -1,0 +1,79 @@
+"""The command lines: documented inputs work, user mistakes get one line and exit code 2."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+import graspopt  # noqa: F401
+from graspopt import evaluate, hands, refine, synthesize, verify, viz
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "docs" / "examples" / "grasps.jsonl"
+
+
+def test_hands_json_lists_the_five_hands_with_their_counts(capsys):
+    assert hands.main(["--json"]) == 0
+    registry = {entry["name"]: entry for entry in json.loads(capsys.readouterr().out)}
+    counts = {name: (entry["num_finger_joints"], entry["num_independent_dof"]) for name, entry in registry.items()}
+    assert counts == {"allegro": (16, 16), "shadow": (22, 18), "barrett": (8, 4), "jaco": (6, 3), "panda": (2, 1)}
+
+
+@pytest.fixture(scope="module")
+def verified(tmp_path_factory):
+    out = tmp_path_factory.mktemp("verify") / "verified.jsonl"
+    assert verify.main([str(EXAMPLE), "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def test_verify_reports_the_bad_line_and_writes_one_result_per_good_line(verified, capsys):
+    results = [json.loads(line) for line in verified.read_text().splitlines()]
+    assert len(results) == 4
+    outcome = {r["source"]: r["metrics"]["verification"] for r in results}
+    assert outcome["manual"]["passed"]
+    assert outcome["manual (1.5 cm inside)"]["reason"].startswith("penetrating at start")
+    assert not outcome["manual (open)"]["passed"]
+    assert [p.name for p in verified.parent.iterdir()] == ["verified.jsonl"]  # no temporary files left
+
+
+def test_evaluate_prints_a_row_per_hand(verified, capsys):
+    assert evaluate.main([str(verified)]) == 0
+    out = capsys.readouterr().out
+    assert "barrett" in out and "panda" in out and "Suc" in out
+
+
+def test_refine_saves_the_open_and_the_penetrating_proposals(tmp_path):
+    out = tmp_path / "refined.jsonl"
+    assert refine.main([str(EXAMPLE), "--out", str(out), "--verify", "--quiet"]) == 0
+    results = {r["source"]: r for r in map(json.loads, out.read_text().splitlines())}
+    deep = results["refine(manual (1.5 cm inside))"]["metrics"]
+    assert deep["refine"]["before"]["penetration_cm"] > 1.0
+    assert deep["refine"]["success"] and deep["penetration_cm"] <= 0.1
+    assert deep["verification"]["passed"]
+
+
+@pytest.mark.parametrize(
+    "command, argv, message",
+    [
+        (verify.main, ["missing.jsonl", "--out", "x.jsonl"], "not found"),
+        (refine.main, ["missing.jsonl", "--out", "x.jsonl"], "not found"),
+        (evaluate.main, ["missing.jsonl"], "not found"),
+        (synthesize.main, ["--hand", "robotiq", "--object", "mug", "--out", "x"], "known hands"),
+        (synthesize.main, ["--hand", "panda", "--object", "teacup", "--out", "x"], "categories"),
+        (synthesize.main, ["--hand", "panda", "--object", "mug", "--part", "spout", "--out", "x"], "its parts"),
+        (synthesize.main, ["--hand", "panda", "--object", "mug", "--contacts", "thumb:rim", "--out", "x"], "its fingers"),
+        (viz.main, ["--hand", "robotiq", "--object", "mug", "--out", "x.html"], "known hands"),
+    ],
+)
+def test_user_mistakes_exit_2_with_a_message(command, argv, message, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert command(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_viz_writes_a_self_contained_html(tmp_path):
+    out = tmp_path / "scene.html"
+    assert viz.main(["--grasp", str(EXAMPLE), "--hand", "panda", "--out", str(out)]) == 0
+    html = out.read_text()
+    assert html.startswith("<!DOCTYPE html>") or "<html" in html[:200]
+    assert len(html) > 10_000

@@ -1,0 +1,61 @@
+"""The post-solver: proposals near, inside or far from the object come back feasible, or fail with a reason."""
+
+import numpy as np
+import pytest
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RigidTransform, RotationMatrix
+
+import graspopt  # noqa: F401
+from graspopt.record import read_records
+from graspopt.refine import RefineConfig, _acceptance, refine_pose
+from graspopt.synthesis import HandPose
+from graspopt.workbench import get_workbench
+from tests.conftest import FIXTURES
+
+
+@pytest.fixture(scope="module")
+def grasp():
+    record = [r for _, r in read_records(FIXTURES / "grasps" / "barrett_can.jsonl")[0]][0]
+    bench = get_workbench(record.hand, record.object.ref)
+    return bench, record.X_OH(), bench.spec.joint_vector(record.joints), record.contacts
+
+
+def along_approach(bench, X_OH, distance_m):
+    axis = X_OH.rotation().matrix() @ bench.spec.approach_axis_H
+    return RigidTransform(X_OH.rotation(), X_OH.translation() + distance_m * axis)
+
+
+def test_a_feasible_grasp_is_kept_almost_unchanged(grasp):
+    bench, X_OH, q, contacts = grasp
+    outcome = refine_pose(bench.program, HandPose(X_OH, q), contacts, accept=_acceptance(bench, RefineConfig()))
+    assert outcome.success, outcome.reason
+    assert np.linalg.norm(outcome.pose.X_OH.translation() - X_OH.translation()) < 0.005
+    assert bench.verifier("lift").verify(outcome.pose.X_OH, outcome.pose.q).passed
+
+
+def test_refine_removes_penetration_of_a_proposal_2cm_inside(grasp):
+    bench, X_OH, q, contacts = grasp
+    inside = HandPose(along_approach(bench, X_OH, 0.02), q)
+    assert bench.analyzer.measure(inside.X_OH, inside.q)["penetration_cm"] > 0.5
+    outcome = refine_pose(bench.program, inside, contacts, accept=_acceptance(bench, RefineConfig()))
+    assert outcome.success, outcome.reason
+    assert bench.analyzer.measure(outcome.pose.X_OH, outcome.pose.q)["penetration_cm"] <= 0.1
+    assert any("back off" in step for step in outcome.steps)
+
+
+def test_a_proposal_10cm_away_is_re_approached(grasp):
+    bench, X_OH, q, contacts = grasp
+    far = HandPose(along_approach(bench, X_OH, -0.10), bench.spec.open_pose)
+    outcome = refine_pose(bench.program, far, contacts, accept=_acceptance(bench, RefineConfig()))
+    assert outcome.success, outcome.reason
+    assert any("re-approach" in step for step in outcome.steps)
+    assert bench.analyzer.measure(outcome.pose.X_OH, outcome.pose.q)["num_contacts"] >= 2
+
+
+def test_a_hopeless_proposal_fails_with_a_reason_not_an_exception(grasp):
+    bench, X_OH, q, contacts = grasp
+    R = RotationMatrix(AngleAxis(np.pi, np.array([1.0, 0.0, 0.0])))  # palm turned away, 1 m off
+    hopeless = HandPose(RigidTransform(R.multiply(X_OH.rotation()), X_OH.translation() + np.array([1.0, 0, 0])), q)
+    outcome = refine_pose(bench.program, hopeless, contacts, accept=_acceptance(bench, RefineConfig()))
+    assert not outcome.success
+    assert outcome.reason
