@@ -242,6 +242,7 @@ class Verifier:
         self.plant_context = plant.GetMyMutableContextFromRoot(self.context)
         self.object_body = self.scene.object_body
         self._actuated_joint_indices = self._actuator_joint_order()
+        self._default_positions = np.array(plant.GetPositions(self.plant_context))
         self._prismatic = {
             name for name in self.spec.joint_names
             if plant.GetJointByName(name, self.scene.hand_model).type_name() == "prismatic"
@@ -264,7 +265,7 @@ class Verifier:
     def _reset(self, X_HO: RigidTransform, q: np.ndarray) -> None:
         plant = self.scene.plant
         self.context.SetTime(0.0)
-        positions = np.array(plant.GetPositions(self.plant_context))
+        positions = self._default_positions.copy()  # never the last run's state, which may be NaN
         positions[self.scene.hand_q_indices] = q
         plant.SetPositions(self.plant_context, positions)
         plant.SetVelocities(self.plant_context, np.zeros(plant.num_velocities()))
@@ -286,8 +287,9 @@ class Verifier:
         plant, body = self.scene.plant, self.object_body
         omega = 2.0 * math.pi * self.protocol.support_frequency_hz
         mass = self.object.mass_kg
-        inertia = float(np.max(np.linalg.eigvalsh(np.asarray(self.object.inertia_O, float))))
         X_now = self._object_pose()
+        R_WO = X_now.rotation().matrix()
+        inertia_W = R_WO @ np.asarray(self.object.inertia_O, float) @ R_WO.T  # about the COM
         velocity = plant.EvalBodySpatialVelocityInWorld(self.plant_context, body)
         com_now = X_now @ np.asarray(self.object.com_O, float)
         com_ref = X_ref @ np.asarray(self.object.com_O, float)
@@ -295,7 +297,9 @@ class Verifier:
         force = -mass * (omega**2 * (com_now - com_ref) + 2.0 * omega * com_velocity)
         error = X_now.rotation().multiply(X_ref.rotation().inverse()).ToAngleAxis()
         rotation_vector = error.axis() * error.angle() if error.angle() > 1e-12 else np.zeros(3)
-        torque = -inertia * (omega**2 * rotation_vector + 2.0 * omega * velocity.rotational())
+        # Per-axis through the inertia tensor: a scalar inertia would over-drive the light axes of
+        # long thin objects (a knife about its blade) and make this explicit update unstable.
+        torque = -inertia_W @ (omega**2 * rotation_vector + 2.0 * omega * velocity.rotational())
         return force, torque
 
     def _object_pose(self) -> RigidTransform:

@@ -149,7 +149,7 @@ def _write_tables(out: Path, records: list[GraspRecord], split_of: dict[str, str
         if len({row["id"] for row in rows}) != len(rows):
             raise DatasetError(f"make_conversations returned duplicate ids in split '{split}'")
         written += write_shards(out / "conversations", split, rows, CONVERSATION_SCHEMA,
-                                rows_per_shard * PER_GRASP_CONVERSATIONS * 10 // 8 or CONVERSATION_SHARD_ROWS)
+                                rows_per_shard * CONVERSATION_SHARD_ROWS // GRASP_SHARD_ROWS)
         report.conversations[split] = len(rows)
     return written
 

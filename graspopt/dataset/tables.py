@@ -184,14 +184,20 @@ def load_records(dataset_dir: str | Path, hand: str | None = None, split: str | 
 
 
 def load_conversations(dataset_dir: str | Path, split: str | None = None) -> list[dict[str, Any]]:
-    """The conversation rows; ``conversations`` is decoded from ``conversations_json``."""
+    """The conversation rows, with ``split`` (from the file name) and ``conversations`` (decoded
+    from ``conversations_json``) added."""
     _check_split(split)
     folder = Path(dataset_dir) / "conversations"
     if not folder.is_dir():
         raise DatasetError(f"not a dataset folder (no conversations/): {dataset_dir}")
-    rows = _read_rows(folder.glob(f"{split}-*.parquet" if split else "*.parquet"))
-    for row in rows:
-        row["conversations"] = json.loads(row["conversations_json"])
+    from graspopt.dataset.splits import SPLITS
+
+    rows = []
+    for name in ([split] if split else SPLITS):
+        for row in _read_rows(folder.glob(f"{name}-*.parquet")):
+            row["split"] = name
+            row["conversations"] = json.loads(row["conversations_json"])
+            rows.append(row)
     return rows
 
 
