@@ -8,6 +8,7 @@ No torch here: data-preparation code imports this module too.
 
 from __future__ import annotations
 
+import operator
 import re
 
 # Where the assistant answers with a grasp; the tokenizer expands it into bin tokens.
@@ -39,6 +40,10 @@ def bin_token(index: int) -> str:
     Raises:
         ValueError: `index` is not an integer in [0, NUM_BINS).
     """
-    if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < NUM_BINS:
+    try:
+        value = operator.index(index)  # accepts numpy integers, refuses floats
+    except TypeError:
+        value = None
+    if isinstance(index, bool) or value is None or not 0 <= value < NUM_BINS:
         raise ValueError(f"bin index must be an integer in [0, {NUM_BINS}), got {index!r}")
-    return f"<bin_{index}>"
+    return f"<bin_{value}>"

@@ -25,6 +25,10 @@ from graspopt.record import GraspRecord, RecordError, read_records, record_to_di
 LOG = logging.getLogger("graspopt.dataset")
 DATASET_FORMAT = "graspopt.dataset/1"
 PER_GRASP_CONVERSATIONS = 8
+# `graspopt.conversation` knows "train" and "test" (held-out objects); val objects are held out too.
+CONVERSATION_SPLIT = {"train": "train", "val": "test", "test": "test"}
+# Test gets every grasp twice: with the training phrasings and with the held-out ones.
+PHRASINGS = {"train": ("seen",), "val": ("seen",), "test": ("seen", "heldout")}
 
 
 @dataclass
@@ -110,16 +114,16 @@ def object_entries(object_ids: list[str]) -> dict[str, dict[str, Any]]:
 
 
 def _annotations(records: list[GraspRecord], objects_info: dict) -> dict[str, tuple[str, str | None]]:
-    """record id -> (detailed, general) annotation text (`graspopt.annotate`)."""
-    from graspopt.annotate import annotate
+    """record id -> (detailed, general) annotation text (`graspopt.annotate`, from contact_details)."""
+    from graspopt import hands
+    from graspopt.annotate import annotate, describe_detailed, describe_general
 
+    fingers = {hand: tuple(hands.load_hand_spec(hand).fingers) for hand in {r.hand for r in records}}
     result = {}
     for record in records:
-        annotation = annotate(record_to_dict(record), objects_info[record.object.id]["category"])
-        detailed, general = annotation.detailed, annotation.general
-        if not isinstance(detailed, str):
-            detailed = json.dumps(detailed, sort_keys=True)
-        result[record.record_id] = (detailed, general if general is None or isinstance(general, str) else str(general))
+        annotation = annotate(record_to_dict(record), objects_info[record.object.id]["category"],
+                              hand_fingers=fingers[record.hand])
+        result[record.record_id] = (describe_detailed(annotation), describe_general(annotation))
     return result
 
 
@@ -140,11 +144,18 @@ def _write_tables(out: Path, records: list[GraspRecord], split_of: dict[str, str
                               *annotations[r.record_id]) for r in chosen]
             written += write_shards(out / "grasps" / hand, split, rows, GRASP_SCHEMA, rows_per_shard)
             report.grasps[hand][split] = len(rows)
+    fingers = {hand: tuple(hands.load_hand_spec(hand).fingers) for hand in {r.hand for r in records}}
     for split in SPLITS:
-        chosen = sorted((r for r in records if split_of[r.object.id] == split), key=lambda r: r.record_id)
+        chosen = [record_to_dict(r) for r in sorted((r for r in records if split_of[r.object.id] == split),
+                                                     key=lambda r: r.record_id)]
         split_objects_info = {k: v for k, v in objects_info.items() if v["split"] == split}
-        conversations = make_conversations([record_to_dict(r) for r in chosen], split_objects_info, seed=seed,
-                                           split=split, per_grasp=PER_GRASP_CONVERSATIONS)
+        conversations = []
+        for phrasing in PHRASINGS[split]:
+            made = make_conversations(chosen, split_objects_info, seed=seed, split=CONVERSATION_SPLIT[split],
+                                      per_grasp=PER_GRASP_CONVERSATIONS, phrasing=phrasing, hand_fingers=fingers)
+            if phrasing == "heldout":  # the same records again, with other templates: keep ids unique
+                made = [{**c, "id": f"{c['id']}-heldout"} for c in made]
+            conversations += made
         rows = sorted((conversation_row(c) for c in conversations), key=lambda row: row["id"])
         if len({row["id"] for row in rows}) != len(rows):
             raise DatasetError(f"make_conversations returned duplicate ids in split '{split}'")
@@ -205,8 +216,9 @@ def build_dataset(grasps_path: str | Path, out: str | Path, seed: int = 0, name:
             "source_sha256": hashlib.sha256(grasps_path.read_bytes()).hexdigest(), "read": report.read,
             "skipped": report.skipped, "grasps": report.grasps, "conversations": report.conversations}
     written.append(atomic_write(out / "build_info.json", json.dumps(info, indent=2) + "\n"))
-    written.append(write_card(out, name or out.name, build_commands or [
-        f"python -m graspopt.dataset build --grasps {grasps_path} --out {out} --seed {seed}"]))
     _remove_stale(out, written)
+    pretty = name or out.name.replace("multigraspset", "Multi-GraspSet").replace("_", "-")
+    written.append(write_card(out, pretty, build_commands or [
+        f"python -m graspopt.dataset build --grasps {grasps_path} --out {out} --seed {seed}"]))
     report.files = sorted(str(p.relative_to(out)) for p in written)
     return report

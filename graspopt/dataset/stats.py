@@ -31,7 +31,7 @@ def dataset_stats(dataset_dir: str | Path) -> dict[str, Any]:
         "objects_per_split": dict(Counter(e.get("split", "?") for e in objects.values())),
         "grasps_per_hand": dict(sorted(per_hand.items())),
         "conversations_per_split": dict(Counter(c["split"] for c in conversations)),
-        "conversations_per_level": dict(sorted(Counter(c["level"] for c in conversations).items())),
+        "conversations_per_level": dict(sorted(Counter(c["level"] or "none" for c in conversations).items())),
         "conversations_per_type": dict(sorted(Counter(c["type"] for c in conversations).items())),
     }
 

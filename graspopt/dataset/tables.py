@@ -52,6 +52,7 @@ CONVERSATION_SCHEMA = pa.schema([
     ("id", pa.string()),
     ("type", pa.string()),
     ("level", pa.string()),
+    ("levels", pa.list_(pa.string())),
     ("object_id", pa.string()),
     ("hand", pa.string()),
     ("grasp_ids", pa.list_(pa.string())),
@@ -103,16 +104,19 @@ def row_to_record(row: dict[str, Any]) -> GraspRecord:
 
 
 def conversation_row(conversation: dict[str, Any]) -> dict[str, Any]:
-    """One Parquet row of a LLaVA-style conversation dict (`graspopt.conversation`)."""
-    hand = conversation["hand"]
+    """One Parquet row of a LLaVA-style conversation dict (`graspopt.conversation`); ``level`` and
+    ``hand`` are null for conversations without a grasp (captions)."""
+    hand = conversation.get("hand")
     if isinstance(hand, (list, tuple)):
         hand = ",".join(str(h) for h in hand)
+    level = conversation.get("level")
     return {
         "id": str(conversation["id"]),
         "type": str(conversation["type"]),
-        "level": str(conversation["level"]),
+        "level": None if level is None else str(level),  # None: no grasp asked (caption)
+        "levels": [str(v) for v in conversation.get("levels", [] if level is None else [level])],
         "object_id": str(conversation["object_id"]),
-        "hand": str(hand),
+        "hand": None if hand is None else str(hand),
         "grasp_ids": [str(g) for g in conversation["grasp_ids"]],
         "heldout_phrasing": bool(conversation.get("heldout_phrasing", False)),
         "conversations_json": json.dumps(_jsonable(conversation["conversations"]), ensure_ascii=False),
@@ -128,9 +132,9 @@ def _parquet_bytes(rows: list[dict[str, Any]], schema: pa.Schema) -> bytes:
 
 def write_shards(folder: Path, split: str, rows: list[dict[str, Any]], schema: pa.Schema,
                  rows_per_shard: int) -> list[Path]:
-    """Write ``rows`` as ``folder/<split>-0000K-of-0000N.parquet`` (one empty shard if no rows,
-    so every split's glob matches a file)."""
-    count = max(1, -(-len(rows) // rows_per_shard))
+    """Write ``rows`` as ``folder/<split>-0000K-of-0000N.parquet``; no file for no rows (the
+    `datasets` Parquet reader refuses zero-row files, so the card lists only non-empty splits)."""
+    count = -(-len(rows) // rows_per_shard)
     paths = []
     for k in range(count):
         path = folder / f"{split}-{k:05d}-of-{count:05d}.parquet"

@@ -1,0 +1,126 @@
+"""Command line of the dataset: build, stats (+ re-verification), export."""
+
+from __future__ import annotations
+
+import argparse
+import io
+import logging
+import sys
+from pathlib import Path
+
+import numpy as np
+
+EXAMPLES = """examples:
+  python -m graspopt.dataset build --config configs/multigraspset_mini.yaml --out data/multigraspset_mini
+  python -m graspopt.dataset build --grasps out/mini/grasps.jsonl --out data/multigraspset_mini --seed 0
+  python -m graspopt.dataset stats --dataset data/multigraspset_mini --reverify 20 --seed 0
+  python -m graspopt.dataset export --format dexgraspnet --dataset data/multigraspset_mini --hand allegro --out allegro.npy
+"""
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m graspopt.dataset",
+        description="Build, inspect and export the Multi-GraspSet dataset (Parquet + card) from verified grasps.",
+        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = parser.add_subparsers(dest="command", required=True)
+    build = commands.add_parser("build", help="grasps.jsonl -> annotated, split Parquet dataset with a card",
+                                epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    build.add_argument("--grasps", type=Path, help="verified grasp records (JSONL), e.g. BUILD/grasps.jsonl")
+    build.add_argument("--config", type=Path, help="a synthesize config; its `out:` folder holds grasps.jsonl")
+    build.add_argument("--out", type=Path, help="dataset folder (default with --config: the parent of `out:`)")
+    build.add_argument("--seed", type=int, default=0, help="seed of the object split and conversations")
+    build.add_argument("--name", help="pretty name in the card (default: the folder name)")
+    stats = commands.add_parser("stats", help="print the statistics table; optionally re-verify a sample")
+    stats.add_argument("--dataset", type=Path, required=True)
+    stats.add_argument("--reverify", type=int, default=0, metavar="N", help="re-verify N sampled grasps")
+    stats.add_argument("--seed", type=int, default=0, help="seed of the re-verification sample")
+    export = commands.add_parser("export", help="write one hand's grasps as .npy (DexGraspNet dicts or 4x4 X_OH)")
+    export.add_argument("--format", choices=("dexgraspnet", "matrix"), required=True)
+    export.add_argument("--dataset", type=Path, required=True)
+    export.add_argument("--hand", required=True)
+    export.add_argument("--split", choices=("train", "val", "test"), help="only this split (default: all)")
+    export.add_argument("--out", type=Path, required=True, help="output .npy")
+    return parser
+
+
+def _grasps_from_config(path: Path) -> tuple[Path, Path]:
+    import yaml
+
+    if not path.is_file():
+        raise FileNotFoundError(f"config file not found: {path}")
+    values = yaml.safe_load(path.read_text()) or {}
+    if "out" not in values:
+        raise ValueError(f"{path}: no `out:` build folder")
+    build_dir = Path(values["out"])
+    return build_dir / "grasps.jsonl", build_dir.parent
+
+
+def _build(args) -> int:
+    from graspopt.dataset.build import build_dataset
+
+    commands = []
+    if args.config is not None:
+        grasps, default_out = _grasps_from_config(args.config)
+        grasps = args.grasps or grasps
+        commands.append(f"python -m graspopt.synthesize --config {args.config}")
+    elif args.grasps is not None:
+        grasps, default_out = args.grasps, None
+    else:
+        raise ValueError("give --grasps FILE or --config FILE")
+    out = args.out or default_out
+    if out is None:
+        raise ValueError("--out is required with --grasps")
+    source = f"--config {args.config}" if args.config and not args.grasps else f"--grasps {grasps}"
+    commands.append(f"python -m graspopt.dataset build {source} --out {out} --seed {args.seed}")
+    report = build_dataset(grasps, out, seed=args.seed, name=args.name, build_commands=commands)
+    skipped = ", ".join(f"{v} {k}" for k, v in report.skipped.items()) or "none"
+    print(f"read {report.read} records; skipped: {skipped}")
+    for hand, counts in report.grasps.items():
+        print(f"  {hand:<10} " + " ".join(f"{s} {n}" for s, n in counts.items()))
+    print("  conversations " + " ".join(f"{s} {n}" for s, n in report.conversations.items()))
+    print(f"wrote {len(report.files)} files to {out}")
+    return 0
+
+
+def _stats(args) -> int:
+    from graspopt.dataset.stats import dataset_stats, format_reverify, format_stats, reverify
+
+    print(format_stats(dataset_stats(args.dataset)))
+    if args.reverify:
+        result = reverify(args.dataset, args.reverify, args.seed)
+        print(format_reverify(result))
+        return 1 if result["mismatches"] else 0
+    return 0
+
+
+def _export(args) -> int:
+    from graspopt import hands
+    from graspopt.dataset.convert import to_dexgraspnet, to_matrices
+    from graspopt.dataset.tables import load_records
+    from graspopt.fileio import atomic_write
+
+    records = load_records(args.dataset, hand=args.hand, split=args.split)
+    if args.format == "matrix":
+        array = to_matrices(records)
+    else:
+        array = np.empty(len(records), dtype=object)
+        array[:] = to_dexgraspnet(records, hands.load_hand_spec(args.hand))
+    buffer = io.BytesIO()
+    np.save(buffer, array, allow_pickle=args.format == "dexgraspnet")
+    atomic_write(args.out, buffer.getvalue())
+    print(f"wrote {len(records)} {args.hand} grasps ({args.format}) to {args.out}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    from graspopt.dataset.tables import DatasetError
+
+    try:
+        return {"build": _build, "stats": _stats, "export": _export}[args.command](args)
+    except (DatasetError, FileNotFoundError, ValueError) as error:
+        message = str(error).splitlines()[0] if str(error) else type(error).__name__
+        print(f"error: {message}", file=sys.stderr)
+        return 2
