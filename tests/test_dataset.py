@@ -52,13 +52,21 @@ def test_split_objects_is_by_instance_stratified_and_deterministic():
     assert splits != split_objects(pairs, seed=1)
     assigned = [i for ids in splits.values() for i in ids]
     assert sorted(assigned) == sorted(i for i, _ in pairs)  # every object exactly once
-    for category, n in (("mug", 5), ("can", 10), ("box", 3)):
-        assert any(i.startswith(category) for i in splits["test"]), category
+    for category in ("mug", "can", "pan", "box", "cup"):
         assert any(i.startswith(category) for i in splits["train"]), category
     assert "cup-s0" in splits["train"]
-    assert len(splits["val"]) == round(0.1 * len(pairs))  # cumulative rounding over small categories
+    # Cumulative rounding over small categories keeps the totals at 10 % / 10 %.
+    assert len(splits["val"]) == round(0.1 * len(pairs)) and len(splits["test"]) == round(0.1 * len(pairs))
     can_counts = [sum(i.startswith("can") for i in splits[s]) for s in ("train", "val", "test")]
-    assert can_counts[0] == 8 and can_counts[2] == 1
+    assert can_counts[0] == 8 and can_counts[1] + can_counts[2] == 2
+
+
+def test_the_mini_layout_splits_80_10_10_over_categories():
+    pairs = [(f"c{k:02d}-s{i}", f"c{k:02d}") for k in range(20) for i in range(5)]
+    splits = split_objects(pairs, seed=0)
+    assert {name: len(ids) for name, ids in splits.items()} == {"train": 80, "val": 10, "test": 10}
+    held_out_categories = {i.split("-")[0] for i in splits["val"] + splits["test"]}
+    assert len(held_out_categories) == 20  # every category lends one instance to val or test
 
 
 def test_build_skips_failed_grasps_and_writes_the_layout(built):
@@ -205,11 +213,11 @@ def test_user_errors_exit_2_with_one_line(built, tmp_path, capsys):
 
 
 def test_val_and_test_objects_get_their_own_shards_and_conversations(built, tmp_path):
-    # Five can instances (one real grasp copied onto can seeds 1-4: the build does not re-verify)
+    # Ten can instances (one real grasp copied onto can seeds 1-9: the build does not re-verify)
     # make the stratified split put one can in val and one in test.
     source = next(r for r in built["records"] if r.object.id.startswith("can"))
     copies = [source.with_updates(object=source.object.__class__(id=objects.make_object("can", s).object_id),
-                                  record_id=f"{source.record_id}-copy{s}") for s in range(1, 5)]
+                                  record_id=f"{source.record_id}-copy{s}") for s in range(1, 10)]
     grasps = tmp_path / "grasps.jsonl"
     write_records(grasps, [*built["records"], *copies])
     report = build_dataset(grasps, tmp_path / "ds", seed=0)

@@ -22,10 +22,10 @@ def split_objects(
     """Split object instances into train / val / test, per category.
 
     Each category's ids are sorted, shuffled with ``default_rng([seed, crc32(category)])`` and cut
-    in that order into train, val, test. Counts: a category with >= 3 instances gets at least one
-    test object (``max(1, round(n * f_test))``); val counts use cumulative rounding over the
-    categories in sorted order, so the total val count is ``round(N * f_val)`` even when every
-    category is small (5 instances: 0.5 val each); at least one object per category stays in train.
+    in that order into train, val, test. Val and test counts use cumulative rounding over the
+    categories in sorted order, so the totals are ``round(N * f_val)`` and ``round(N * f_test)``
+    even when every category is small (5 instances: half an object each; the categories then take
+    turns giving one to val and one to test); at least one object per category stays in train.
 
     Args:
         object_ids_with_categories: (object_id, category) pairs; duplicates are ignored.
@@ -48,21 +48,21 @@ def split_objects(
             if seen.setdefault(object_id, category) != category:
                 raise ValueError(f"object {object_id} is listed under two categories: {seen[object_id]}, {category}")
     splits: dict[str, list[str]] = {name: [] for name in SPLITS}
-    total, val_so_far = 0, 0
+    total, val_so_far, test_so_far = 0, 0, 0
     for category in sorted(by_category):
         ids = sorted(by_category[category])
         n = len(ids)
         total += n
         rng = np.random.default_rng([seed, zlib.crc32(category.encode())])
         order = [ids[i] for i in rng.permutation(n)]
-        n_test = _round_half_up(n * f_test)
-        if n >= 3 and f_test > 0:
-            n_test = max(1, n_test)
+        # Val and test take turns on the half objects: offset the test rounding by half a bin.
+        n_test = _round_half_up(total * f_test - 0.5) - test_so_far
         n_val = _round_half_up(total * f_val) - val_so_far
         # Keep one object in train; val yields first (its cumulative rounding catches up later).
-        n_test = min(n_test, max(0, n - 1))
+        n_test = max(0, min(n_test, n - 1))
         n_val = max(0, min(n_val, n - 1 - n_test))
         val_so_far += n_val
+        test_so_far += n_test
         n_train = n - n_val - n_test
         splits["train"] += order[:n_train]
         splits["val"] += order[n_train:n_train + n_val]
