@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import median, table  # noqa: E402
 
 from graspopt import metrics  # noqa: E402
-from graspopt.record import read_records, record_from_dict, record_to_dict  # noqa: E402
+from graspopt.record import pose_fields, read_records, record_from_dict, record_to_dict  # noqa: E402
 from graspopt.refine import refine_one  # noqa: E402
 from graspopt.workbench import get_workbench  # noqa: E402
 
@@ -59,17 +58,12 @@ def main() -> int:
                 q = bench.spec.joint_vector(record.joints)
                 X_bad = perturb(record.X_OH(), shift, angle, rng)
                 before_pass += bench.verifier("lift").verify(X_bad, q).passed
-                quaternion = X_bad.rotation().ToQuaternion()
-                proposal = record.with_updates(
-                    position_m=X_bad.translation(),
-                    quaternion_wxyz=np.array([quaternion.w(), quaternion.x(), quaternion.y(), quaternion.z()]),
-                    metrics={},
-                )
-                start = time.perf_counter()
+                position, quaternion = pose_fields(X_bad)
+                proposal = record.with_updates(position_m=position, quaternion_wxyz=quaternion, metrics={})
                 _, output, error = refine_one((0, record_to_dict(proposal), None, ()))
-                times.append(time.perf_counter() - start)
                 if error:
                     continue
+                times.append(output["metrics"]["refine"]["time_s"])
                 refined = record_from_dict(output)
                 q_refined = bench.spec.joint_vector(refined.joints)
                 refined_ok += output["metrics"]["penetration_cm"] <= 0.1 and output["metrics"]["refine"]["success"]

@@ -102,6 +102,13 @@ def _finite_list(value: Any, size: int, what: str) -> np.ndarray:
     return array
 
 
+def pose_fields(X_OH) -> tuple[np.ndarray, np.ndarray]:
+    """(position_m, quaternion_wxyz) of a Drake RigidTransform, the quaternion with w >= 0."""
+    quaternion = X_OH.rotation().ToQuaternion()
+    wxyz = np.array([quaternion.w(), quaternion.x(), quaternion.y(), quaternion.z()])
+    return np.asarray(X_OH.translation(), float).copy(), (wxyz if wxyz[0] >= 0 else -wxyz)
+
+
 def record_from_dict(data: dict[str, Any]) -> GraspRecord:
     """Parse the JSON form (see docs/grasp_record.md). Structural checks only; see `validate_record`."""
     if not isinstance(data, dict):

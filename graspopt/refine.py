@@ -23,7 +23,7 @@ from pydrake.math import RigidTransform
 
 from graspopt import evaluate
 from graspopt.batch import map_records, report_skipped
-from graspopt.record import RecordError, record_from_dict, record_to_dict, validate_record, write_records
+from graspopt.record import RecordError, pose_fields, record_from_dict, record_to_dict, validate_record, write_records
 from graspopt.synthesis import GraspProgram, HandPose, ProgramConfig, ProgramFailure
 
 LOG = logging.getLogger("graspopt.refine")
@@ -202,10 +202,9 @@ def refine_one(task: tuple[int, dict, str | None, tuple[str, ...]]) -> tuple[int
         metrics = {**record.metrics, **{key: after[key] for key in keys}, "refine": diagnostics}
         if protocol:
             metrics["verification"] = bench.verifier(protocol).verify(pose.X_OH, pose.q).to_json()
-        quaternion = pose.X_OH.rotation().ToQuaternion()
-        wxyz = np.array([quaternion.w(), quaternion.x(), quaternion.y(), quaternion.z()])
+        position, quaternion = pose_fields(pose.X_OH)
         refined = record.with_updates(
-            position_m=pose.X_OH.translation(), quaternion_wxyz=wxyz if wxyz[0] >= 0 else -wxyz,
+            position_m=position, quaternion_wxyz=quaternion,
             joints=dict(zip(spec.joint_names, map(float, pose.q))),
             contacts=record.contacts or after["contacts"], contact_details=after["contact_details"],
             source=f"refine({record.source})", metrics=metrics,

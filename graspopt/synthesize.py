@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from graspopt.record import GraspRecord, ObjectRef, atomic_write_text, record_to_dict, write_records
+from graspopt.record import GraspRecord, ObjectRef, atomic_write_text, pose_fields, record_to_dict, write_records
 from graspopt.synthesis import HandPose, ProgramConfig, ProgramFailure, approach_pose, grip_direction
 
 LOG = logging.getLogger("graspopt.synthesize")
@@ -132,78 +132,93 @@ def start_score(bench, threshold_m: float, wanted: dict[str, str] | None = None)
     return score
 
 
-def _attempt(task, rng, attempt_index, tools, stats) -> dict | None:
+def _start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[str, HandPose | ProgramFailure | None]:
+    """Pick the attempt's part and surface point and return (part, best closed start).
+
+    The part cycles over the object's parts (or is the requested one). Rolls about the approach
+    axis are relative to the one lining the hand's closing axis up with the part's grip direction
+    (jittered, both ways and crossed), plus free rolls on an approach tilted up to max_tilt from the
+    normal (over a rim or an edge straight-on approaches meet a wall with the fingertips).
+    """
     spec, obj, surface, bench = tools
-    program, verifier = bench.program, bench.verifier(task.config.protocol)
-    config = task.config
-    parts = [config.part] if config.part else sorted(set(obj.part_names) & {surface.part_names[i] for i in np.unique(surface.labels)})
+    program, config = bench.program, task.config
+    labels = np.asarray(surface.part_names)[surface.labels]
+    parts = [config.part] if config.part else sorted(set(obj.part_names) & set(labels))
     part = parts[(task.batch * config.attempts_per_batch + attempt_index) % len(parts)]
-    candidates = np.flatnonzero(np.asarray(surface.part_names)[surface.labels] == part)
+    candidates = np.flatnonzero(labels == part)
     if len(candidates) == 0:
-        stats["no_surface_on_part"] += 1
-        return None
+        return part, None
     pick = int(rng.choice(candidates))
     p_O, n_O = surface.points_O[pick], surface.normals_O[pick]
-    # Rolls about the approach axis: relative to the one lining the hand's closing axis up with the
-    # part's thinnest direction at the point (jittered, both ways and crossed), plus free rolls.
     grip = grip_direction(surface.points_O[candidates], p_O, n_O, normals_O=surface.normals_O[candidates])
     jitter = rng.normal(0.0, np.radians(15.0), size=4)
     rolls = list(jitter + np.array([0.0, np.pi, np.pi / 2, -np.pi / 2]))
-    wanted = config.contacts or ({finger: config.part for finger in spec.fingers} if config.part else None)
-    score = start_score(bench, config.program.close_contact_m, wanted)
+    score = start_score(bench, config.program.close_contact_m, wanted_contacts(spec, config))
     rolls += list(rng.uniform(-np.pi, np.pi, size=config.rolls_free))
     closed = program.initialise(p_O, n_O, rolls[: config.rolls_aligned], grip, score=score)
     if config.rolls_free:
-        # Free starts come in tilted up to max_tilt from the normal: over a rim or an edge, where
-        # straight-on approaches meet a wall with the fingertips.
         tilted = tilt(n_O, float(rng.uniform(0.0, config.max_tilt_rad)), float(rng.uniform(-np.pi, np.pi)))
         free = program.initialise(p_O, tilted, rolls[4:], score=score)
         if isinstance(closed, ProgramFailure) or (not isinstance(free, ProgramFailure) and score(free) > score(closed)):
             closed = free
+    return part, closed
+
+
+def wanted_contacts(spec, config: SynthesisConfig) -> dict[str, str] | None:
+    """finger -> part the grasp must use: ``--contacts``, or every finger on ``--part``."""
+    return config.contacts or ({finger: config.part for finger in spec.fingers} if config.part else None)
+
+
+def rejection(measured: dict, config: SynthesisConfig, needed: int) -> str | None:
+    """The statistics key of the first acceptance test a projected grasp fails, or None."""
+    if measured["penetration_cm"] > config.max_penetration_cm:
+        return "penetrating"
+    if measured["fc_residual"] > config.max_fc_residual or len(set(measured["contacts"])) < needed:
+        return "not_force_closure"
+    fingers = [a for a in measured["contact_details"] if a["finger"] != "palm"]
+    if config.part and not all(a["part"] == config.part for a in fingers):
+        return "off_part"
+    if config.contacts and not all(measured["contacts"].get(f) == p for f, p in config.contacts.items()):
+        return "wrong_contacts"
+    return None
+
+
+def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> dict | None:
+    """One seeded attempt: start, project, accept, verify. Returns a record dict or None (counted)."""
+    spec, obj, _, bench = tools
+    config = task.config
+    part, closed = _start(task, rng, attempt_index, tools)
     if closed is None or isinstance(closed, ProgramFailure):
-        LOG.debug("attempt %d: %s", attempt_index, closed)
-        stats["approach_failed"] += 1
+        stats["no_surface_on_part" if closed is None else "approach_failed"] += 1
         return None
-    targets = program.contact_targets(closed, wanted)
     needed = min(config.min_contact_fingers, len(spec.fingers))
+    targets = bench.program.contact_targets(closed, wanted_contacts(spec, config))
     if len(targets) < needed:
         stats["too_few_contacts"] += 1
         return None
-    projected = program.project(closed, targets)
+    projected = bench.program.project(closed, targets)
     if isinstance(projected, ProgramFailure):
         stats["projection_failed"] += 1
         LOG.debug("attempt %d: %s", attempt_index, projected)
         return None
     measured = bench.analyzer.measure(projected.X_OH, projected.q)
-    if measured["penetration_cm"] > config.max_penetration_cm:
-        stats["penetrating"] += 1
+    reason = rejection(measured, config, needed)
+    if reason:
+        stats[reason] += 1
         return None
-    LOG.debug("attempt %d: residual %.3g, contacts %s", attempt_index, measured["fc_residual"], measured["contacts"])
-    if measured["fc_residual"] > config.max_fc_residual or len(set(measured["contacts"])) < needed:
-        stats["not_force_closure"] += 1
-        return None
-    annotations = measured["contact_details"]
-    if config.part and not all(a["part"] == config.part for a in annotations if a["finger"] != "palm"):
-        stats["off_part"] += 1
-        return None
-    if config.contacts and not all(measured["contacts"].get(f) == p for f, p in config.contacts.items()):
-        stats["wrong_contacts"] += 1
-        return None
-    result = verifier.verify(projected.X_OH, projected.q)
+    result = bench.verifier(config.protocol).verify(projected.X_OH, projected.q)
+    LOG.debug("attempt %d: %s (residual %.3f, eps %.4f, contacts %s)", attempt_index, result.reason or "verified",
+              measured["fc_residual"], measured["epsilon"], measured["contacts"])
     if not result.passed:
-        LOG.debug("attempt %d: verification failed: %s (residual %.3f, eps %.4f, contacts %s)", attempt_index,
-                  result.reason, measured["fc_residual"], measured["epsilon"], measured["contacts"])
         stats["failed_verification"] += 1
         return None
     stats["verified"] += 1
-    LOG.debug("attempt %d: verified (residual %.3f, eps %.4f)", attempt_index, measured["fc_residual"], measured["epsilon"])
-    quaternion = projected.X_OH.rotation().ToQuaternion()
-    wxyz = np.array([quaternion.w(), quaternion.x(), quaternion.y(), quaternion.z()])
+    position, quaternion = pose_fields(projected.X_OH)
     record = GraspRecord(
         hand=spec.name,
         object=ObjectRef(id=obj.object_id),
-        position_m=projected.X_OH.translation(),
-        quaternion_wxyz=wxyz if wxyz[0] >= 0 else -wxyz,
+        position_m=position,
+        quaternion_wxyz=quaternion,
         joints=dict(zip(spec.joint_names, map(float, projected.q))),
         contacts=measured.pop("contacts"),
         contact_details=measured.pop("contact_details"),
