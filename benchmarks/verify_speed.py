@@ -3,7 +3,9 @@
     python benchmarks/verify_speed.py [--grasps 20] [--objects can,mug,bottle]
 
 The grasps are what synthesis hands to the verifier (projected, force-closure-tested proposals on
-library objects, passing or failing); each is verified again here, timed on its own.
+library objects, passing or failing); each is verified again here, timed on its own. A failing
+grasp stops at its first failed phase, so the passing grasps' column is the cost of the full
+5.4 s protocol.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ def main() -> int:
     refs = [objects.make_object(name, 0).object_id for name in args.objects.split(",")]
     rows = []
     for hand in hand_names:
-        times, sims, passed = [], [], 0
+        times, sims, passed, full = [], [], 0, []
         per_object = -(-args.grasps // len(refs))
         for ref in refs:
             verifier = get_workbench(hand, ref).verifier("lift")
@@ -43,10 +45,13 @@ def main() -> int:
                 times.append(time.perf_counter() - start)
                 sims.append(result.sim_time_s)
                 passed += result.passed
-        rows.append([hand, len(times), median(times), max(times), median(sims), f"{passed}/{len(times)}"])
+                if result.passed:
+                    full.append(times[-1])
+        rows.append([hand, len(times), median(times), max(times), median(full), median(sims), f"{passed}/{len(times)}"])
     print(f"# verify_speed: protocol lift, objects {args.objects}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
-    print(table(["hand", "grasps", "median wall s", "max wall s", "median sim s", "passed"], rows))
+    print(table(["hand", "grasps", "median wall s", "max wall s", "median wall s of passing (full protocol)",
+                 "median sim s", "passed"], rows))
     return 0
 
 

@@ -305,12 +305,18 @@ def check_request(hands: list[str], object_refs: list[str], config: SynthesisCon
 def synthesize(
     hands: list[str], object_refs: list[str], num: int, seed: int, out: Path, config: SynthesisConfig,
     workers: int = 1, backend: str = "local", address: str | None = None, hand_dirs: tuple[str, ...] = (),
-    progress: bool = True,
+    progress: bool = True, compute: bool = True,
 ) -> dict:
-    """Synthesize ``num`` verified grasps per (hand, object) into ``out``; resumable. Returns the summary."""
-    check_request(hands, object_refs, config, hand_dirs)
+    """Synthesize ``num`` verified grasps per (hand, object) into ``out``; resumable. Returns the summary.
+
+    With ``compute=False`` nothing new is synthesized: ``grasps.jsonl`` and ``summary.json`` are
+    written from the shards already there (a partial build's current state).
+    """
+    if compute:
+        check_request(hands, object_refs, config, hand_dirs)
     out.mkdir(parents=True, exist_ok=True)
-    found: dict[tuple[str, str], dict[int, dict]] = {(h, o): {} for h in hands for o in object_refs}
+    # Object-major order: a partial build covers every hand on the objects it has reached.
+    found: dict[tuple[str, str], dict[int, dict]] = {(h, o): {} for o in object_refs for h in hands}
     for (hand, ref), batches in found.items():
         for batch in range(config.max_batches):
             path = shard_path(out, BatchTask(hand, ref, batch, seed, config))
@@ -331,7 +337,7 @@ def synthesize(
                     continue
                 wave.append(BatchTask(hand, ref, batch, seed, config, hand_dirs))
                 need -= 1
-        if not wave:
+        if not wave or not compute:
             break
         for task, output in _run_tasks(wave, workers, backend, address):
             atomic_write_text(shard_path(out, task), json.dumps(output))
@@ -427,6 +433,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--backend", choices=("local", "ray"), default="local")
     parser.add_argument("--address", help="Ray cluster address (with --backend ray)")
     parser.add_argument("--hand-dir", action="append", default=[])
+    parser.add_argument("--collect", action="store_true",
+                        help="synthesize nothing; write grasps.jsonl and summary.json from the shards already in --out")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     objects_spec = args.object
@@ -461,12 +469,13 @@ def main(argv: list[str] | None = None) -> int:
             attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches, protocol=args.protocol,
             part=args.part, contacts=_parse_contacts(args.contacts),
         )
-        check_request(hand_names, refs, config, tuple(args.hand_dir))
+        if not args.collect:
+            check_request(hand_names, refs, config, tuple(args.hand_dir))
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     summary = synthesize(hand_names, refs, args.num, args.seed, args.out, config, args.workers, args.backend,
-                         args.address, tuple(args.hand_dir), progress=not args.quiet)
+                         args.address, tuple(args.hand_dir), progress=not args.quiet, compute=not args.collect)
     print(per_hand_table(summary["rows"]))
     print(f"wrote {args.out / 'grasps.jsonl'}")
     return 0

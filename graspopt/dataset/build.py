@@ -178,7 +178,8 @@ def _remove_stale(out: Path, written: list[Path]) -> None:
 
 
 def build_dataset(grasps_path: str | Path, out: str | Path, seed: int = 0, name: str | None = None,
-                  build_commands: list[str] | None = None, rows_per_shard: int = GRASP_SHARD_ROWS) -> BuildReport:
+                  build_commands: list[str] | None = None, rows_per_shard: int = GRASP_SHARD_ROWS,
+                  all_objects: list[str] | None = None) -> BuildReport:
     """Build a dataset folder from a JSONL of verified grasp records.
 
     Args:
@@ -189,6 +190,9 @@ def build_dataset(grasps_path: str | Path, out: str | Path, seed: int = 0, name:
         name: pretty name for the card (default: the folder's name).
         build_commands: the commands to quote in the card's "how it was built".
         rows_per_shard: grasp rows per Parquet shard.
+        all_objects: every object the build was asked for (a config's object list). The split is
+            drawn over these, so an object keeps its split however far a (resumed) build has got;
+            objects without verified grasps are then left out of the files. Default: the records'.
 
     Returns:
         The `BuildReport`.
@@ -202,9 +206,12 @@ def build_dataset(grasps_path: str | Path, out: str | Path, seed: int = 0, name:
     records = read_verified(grasps_path, report)
     if not records:
         raise DatasetError(f"{grasps_path}: no verified grasps to build from (skipped: {report.skipped})")
-    objects_info = object_entries(sorted({r.object.id for r in records}))
-    splits = split_objects(((k, v["category"]) for k, v in objects_info.items()), seed)
-    split_of = {object_id: split for split, ids in splits.items() for object_id in ids}
+    present = sorted({r.object.id for r in records})
+    universe = sorted(set(all_objects or ()) | set(present))
+    categories = {k: v["category"] for k, v in object_entries(universe).items()}
+    split_of = {object_id: split for split, ids in split_objects(categories.items(), seed).items() for object_id in ids}
+    splits = {split: [i for i in present if split_of[i] == split] for split in SPLITS}
+    objects_info = object_entries(present)
     for object_id, entry in objects_info.items():
         entry["split"] = split_of[object_id]
     written = _write_tables(out, records, split_of, objects_info, seed, report, rows_per_shard)

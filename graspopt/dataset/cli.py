@@ -44,8 +44,11 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _grasps_from_config(path: Path) -> tuple[Path, Path]:
+def _grasps_from_config(path: Path) -> tuple[Path, Path, list[str]]:
+    """(grasps.jsonl, default dataset folder, every object id the config asks for)."""
     import yaml
+
+    from graspopt.synthesize import object_refs
 
     if not path.is_file():
         raise FileNotFoundError(f"config file not found: {path}")
@@ -53,15 +56,16 @@ def _grasps_from_config(path: Path) -> tuple[Path, Path]:
     if "out" not in values:
         raise ValueError(f"{path}: no `out:` build folder")
     build_dir = Path(values["out"])
-    return build_dir / "grasps.jsonl", build_dir.parent
+    return build_dir / "grasps.jsonl", build_dir.parent, object_refs(values.get("object", "mug"), int(values.get("seed", 0)))
 
 
 def _build(args) -> int:
     from graspopt.dataset.build import build_dataset
 
     commands = []
+    all_objects = None
     if args.config is not None:
-        grasps, default_out = _grasps_from_config(args.config)
+        grasps, default_out, all_objects = _grasps_from_config(args.config)
         grasps = args.grasps or grasps
         commands.append(f"python -m graspopt.synthesize --config {args.config}")
     elif args.grasps is not None:
@@ -73,7 +77,8 @@ def _build(args) -> int:
         raise ValueError("--out is required with --grasps")
     source = f"--config {args.config}" if args.config and not args.grasps else f"--grasps {grasps}"
     commands.append(f"python -m graspopt.dataset build {source} --out {out} --seed {args.seed}")
-    report = build_dataset(grasps, out, seed=args.seed, name=args.name, build_commands=commands)
+    report = build_dataset(grasps, out, seed=args.seed, name=args.name, build_commands=commands,
+                           all_objects=all_objects)
     skipped = ", ".join(f"{v} {k}" for k, v in report.skipped.items()) or "none"
     print(f"read {report.read} records; skipped: {skipped}")
     for hand, counts in report.grasps.items():
