@@ -83,11 +83,7 @@ class GraspRecord:
 
     def X_OH(self):
         """The wrist pose as a Drake RigidTransform (imported lazily: records need no Drake)."""
-        from pydrake.math import RigidTransform
-        from pydrake.common.eigen_geometry import Quaternion
-
-        q = np.asarray(self.quaternion_wxyz, float)
-        return RigidTransform(Quaternion(q / np.linalg.norm(q)), np.asarray(self.position_m, float))
+        return pose_from_fields(self.position_m, self.quaternion_wxyz)
 
 
 def _finite_list(value: Any, size: int, what: str) -> np.ndarray:
@@ -107,6 +103,22 @@ def pose_fields(X_OH) -> tuple[np.ndarray, np.ndarray]:
     quaternion = X_OH.rotation().ToQuaternion()
     wxyz = np.array([quaternion.w(), quaternion.x(), quaternion.y(), quaternion.z()])
     return np.asarray(X_OH.translation(), float).copy(), (wxyz if wxyz[0] >= 0 else -wxyz)
+
+
+def pose_from_fields(position_m, quaternion_wxyz):
+    """The RigidTransform a record's pose fields stand for (the quaternion is normalised)."""
+    from pydrake.common.eigen_geometry import Quaternion
+    from pydrake.math import RigidTransform
+
+    q = np.asarray(quaternion_wxyz, float)
+    return RigidTransform(Quaternion(q / np.linalg.norm(q)), np.asarray(position_m, float))
+
+
+def as_stored(X_OH):
+    """``X_OH`` exactly as it reads back from a record. Grasps are measured and verified in this
+    form, so that re-verifying a stored record reproduces its result to the last bit (contact
+    simulation can turn a 1e-16 difference into a different outcome on a marginal grasp)."""
+    return pose_from_fields(*pose_fields(X_OH))
 
 
 def record_from_dict(data: dict[str, Any]) -> GraspRecord:

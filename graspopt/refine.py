@@ -23,7 +23,7 @@ from pydrake.math import RigidTransform
 
 from graspopt import evaluate
 from graspopt.batch import map_records, report_skipped
-from graspopt.record import RecordError, pose_fields, record_from_dict, record_to_dict, validate_record, write_records
+from graspopt.record import RecordError, as_stored, pose_fields, record_from_dict, record_to_dict, validate_record, write_records
 from graspopt.synthesis import GraspProgram, HandPose, ProgramConfig, ProgramFailure
 
 LOG = logging.getLogger("graspopt.refine")
@@ -191,7 +191,7 @@ def refine_one(task: tuple[int, dict, str | None, tuple[str, ...]]) -> tuple[int
         before = bench.analyzer.measure(record.X_OH(), q)
         outcome = refine_pose(bench.program, HandPose(record.X_OH(), q), record.contacts or None, config,
                               accept=_acceptance(bench, config))
-        pose = outcome.pose
+        pose = HandPose(as_stored(outcome.pose.X_OH), outcome.pose.q)  # measured as it will be stored
         after = bench.analyzer.measure(pose.X_OH, pose.q)
         reason = outcome.reason
         if outcome.success and after["penetration_cm"] > config.max_penetration_cm:

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from graspopt.record import GraspRecord, ObjectRef, atomic_write_text, pose_fields, record_to_dict, write_records
+from graspopt.record import GraspRecord, ObjectRef, as_stored, atomic_write_text, pose_fields, record_to_dict, write_records
 from graspopt.synthesis import HandPose, ProgramConfig, ProgramFailure, approach_pose, grip_direction
 
 LOG = logging.getLogger("graspopt.synthesize")
@@ -201,6 +201,7 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
         stats["projection_failed"] += 1
         LOG.debug("attempt %d: %s", attempt_index, projected)
         return None
+    projected = HandPose(as_stored(projected.X_OH), np.array([float(v) for v in projected.q]))
     measured = bench.analyzer.measure(projected.X_OH, projected.q)
     reason = rejection(measured, config, needed)
     if reason:
