@@ -3,9 +3,13 @@
 One `GraspProgram` per (hand, object) holds an optimization scene (object welded at W == O, hand
 root floating). It offers the three steps every grasp goes through:
 
-1. `approach` + `close`: kinematic initialisation. The palm faces a surface point of a part, the
-   hand is sphere-traced along its approach axis until it nearly touches, then each finger closes
-   from the spec's open pose toward its closed pose until one of its links reaches the surface.
+1. `initialise` (`approach` + `close` per roll): kinematic initialisation. The palm faces a surface
+   point of a part (or comes in tilted from its normal), the hand is sphere-traced along its
+   approach axis until it nearly touches, then each finger closes from the spec's open pose
+   toward its closed pose until one of its links reaches the surface. Several rolls about the
+   approach axis are tried, relative to the one that lines the hand's closing axis up with the
+   part's grip direction (`grip_direction`); a score (touching fingers, force-closure residual)
+   picks the start.
 2. `project`: a nonlinear program (SNOPT) over the wrist pose and joints, minimising a weighted
    change from the start, subject to no penetration (Drake's MinimumDistanceLowerBoundConstraint
    over every hand/object and hand/hand pair), the chosen contact links within [0, eps] of their
