@@ -77,3 +77,14 @@ def test_viz_writes_a_self_contained_html(tmp_path):
     html = out.read_text()
     assert html.startswith("<!DOCTYPE html>") or "<html" in html[:200]
     assert len(html) > 10_000
+
+
+def test_verify_with_two_workers_gives_the_same_results(verified, tmp_path):
+    out = tmp_path / "two.jsonl"
+    assert verify.main([str(EXAMPLE), "--out", str(out), "--workers", "2", "--quiet"]) == 0
+
+    def outcomes(path):
+        return [(r["id"], r["source"], r["metrics"]["verification"]["passed"], r["metrics"]["verification"]["reason"])
+                for r in map(json.loads, path.read_text().splitlines())]
+
+    assert outcomes(out) == outcomes(verified)
