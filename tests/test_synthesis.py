@@ -121,3 +121,14 @@ def test_projection_failure_is_typed_and_names_the_infeasible_constraints(can):
     assert isinstance(result, ProgramFailure)
     assert result.stage == "project" and "SNOPT" in result.reason
     assert any(name.startswith("contact ") for name in result.infeasible_constraints)
+
+
+def test_collect_rewrites_the_grasps_from_the_shards_without_synthesizing(barrett_run, can):
+    out, _ = barrett_run
+    before = grasps(out / "grasps.jsonl")
+    (out / "grasps.jsonl").unlink()
+    shards = sorted(out.glob("shards/*/*/*.json"))
+    summary = synthesize(["barrett"], [can.object_id], 2, 0, out, SMALL, progress=False, compute=False)
+    assert grasps(out / "grasps.jsonl") == before
+    assert sorted(out.glob("shards/*/*/*.json")) == shards
+    assert summary["rows"][0]["kept"] == 2
