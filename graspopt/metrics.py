@@ -9,6 +9,7 @@ Signed distances here are POSITIVE OUTSIDE and NEGATIVE INSIDE the object (the o
 from __future__ import annotations
 
 import itertools
+import weakref
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -88,6 +89,33 @@ def _pseudo_normals(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray, np.n
     return face_normals, edge_normals[edge_index], vertex_normals
 
 
+@dataclass(frozen=True)
+class _MeshIndex:
+    """What `_query_mesh` needs of a mesh, computed once per mesh object (internal)."""
+
+    triangles: np.ndarray  # (F, 3, 3)
+    centroids: np.ndarray  # (F, 3)
+    radii: np.ndarray  # (F,) circumradius about the centroid
+    tree: cKDTree
+    pseudo_normals: tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+# Synthesis queries the same object mesh many times per attempt; build its index once.
+# Assumes: meshes are not mutated in place after their first query.
+_MESH_INDEX: "weakref.WeakKeyDictionary[trimesh.Trimesh, _MeshIndex]" = weakref.WeakKeyDictionary()
+
+
+def _mesh_index(mesh: trimesh.Trimesh) -> _MeshIndex:
+    index = _MESH_INDEX.get(mesh)
+    if index is None:
+        triangles = np.asarray(mesh.triangles)
+        centroids = triangles.mean(axis=1)
+        radii = np.linalg.norm(triangles - centroids[:, None, :], axis=2).max(axis=1)
+        index = _MeshIndex(triangles, centroids, radii, cKDTree(centroids), _pseudo_normals(mesh))
+        _MESH_INDEX[mesh] = index
+    return index
+
+
 def _query_mesh(points_O: np.ndarray, mesh: trimesh.Trimesh) -> _MeshQuery:
     """Exact closest points on the mesh triangles and the signed distance of each point.
 
@@ -100,10 +128,8 @@ def _query_mesh(points_O: np.ndarray, mesh: trimesh.Trimesh) -> _MeshQuery:
         raise ValueError("points_O contains NaN or inf")
     if len(mesh.faces) == 0:
         raise ValueError("mesh has no faces")
-    triangles = np.asarray(mesh.triangles)  # (F, 3, 3)
-    centroids = triangles.mean(axis=1)
-    radii = np.linalg.norm(triangles - centroids[:, None, :], axis=2).max(axis=1)  # (F,)
-    tree = cKDTree(centroids)
+    index = _mesh_index(mesh)
+    triangles, centroids, radii, tree = index.triangles, index.centroids, index.radii, index.tree
     n = len(points)
 
     # Upper bound from the k triangles with the nearest centroids.
@@ -147,7 +173,7 @@ def _query_mesh(points_O: np.ndarray, mesh: trimesh.Trimesh) -> _MeshQuery:
 
     # Sign from the pseudo-normal of the closest feature (exact for closed, outward-oriented,
     # manifold meshes): outside iff (p - closest) . pseudo_normal > 0.
-    face_normals, face_edge_normals, vertex_normals = _pseudo_normals(mesh)
+    face_normals, face_edge_normals, vertex_normals = index.pseudo_normals
     pseudo = face_normals[best_face].copy()
     on_vertex = best_feature <= 2
     pseudo[on_vertex] = vertex_normals[np.asarray(mesh.faces)[best_face[on_vertex],

@@ -20,7 +20,6 @@ import time
 import zlib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -78,17 +77,10 @@ class BatchTask:
 
 def _tools(task: BatchTask):
     """(spec, object, surface samples, workbench) of this process for the task's hand and object."""
-    from graspopt import objects
     from graspopt.workbench import get_workbench
 
     bench = get_workbench(task.hand, task.object_ref, None, task.hand_dirs)
-    surface = _SURFACES.get(bench.object.object_id)
-    if surface is None:
-        surface = _SURFACES[bench.object.object_id] = objects.sample_surface(bench.object, 4096, seed=0)
-    return bench.spec, bench.object, surface, bench
-
-
-_SURFACES: dict[str, Any] = {}
+    return bench.spec, bench.object, bench.surface, bench
 
 
 def batch_seed(task: BatchTask) -> np.random.Generator:

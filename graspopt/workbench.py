@@ -22,12 +22,21 @@ class Workbench:
     _analyzer: Any = None
     _verifiers: dict[str, Any] = field(default_factory=dict)
     _kinematics: Any = None
+    _surface: Any = None
 
     @property
     def kinematics(self):
         if self._kinematics is None:
             self._kinematics = hands.HandKinematics(self.spec)
         return self._kinematics
+
+    @property
+    def surface(self):
+        """4096 seeded surface samples of the object (points, normals, part labels), where
+        synthesis starts its approaches."""
+        if self._surface is None:
+            self._surface = objects.sample_surface(self.object, 4096, seed=0)
+        return self._surface
 
     @property
     def program(self):
