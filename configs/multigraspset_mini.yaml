@@ -1,13 +1,18 @@
 # Multi-GraspSet-mini: the dataset that ships with the repository (data/multigraspset_mini).
 #   python -m graspopt.synthesize --config configs/multigraspset_mini.yaml --workers 2
 # Resumable: run it again to continue. Then: python -m graspopt.dataset build --config configs/multigraspset_mini.yaml
+# Batch seeds depend only on (seed, hand, object, batch), so raising num or max_batches extends a
+# build: the grasps already kept stay first and unchanged.
 hand: all
 object:
   categories: all      # every category of the procedural library (20)
   seeds: 5             # instances 0..4 of each: 100 objects
-num: 10                # verified grasps per (hand, object)
+num: 20                # verified grasps per (hand, object)
 seed: 0
 attempts_per_batch: 8
-max_batches: 4         # give up on a (hand, object) after 32 attempts
+max_batches: 8         # give up on a (hand, object) after 64 attempts
+per_hand:
+  panda:               # the parallel gripper's yield is ~8%: try twice as long
+    max_batches: 16
 protocol: lift
 out: data/multigraspset_mini/build

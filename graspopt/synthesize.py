@@ -298,32 +298,40 @@ def check_request(hands: list[str], object_refs: list[str], config: SynthesisCon
 def synthesize(
     hands: list[str], object_refs: list[str], num: int, seed: int, out: Path, config: SynthesisConfig,
     workers: int = 1, backend: str = "local", address: str | None = None, hand_dirs: tuple[str, ...] = (),
-    progress: bool = True, compute: bool = True,
+    progress: bool = True, compute: bool = True, per_hand: dict[str, dict[str, int]] | None = None,
 ) -> dict:
     """Synthesize ``num`` verified grasps per (hand, object) into ``out``; resumable. Returns the summary.
 
     With ``compute=False`` nothing new is synthesized: ``grasps.jsonl`` and ``summary.json`` are
     written from the shards already there (a partial build's current state).
+    ``per_hand`` overrides ``num`` and ``config.max_batches`` for some hands, e.g.
+    ``{"panda": {"max_batches": 16}}`` for a hand whose yield is low. Batch seeds do not depend on
+    either limit, so raising them later extends a build without changing what is already there.
     """
+    limits = hand_limits(hands, num, config.max_batches, per_hand)
     if compute:
         check_request(hands, object_refs, config, hand_dirs)
     out.mkdir(parents=True, exist_ok=True)
     # Object-major order: a partial build covers every hand on the objects it has reached.
     found: dict[tuple[str, str], dict[int, dict]] = {(h, o): {} for o in object_refs for h in hands}
     for (hand, ref), batches in found.items():
-        for batch in range(config.max_batches):
+        for batch in range(limits[hand][1]):
             path = shard_path(out, BatchTask(hand, ref, batch, seed, config))
             if path.is_file():
                 batches[batch] = json.loads(path.read_text())
-    bar = tqdm(total=num * len(found), desc="synthesize", unit="grasp", disable=not progress)
-    bar.update(sum(min(num, sum(len(b["grasps"]) for b in batches.values())) for batches in found.values()))
+    def kept_count(hand: str, batches: dict[int, dict]) -> int:
+        return min(limits[hand][0], sum(len(b["grasps"]) for b in batches.values()))
+
+    bar = tqdm(total=sum(limits[h][0] for h, _ in found), desc="synthesize", unit="grasp", disable=not progress)
+    bar.update(sum(kept_count(hand, batches) for (hand, _), batches in found.items()))
     next_batch = {key: 0 for key in found}
     while True:
         wave = []
         for (hand, ref), batches in found.items():
+            hand_num, hand_max_batches = limits[hand]
             have = sum(len(b["grasps"]) for b in batches.values())
-            need = max(1, workers) if have < num else 0
-            while need and next_batch[(hand, ref)] < config.max_batches:
+            need = max(1, workers) if have < hand_num else 0
+            while need and next_batch[(hand, ref)] < hand_max_batches:
                 batch = next_batch[(hand, ref)]
                 next_batch[(hand, ref)] += 1
                 if batch in batches:
@@ -335,14 +343,13 @@ def synthesize(
         for task, output in _run_tasks(wave, workers, backend, address):
             atomic_write_text(shard_path(out, task), json.dumps(output))
             key = (task.hand, task.object_ref)
-            before = min(num, sum(len(b["grasps"]) for b in found[key].values()))
+            before = kept_count(task.hand, found[key])
             found[key][task.batch] = output
-            after = min(num, sum(len(b["grasps"]) for b in found[key].values()))
-            bar.update(after - before)
+            bar.update(kept_count(task.hand, found[key]) - before)
     bar.close()
     kept, summary_rows = [], []
     for (hand, ref), batches in found.items():
-        grasps = [g for batch in sorted(batches) for g in batches[batch]["grasps"]][:num]
+        grasps = [g for batch in sorted(batches) for g in batches[batch]["grasps"]][:limits[hand][0]]
         kept.extend(grasps)
         stats: dict[str, float] = {}
         for batch in batches.values():
@@ -351,9 +358,38 @@ def synthesize(
         stats.update(hand=hand, object=ref, kept=len(grasps))
         summary_rows.append(stats)
     write_records(out / "grasps.jsonl", kept)
-    summary = {"seed": seed, "num": num, "config": asdict(config), "rows": summary_rows}
+    summary = {"seed": seed, "num": num, "per_hand": per_hand or {}, "config": asdict(config), "rows": summary_rows}
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
     return summary
+
+
+def hand_limits(
+    hands: list[str], num: int, max_batches: int, per_hand: dict[str, dict[str, int]] | None,
+) -> dict[str, tuple[int, int]]:
+    """``hand -> (num, max_batches)``: the defaults with ``per_hand`` overrides applied.
+
+    Raises:
+        ValueError: ``per_hand`` names a hand not in ``hands``, a key other than ``num`` and
+            ``max_batches``, or a value that is not a positive integer.
+    """
+    per_hand = per_hand or {}
+    if not isinstance(per_hand, dict):
+        raise ValueError(f"per_hand must map hand names to {{num, max_batches}}, got {per_hand!r}")
+    unknown = sorted(set(per_hand) - set(hands))
+    if unknown:
+        raise ValueError(f"per_hand names hands that are not in this build: {unknown}; hands: {hands}")
+    limits = {}
+    for hand in hands:
+        override = per_hand.get(hand) or {}
+        bad_keys = sorted(set(override) - {"num", "max_batches"})
+        if bad_keys:
+            raise ValueError(f"per_hand.{hand}: unknown keys {bad_keys}; allowed: num, max_batches")
+        values = (override.get("num", num), override.get("max_batches", max_batches))
+        for key, value in zip(("num", "max_batches"), values):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"per_hand.{hand}.{key} must be a positive integer, got {value!r}")
+        limits[hand] = values
+    return limits
 
 
 def _parse_contacts(text: str | None) -> dict[str, str] | None:
@@ -429,6 +465,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--collect", action="store_true",
                         help="synthesize nothing; write grasps.jsonl and summary.json from the shards already in --out")
     parser.add_argument("--quiet", action="store_true")
+    parser.set_defaults(per_hand=None)  # config-file only: {hand: {num: N, max_batches: M}}
     args = parser.parse_args(argv)
     objects_spec = args.object
     if args.config is not None:
@@ -438,7 +475,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: config file not found: {args.config}", file=sys.stderr)
             return 2
         values = yaml.safe_load(args.config.read_text()) or {}
-        unknown = set(values) - {action.dest for action in parser._actions}
+        unknown = set(values) - {action.dest for action in parser._actions} - {"per_hand"}
         if unknown:
             print(f"error: {args.config}: unknown keys {sorted(unknown)}", file=sys.stderr)
             return 2
@@ -462,13 +499,17 @@ def main(argv: list[str] | None = None) -> int:
             attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches, protocol=args.protocol,
             part=args.part, contacts=_parse_contacts(args.contacts),
         )
+        per_hand = args.per_hand or {}
+        hand_limits(hands.list_hands(args.hand_dir), args.num, args.max_batches, per_hand)  # checks names, values
+        per_hand = {h: v for h, v in per_hand.items() if h in hand_names}
         if not args.collect:
             check_request(hand_names, refs, config, tuple(args.hand_dir))
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     summary = synthesize(hand_names, refs, args.num, args.seed, args.out, config, args.workers, args.backend,
-                         args.address, tuple(args.hand_dir), progress=not args.quiet, compute=not args.collect)
+                         args.address, tuple(args.hand_dir), progress=not args.quiet, compute=not args.collect,
+                         per_hand=per_hand)
     print(per_hand_table(summary["rows"]))
     print(f"wrote {args.out / 'grasps.jsonl'}")
     return 0

@@ -9,7 +9,7 @@ import graspopt  # noqa: F401
 from graspopt import objects
 from graspopt.record import read_records
 from graspopt.synthesis import GraspProgram, HandPose, ProgramFailure, approach_pose, grip_direction
-from graspopt.synthesize import SynthesisConfig, synthesize
+from graspopt.synthesize import SynthesisConfig, hand_limits, synthesize
 
 SMALL = SynthesisConfig(attempts_per_batch=4, max_batches=4)
 
@@ -132,3 +132,36 @@ def test_collect_rewrites_the_grasps_from_the_shards_without_synthesizing(barret
     assert grasps(out / "grasps.jsonl") == before
     assert sorted(out.glob("shards/*/*/*.json")) == shards
     assert summary["rows"][0]["kept"] == 2
+
+
+def test_per_hand_override_raises_one_hands_target_and_keeps_the_first_grasps(barrett_run, can):
+    out, _ = barrett_run
+    before = grasps(out / "grasps.jsonl")
+    stamps = {path: path.stat().st_mtime_ns for path in out.glob("shards/*/*/*.json")}
+    summary = synthesize(["barrett"], [can.object_id], 2, 0, out, SMALL, progress=False,
+                         per_hand={"barrett": {"num": 3}})
+    after = grasps(out / "grasps.jsonl")
+    assert len(after) == 3 and after[:2] == before  # extended, never reordered
+    assert all(path.stat().st_mtime_ns == stamp for path, stamp in stamps.items())  # old shards reused
+    assert summary["rows"][0]["kept"] == 3 and summary["per_hand"] == {"barrett": {"num": 3}}
+
+
+@pytest.mark.parametrize("per_hand, message", [
+    ({"allegro": {"num": 3}}, "not in this build"),
+    ({"barrett": {"tries": 3}}, "unknown keys"),
+    ({"barrett": {"max_batches": 0}}, "positive integer"),
+    ({"barrett": {"num": 2.5}}, "positive integer"),
+])
+def test_per_hand_override_rejects_unknown_hands_keys_and_values(per_hand, message):
+    with pytest.raises(ValueError, match=message):
+        hand_limits(["barrett"], 2, 4, per_hand)
+
+
+def test_config_file_per_hand_block_reaches_the_build(tmp_path, can, capsys):
+    from graspopt.synthesize import main
+
+    config = tmp_path / "build.yaml"
+    config.write_text(f"hand: barrett\nobject: {can.object_id}\nnum: 1\nmax_batches: 1\nattempts_per_batch: 1\n"
+                      f"per_hand:\n  pandaa: {{max_batches: 3}}\nout: {tmp_path / 'out'}\n")
+    assert main(["--config", str(config), "--quiet"]) == 2
+    assert "pandaa" in capsys.readouterr().err

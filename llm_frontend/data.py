@@ -1,0 +1,102 @@
+"""Training examples for the front end: dataset conversations as token ids, labels and point clouds.
+
+One `Example` per conversation row of a Multi-GraspSet folder (`graspopt.dataset`): its token ids
+and labels (`tokenizer.encode_conversation`, grasps as bins of the codec) and the id of its object,
+whose point cloud (`pointcloud.cloud_from_object`, seeded) is shared by all its conversations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+from llm_frontend.constants import IGNORE_INDEX
+from llm_frontend.pointcloud import ObjectCloud, cloud_from_object
+from llm_frontend.tokenizer import GraspCodec, SpecialIds, encode_conversation
+
+
+@dataclass(frozen=True)
+class Example:
+    """One conversation ready for the model: ``input_ids``/``labels`` (T,), its object and kind."""
+
+    conversation_id: str
+    object_id: str
+    hand: str
+    type: str
+    level: str
+    input_ids: tuple[int, ...]
+    labels: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class ExampleFilter:
+    """Which conversations to train on. ``None`` keeps every value."""
+
+    types: tuple[str, ...] | None = None
+    levels: tuple[str, ...] | None = None
+    hands: tuple[str, ...] | None = None
+    include_heldout_phrasing: bool = False
+
+    def keeps(self, row: Mapping) -> bool:
+        return ((self.types is None or row["type"] in self.types)
+                and (self.levels is None or row["level"] in self.levels)
+                and (self.hands is None or row["hand"] in self.hands)
+                and (self.include_heldout_phrasing or not row["heldout_phrasing"]))
+
+
+def object_clouds(object_ids: Iterable[str], num_points: int, seed: int = 0, progress: bool = False) -> dict[str, ObjectCloud]:
+    """Seeded point clouds of library objects, by id (each object regenerated from its id)."""
+    from tqdm import tqdm
+
+    from graspopt.objects import load_object
+
+    ids = sorted(set(object_ids))
+    return {object_id: cloud_from_object(load_object(object_id), num_points, seed)
+            for object_id in tqdm(ids, desc="point clouds", unit="object", disable=not progress)}
+
+
+def make_examples(rows: Sequence[Mapping], records_by_id: Mapping, specs: Mapping, codec: GraspCodec, tokenizer,
+                  ids: SpecialIds, clouds: Mapping[str, ObjectCloud], keep: ExampleFilter = ExampleFilter(),
+                  max_length: int | None = None) -> list[Example]:
+    """Examples of the conversation rows ``keep`` accepts (rows as `load_conversations` gives them).
+
+    Conversations longer than ``max_length`` tokens (before the point features are spliced in) are
+    dropped rather than cut, so that no grasp loses its last bins.
+    """
+    examples = []
+    for row in rows:
+        if not keep.keeps(row):
+            continue
+        bins = [codec.encode(records_by_id[g], specs[records_by_id[g].hand]) for g in row["grasp_ids"]]
+        input_ids, labels = encode_conversation(row["conversations"], bins, tokenizer, ids,
+                                                clouds[row["object_id"]].radius_m)
+        if max_length is not None and len(input_ids) > max_length:
+            continue
+        examples.append(Example(row["id"], row["object_id"], row["hand"], row["type"], row["level"],
+                                tuple(input_ids), tuple(labels)))
+    return examples
+
+
+def collate(examples: Sequence[Example], clouds: Mapping[str, ObjectCloud], pad_id: int):
+    """A right-padded batch: dict of torch tensors input_ids, attention_mask, labels (B, T) and
+    points (B, N, 3) (normalised to the unit sphere)."""
+    import torch
+
+    length = max(len(e.input_ids) for e in examples)
+    input_ids = torch.full((len(examples), length), pad_id, dtype=torch.long)
+    labels = torch.full((len(examples), length), IGNORE_INDEX, dtype=torch.long)
+    mask = torch.zeros((len(examples), length), dtype=torch.long)
+    for row, example in enumerate(examples):
+        n = len(example.input_ids)
+        input_ids[row, :n] = torch.tensor(example.input_ids)
+        labels[row, :n] = torch.tensor(example.labels)
+        mask[row, :n] = 1
+    points = torch.from_numpy(np.stack([clouds[e.object_id].normalised for e in examples]))
+    return {"input_ids": input_ids, "attention_mask": mask, "labels": labels, "points": points}
+
+
+def epoch_order(num_examples: int, seed: int, stage: int, epoch: int) -> np.ndarray:
+    """The example order of one epoch: a permutation that depends only on (seed, stage, epoch)."""
+    return np.random.default_rng([seed, stage, epoch]).permutation(num_examples)

@@ -1,0 +1,222 @@
+"""Grasps from an instruction: the trained front end proposes, Drake refines and verifies.
+
+    python -m llm_frontend.generate --model runs/graspllm-tiny/model --object mug \\
+        --instruction "use the Allegro hand to grasp the mug by its handle with thumb and index finger" \\
+        --num 4 --refine --out grasps.jsonl
+
+The instruction is parsed for the hand, the part and per-finger contacts (`instruction`); the
+model answers with the hand token and that hand's bin tokens under constrained decoding (always
+a complete grasp), which the codec turns into a wrist pose in the object frame (metres, wxyz)
+and joint angles. ``--refine`` projects each proposal to the nearest penetration-free,
+force-closure grasp that keeps the instructed contacts (`graspopt.refine`) and verifies it by
+the simulated lift; ``--verify`` verifies proposals as they are.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+LOG = logging.getLogger("llm_frontend.generate")
+
+
+@dataclass(frozen=True)
+class GenerateRequest:
+    """One request. ``hand`` None: the hand the instruction names, else the model's choice among
+    the hands it knows. ``num`` samples: greedy when ``temperature`` is 0 (then num must be 1)."""
+
+    instruction: str
+    hand: str | None = None
+    num: int = 1
+    temperature: float = 0.0
+    seed: int = 0
+    max_text_tokens: int = 24
+
+
+class GenerateError(ValueError):
+    """A request that cannot be served; the message says what to change."""
+
+
+def _check_request(request: GenerateRequest) -> None:
+    if not request.instruction or not request.instruction.strip():
+        raise GenerateError("the instruction is empty; say which object, hand and (optionally) part to grasp")
+    if request.num < 1:
+        raise GenerateError(f"--num must be at least 1, got {request.num}")
+    if not (np.isfinite(request.temperature) and request.temperature >= 0):
+        raise GenerateError(f"--temperature must be >= 0, got {request.temperature}")
+    if request.num > 1 and request.temperature == 0:
+        raise GenerateError("several samples need --temperature > 0 (greedy decoding gives one answer)")
+
+
+def choose_hand(bundle, request: GenerateRequest, named: str | None) -> list[str]:
+    """The hands the answer may use: the requested one, the instruction's, or any the model knows."""
+    hand = request.hand or named
+    if request.hand and named and request.hand != named:
+        raise GenerateError(f"--hand {request.hand} contradicts the instruction, which names the {named} hand")
+    if hand is None:
+        return list(bundle.hands)
+    if hand not in bundle.hands:
+        raise GenerateError(f"the model was not trained for hand '{hand}'; it knows {', '.join(bundle.hands)}")
+    return [hand]
+
+
+def propose(bundle, cloud, request: GenerateRequest, object_ref, parsed=None) -> list:
+    """Decode ``request.num`` grasp proposals on ``cloud`` as `GraspRecord`s (object frame O).
+
+    Args:
+        bundle: a loaded `llm_frontend.bundle.Bundle`.
+        cloud: the object's `pointcloud.ObjectCloud`.
+        object_ref: the `graspopt.record.ObjectRef` the records name.
+        parsed: the `instruction.ParsedInstruction` (its contacts become the records' contacts).
+    """
+    import torch
+
+    from graspopt import hands
+    from llm_frontend import tokenizer as tok
+
+    _check_request(request)
+    allowed_hands = choose_hand(bundle, request, parsed.hand if parsed else None)
+    prompt = tok.encode_prompt(request.instruction, bundle.tokenizer, bundle.ids, cloud.radius_m)
+    constraint = tok.grasp_constraint(bundle.tokenizer, bundle.ids, bundle.codec, allowed_hands,
+                                      request.max_text_tokens)
+    longest = max(bundle.codec.num_values(h) for h in allowed_hands)
+    generator = torch.Generator().manual_seed(int(request.seed))
+    started = time.perf_counter()
+    samples = bundle.model.generate_samples(
+        torch.tensor([prompt]), torch.from_numpy(cloud.normalised[None]),
+        max_new_tokens=request.max_text_tokens + longest + 2, eos_token_id=bundle.ids.eos, allowed=constraint,
+        temperature=request.temperature, generator=generator, num_samples=request.num)
+    seconds = (time.perf_counter() - started) / len(samples)
+    records = []
+    for index, generated in enumerate(samples):
+        hand, bins = tok.parse_answer(generated, bundle.ids, bundle.codec)
+        spec = hands.load_hand_spec(hand)
+        contacts = {f: p for f, p in (parsed.contacts if parsed else {}).items() if f in spec.fingers}
+        record = bundle.codec.decode(
+            hand, bins, spec, object_ref, contacts=contacts, source="llm_frontend", instruction=request.instruction,
+            record_id=f"llm-{hand}-{request.seed}-{index:02d}",
+            provenance={"seed": request.seed, "sample": index,
+                        "temperature": request.temperature, "bins": bins.tolist(),
+                        "answer": bundle.tokenizer.decode(generated, skip_special_tokens=False),
+                        "model": bundle.info.get("path", ""), "decode_s": seconds})
+        if np.any(cloud.origin_S):
+            record = record.with_updates(position_m=record.position_m + cloud.origin_S)
+        records.append(record)
+    return records
+
+
+def post_process(records: Sequence, refine: bool, verify: bool, protocol: str = "lift",
+                 progress: bool = False) -> list[dict]:
+    """Records as JSON dicts, refined (and verified) or verified as they are, in input order."""
+    from tqdm import tqdm
+
+    from graspopt.record import record_to_dict
+
+    out = []
+    for index, record in enumerate(tqdm(records, desc="refine" if refine else "verify", disable=not progress)):
+        data = record_to_dict(record)
+        if refine:
+            from graspopt.refine import refine_one
+
+            _, result, error = refine_one((index, data, protocol if verify else None, ()))
+        elif verify:
+            from graspopt.verify import verify_one
+
+            _, result, error = verify_one((index, data, protocol, ()))
+        else:
+            result, error = data, None
+        if result is None:
+            raise GenerateError(f"grasp {index}: {error}")
+        out.append(result)
+    return out
+
+
+def load_target(object_arg: str | None, points_arg: str | None, num_points: int, seed: int, scale: float | None):
+    """(ObjectInstance or None, ObjectCloud, ObjectRef, part names, category) of the CLI's object."""
+    from graspopt.objects import load_object
+    from graspopt.record import ObjectRef
+    from llm_frontend.pointcloud import cloud_from_object, cloud_from_points, read_points
+
+    if object_arg is None and points_arg is None:
+        raise GenerateError("say what to grasp: --object (library id, category or mesh file) or --points FILE")
+    if points_arg is not None:
+        cloud = cloud_from_points(read_points(points_arg), num_points, seed, scale, what=points_arg)
+        return None, cloud, ObjectRef(path=str(points_arg), scale=scale or 1.0), (), None
+    obj = load_object(object_arg, scale=scale)
+    ref = ObjectRef(id=obj.object_id) if obj.source.startswith("library") else ObjectRef(path=str(object_arg), scale=scale or 1.0)
+    return obj, cloud_from_object(obj, num_points, seed), ref, tuple(obj.part_names), obj.category
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m llm_frontend.generate", description=__doc__.split("\n\n")[0],
+        epilog=__doc__.split("\n\n")[1], formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--model", type=Path, required=True, help="a trained bundle folder (llm_frontend.train's out/model)")
+    parser.add_argument("--instruction", required=True, help="what to do, in English")
+    parser.add_argument("--object", help="library id (mug-s0-188d427e), category (mug) or mesh file (.obj/.stl/.ply)")
+    parser.add_argument("--points", help="a point cloud file (.npy/.xyz/.txt/.pcd/.ply) instead of --object; "
+                                         "no --refine/--verify (they need a mesh)")
+    parser.add_argument("--scale", type=float, help="multiply the mesh or cloud by this to get metres (e.g. 0.001)")
+    parser.add_argument("--hand", help="force this hand (default: the one the instruction names, else the model's choice)")
+    parser.add_argument("--num", type=int, default=1, help="number of proposals (needs --temperature > 0 if > 1)")
+    parser.add_argument("--temperature", type=float, help="sampling temperature (default 0 for one, 0.8 for several)")
+    parser.add_argument("--seed", type=int, default=0, help="seeds the point sampling and the decoding")
+    parser.add_argument("--refine", action="store_true", help="project each proposal with the Drake post-solver and verify it")
+    parser.add_argument("--verify", action="store_true", help="verify proposals (without --refine: as they are)")
+    parser.add_argument("--protocol", default="lift")
+    parser.add_argument("--out", type=Path, help="write the grasps as JSONL here (default: print a table only)")
+    parser.add_argument("--quiet", action="store_true")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    from graspopt import evaluate, hands
+    from graspopt.objects import ObjectError
+    from graspopt.record import write_records
+    from llm_frontend.bundle import BundleError, load_bundle
+    from llm_frontend.instruction import InstructionError, parse_instruction
+    from llm_frontend.pointcloud import CloudError
+    from llm_frontend.tokenizer import TokenizerError
+
+    temperature = args.temperature if args.temperature is not None else (0.8 if args.num > 1 else 0.0)
+    request = GenerateRequest(args.instruction, args.hand, args.num, temperature, args.seed)
+    try:
+        _check_request(request)
+        if args.points and (args.refine or args.verify):
+            raise GenerateError("--refine and --verify need the object's mesh: pass --object MESH instead of --points")
+        bundle = load_bundle(args.model)
+        bundle.info["path"] = str(args.model)
+        obj, cloud, ref, part_names, category = load_target(args.object, args.points, bundle.num_points, args.seed, args.scale)
+        specs = {h: hands.load_hand_spec(h) for h in bundle.hands}
+        parsed = parse_instruction(args.instruction, hands=specs, part_names=part_names, category=category)
+        if parsed.part and parsed.part not in part_names:
+            raise GenerateError(f"the instruction names part '{parsed.part}', which this object does not have; "
+                                f"its parts: {', '.join(part_names)}")
+        records = propose(bundle, cloud, request, ref, parsed)
+        results = post_process(records, args.refine, args.verify or args.refine, args.protocol, not args.quiet)
+    except (GenerateError, BundleError, CloudError, ObjectError, InstructionError, TokenizerError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    if args.out:
+        write_records(args.out, results)
+    for data in results:
+        metrics = data.get("metrics", {})
+        passed = metrics.get("verification", {}).get("passed")
+        refine = metrics.get("refine", {})
+        print(f"{data['id']}: hand {data['hand']}, position_m {np.round(data['X_OH']['position_m'], 3).tolist()}"
+              + (f", refined: {refine.get('success')}" if refine else "")
+              + (f", lift: {'pass' if passed else 'fail'}" if passed is not None else ""))
+    if args.refine or args.verify:
+        print(evaluate.format_table(evaluate.summarize(results)))
+    if args.out:
+        print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,258 @@
+"""Reading grasp instructions back: hand, part, per-finger contacts and level, from the shared lexicon."""
+
+import random
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+from graspopt import hands as hand_registry
+from graspopt import objects
+from graspopt.annotate import PALM, hand_phrases
+from graspopt.dataset import load_conversations, load_records, read_objects
+from llm_frontend.instruction import InstructionError, ParsedInstruction, parse_instruction
+
+DATASET = Path(__file__).parents[1] / "data" / "multigraspset_mini"
+HANDS = {name: hand_registry.load_hand_spec(name) for name in hand_registry.list_hands()}
+PARTS = {entry["name"]: tuple(entry["parts"]) for entry in objects.category_info()}
+
+
+def parse(text: str, category: str = "mug", hands=HANDS) -> ParsedInstruction:
+    """Parse `text` as an instruction about an object of `category` (its library part names)."""
+    return parse_instruction(text, hands=hands, part_names=PARTS[category], category=category)
+
+
+# ----------------------------------------------------------------------------- the hand
+
+
+def test_the_brief_example_names_hand_part_and_contacts():
+    parsed = parse("use the Allegro hand to grasp the mug by its handle with thumb and index finger")
+    assert parsed == ParsedInstruction(hand="allegro", part="handle", contacts={"thumb": "handle", "index": "handle"},
+                                       parts_mentioned=("handle",), level="high")
+
+
+@pytest.mark.parametrize("words, hand", [
+    ("Allegro", "allegro"), ("the allegro hand", "allegro"), ("an Allegro robot hand", "allegro"),
+    ("Shadow Dexterous Hand", "shadow"), ("the shadow", "shadow"),
+    ("Franka gripper", "panda"), ("panda", "panda"), ("the Franka Emika Panda gripper", "panda"),
+    ("BarrettHand", "barrett"), ("Barrett", "barrett"), ("the Barrett gripper", "barrett"),
+    ("Kinova Jaco", "jaco"), ("jaco", "jaco"), ("the JACO-gripper", "jaco"),
+])
+def test_every_hand_is_found_by_its_synonyms(words, hand):
+    assert parse(f"Pick up the mug with {words}.").hand == hand
+
+
+@pytest.mark.parametrize("hand", sorted(HANDS))
+def test_every_lexicon_phrase_of_a_hand_names_it(hand):
+    for phrase in hand_phrases(hand):
+        assert parse(f"How should {phrase} hold the mug?").hand == hand, phrase
+
+
+def test_no_hand_named_gives_none():
+    assert parse("Grasp the mug by the handle.").hand is None
+
+
+def test_two_different_hands_are_an_error_naming_both():
+    with pytest.raises(InstructionError, match="allegro and panda"):
+        parse("Use the Allegro hand or the Franka gripper to grasp the mug.")
+
+
+def test_one_hand_named_twice_is_fine():
+    assert parse("With the Jaco gripper (a Kinova Jaco hand), grasp the mug.").hand == "jaco"
+
+
+# ----------------------------------------------------------------------------- parts (mid level)
+
+
+@pytest.mark.parametrize("category, text, part", [
+    ("mug", "Use the Allegro to grab the mug by its loop.", "handle"),
+    ("mug", "Hold the coffee mug at the lip.", "rim"),
+    ("bowl", "Grasp the bowl by the edge.", "rim"),
+    ("pot", "Take the pot by its loop handle.", "handle"),
+    ("pot", "Lift the stock pot by the top.", "lid"),
+    ("teapot", "Hold the tea pot by its loop.", "handle"),
+    ("hammer", "Hold the hammer by its grip.", "grip"),  # a hammer's grip is a part, not its handle
+    ("wine_glass", "Hold the wine glass by its bowl.", "bowl"),
+])
+def test_mid_level_part_synonyms_give_the_canonical_part(category, text, part):
+    parsed = parse(text, category)
+    assert (parsed.part, parsed.level) == (part, "mid")
+
+
+def test_the_longest_phrase_wins():
+    parsed = parse("Grasp the pot by the lid knob.", "pot")
+    assert parsed.parts_mentioned == ("knob",)
+    assert parse("Grasp the pot by the loop handle.", "pot").parts_mentioned == ("handle",)
+
+
+def test_parts_mentioned_lists_each_part_once_in_text_order():
+    parsed = parse("Grasp the mug by its lip and body, not by the handles or the rim.")
+    assert parsed.parts_mentioned == ("rim", "body", "handle")
+    assert parsed.part == "rim"  # the first one named
+
+
+def test_matching_ignores_case_punctuation_hyphens_and_plurals():
+    parsed = parse("USE THE ALLEGRO-HAND!!! Thumb & index-finger... on the HANDLES, please.")
+    assert parsed == ParsedInstruction("allegro", "handle", {"thumb": "handle", "index": "handle"}, ("handle",), "high")
+
+
+@pytest.mark.parametrize("text", ["Grasp the mug at the brim.", "Hold the trimmed mug.", "Grab the handlebar mug.",
+                                  "Move the basement mug with the thumbnail."])
+def test_only_whole_words_match(text):
+    parsed = parse(text)
+    assert (parsed.part, parsed.contacts, parsed.level) == (None, {}, "low")
+
+
+def test_part_words_used_as_verbs_are_not_parts():
+    assert parse("Grip the mug by its rim and handle it gently.").parts_mentioned == ("rim",)
+
+
+def test_the_objects_own_name_hides_its_part_words():
+    assert parse("Pick up the cup with a handle using the Shadow hand.").part is None
+
+
+def test_without_a_category_only_generic_synonyms_apply():
+    parsed = parse_instruction("Grab it by the loop or the lip.", hands=HANDS, part_names=PARTS["mug"], category=None)
+    assert parsed.parts_mentioned == ("rim",)
+
+
+# ----------------------------------------------------------------------------- fingers (high level)
+
+
+def test_the_high_level_training_sentence_is_read_back():
+    parsed = parse("Put the thumb and fourth finger on the loop handle and the pointer finger and long finger on "
+                   "the top, then get hold of the pot with the Allegro.", "pot")
+    assert parsed.hand == "allegro" and parsed.level == "high"
+    assert parsed.contacts == {"thumb": "handle", "index": "lid", "middle": "lid", "ring": "handle"}
+    assert parsed.parts_mentioned == ("handle", "lid")
+
+
+@pytest.mark.parametrize("text", [
+    "Allegro: thumb and index finger on the handle, middle finger on the body.",
+    "With the Allegro, the handle held by the thumb and index finger and the body by the middle finger.",
+    "Allegro hand, so that the thumb touches the handle, the index finger rests on the handle and the middle "
+    "finger contacts the body.",
+    "Allegro: thumb on handle, index finger on handle, middle finger on body.",
+])
+def test_fingers_go_to_the_part_their_phrase_ties_them_to(text):
+    assert parse(text).contacts == {"thumb": "handle", "index": "handle", "middle": "body"}
+
+
+def test_fingers_named_with_a_single_part_all_go_to_it():
+    assert parse("The rim, please. Shadow hand, thumb and little finger.").contacts == {"thumb": "rim", "little": "rim"}
+    assert parse("Three fingers on the rim (thumb, index finger and middle finger), Allegro.").contacts == {
+        "thumb": "rim", "index": "rim", "middle": "rim"}
+
+
+def test_a_shared_finger_noun_names_every_finger_of_the_list():
+    text = "Shadow: thumb, index and middle fingers on the handle, ring and little finger on the body."
+    assert parse(text).contacts == {"thumb": "handle", "index": "handle", "middle": "handle",
+                                    "ring": "body", "little": "body"}
+
+
+def test_a_finger_the_hand_lacks_is_an_error_naming_its_fingers():
+    with pytest.raises(InstructionError, match="little finger.*allegro.*index, middle, ring, thumb"):
+        parse("Use the Allegro hand with the little finger on the rim.")
+    with pytest.raises(InstructionError, match="barrett.*finger_1, finger_2, finger_3"):
+        parse("Barrett hand, thumb on the handle.")
+
+
+def test_one_finger_on_two_parts_is_an_error():
+    with pytest.raises(InstructionError, match="thumb on both the handle and the rim"):
+        parse("Allegro: the thumb on the handle and the thumb on the rim.")
+
+
+@pytest.mark.parametrize("second", ["finger 2", "second finger", "finger_2", "finger2", "Finger-2"])
+def test_barrett_fingers_are_numbered(second):
+    parsed = parse(f"BarrettHand: first finger on the body, {second} and finger 3 on the handle.")
+    assert parsed.contacts == {"finger_1": "body", "finger_2": "handle", "finger_3": "handle"}
+
+
+def test_numbered_fingers_share_their_noun():
+    assert parse("Jaco: first and second fingers on the rim, third finger on the base.").contacts == {
+        "finger_1": "rim", "finger_2": "rim", "finger_3": "base"}
+
+
+@pytest.mark.parametrize("left, right", [("left pad", "right jaw"), ("left finger", "right pad"),
+                                         ("Left Jaw", "right finger")])
+def test_panda_fingers_are_pads_or_jaws(left, right):
+    parsed = parse(f"Franka gripper: {left} on the rim, {right} on the body.")
+    assert parsed.contacts == {"left": "rim", "right": "body"}
+
+
+def test_a_gripper_jaw_is_not_a_wrench_jaw():
+    parsed = parse("Panda: the left and right jaws on the jaw of the wrench.", "wrench")
+    assert parsed.contacts == {"left": "jaw", "right": "jaw"} and parsed.parts_mentioned == ("jaw",)
+
+
+def test_the_palm_may_be_placed_too():
+    assert parse("Shadow hand: palm against the body, thumb on the handle.").contacts == {
+        "palm": "body", "thumb": "handle"}
+
+
+def test_without_a_hand_fingers_resolve_when_every_hand_agrees():
+    assert parse("Thumb and index finger on the handle.").contacts == {"thumb": "handle", "index": "handle"}
+    assert parse("Finger 1 on the rim, left pad on the base.").contacts == {"finger_1": "rim", "left": "base"}
+
+
+def test_without_a_hand_an_ambiguous_finger_leaves_contacts_empty():
+    # A hand whose "pointer" finger is also how the Allegro's index finger is called.
+    stub = SimpleNamespace(fingers={"pointer": (), "thumb": ()})  # the parser reads only `fingers`
+    hands = {"allegro": HANDS["allegro"], "stub": stub}
+    parsed = parse("Thumb and pointer finger on the handle.", hands=hands)
+    assert (parsed.contacts, parsed.part, parsed.level) == ({}, "handle", "mid")
+    assert parse("Stub hand: thumb and pointer finger on the handle.", hands=hands).contacts == {
+        "thumb": "handle", "pointer": "handle"}
+
+
+def test_fingers_without_any_part_give_no_contacts():
+    parsed = parse("Grasp the mug with the Allegro using thumb and index finger.")
+    assert (parsed.contacts, parsed.level) == ({}, "low")
+
+
+# ----------------------------------------------------------------------------- round trip on training data
+
+
+@pytest.fixture(scope="module")
+def single_round_sample():
+    """(row, record, object entry) for 100 random single_round conversations per level, all splits and
+    phrasings (the held-out templates included)."""
+    rows = [row for row in load_conversations(DATASET) if row["type"] == "single_round"]
+    records = {record.record_id: record for record in load_records(DATASET)}
+    objects_info = read_objects(DATASET)
+    rng = random.Random(0)
+    sample = [row for level in ("low", "mid", "high")
+              for row in rng.sample([r for r in rows if r["level"] == level], 100)]
+    return [(row, records[row["grasp_ids"][0]], objects_info[row["object_id"]]) for row in sample]
+
+
+def _instruction(row) -> str:
+    return next(turn["value"] for turn in row["conversations"] if turn["from"] == "human")
+
+
+def _agrees(row, record, info) -> bool:
+    """Does the parsed instruction say what the conversation was written from?"""
+    parsed = parse_instruction(_instruction(row), hands=HANDS, part_names=info["part_names"],
+                               category=info["category"])
+    if parsed.hand != row["hand"] or parsed.level != row["level"]:
+        return False
+    if row["level"] == "mid":
+        return parsed.part in set(record.contacts.values())
+    if row["level"] == "high":  # instructions never place the palm when a finger touches
+        return parsed.contacts == {f: p for f, p in record.contacts.items() if f != PALM}
+    return True
+
+
+def test_training_instructions_always_name_the_hand(single_round_sample):
+    for row, _, info in single_round_sample:
+        parsed = parse_instruction(_instruction(row), hands=HANDS, part_names=info["part_names"],
+                                   category=info["category"])
+        assert parsed.hand == row["hand"], _instruction(row)
+
+
+@pytest.mark.parametrize("level", ["low", "mid", "high"])
+def test_training_instructions_round_trip(single_round_sample, level):
+    rows = [item for item in single_round_sample if item[0]["level"] == level]
+    failures = [_instruction(row) for row, record, info in rows if not _agrees(row, record, info)]
+    rate = 1 - len(failures) / len(rows)
+    assert rate >= 0.98, f"{level}: {rate:.1%} agree; failures: {failures[:5]}"

@@ -1,0 +1,165 @@
+"""Training and generation end to end on a few objects of the shipped mini dataset (tiny sizes).
+
+The model is far too small and briefly trained to grasp well; these tests pin the mechanics:
+loss goes down, a stopped run resumes to the same weights, and generation returns complete,
+valid grasps for the requested hand that the Drake post-solver can refine and verify.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import graspopt  # noqa: F401
+from graspopt import hands
+from graspopt.record import read_records, validate_record
+from llm_frontend import generate, train
+from llm_frontend.bundle import BundleError, load_bundle
+from llm_frontend.generate import GenerateError, GenerateRequest, propose
+from llm_frontend.pointcloud import cloud_from_object
+
+DATASET = str(Path(__file__).resolve().parents[1] / "data" / "multigraspset_mini")
+OBJECTS = ("mug-s1-b4014007", "can-s0-d4bcc473", "mug-s0-188d427e")  # two train objects, one val object
+
+
+def tiny_config(out, **changes):
+    values = dict(
+        dataset=DATASET, out=str(out), object_ids=OBJECTS, num_points=128, batch_size=4, max_length=256,
+        tiny={"hidden_size": 32, "num_layers": 2, "num_heads": 2, "intermediate_size": 64, "vocab_size": 600},
+        encoder={"num_groups": 8, "group_size": 8, "width": 32, "depth": 1, "heads": 2},
+        stages=[{"name": "align", "epochs": 1, "learning_rate": 3e-3, "types": ["single_round"]},
+                {"name": "instruct", "epochs": 1, "learning_rate": 3e-3}],
+        max_steps=12, checkpoint_every=5, warmup_steps=2, val_examples=16)
+    values.update(changes)
+    return train.config_from_dict(values)
+
+
+def weights(model):
+    return {k: v.clone() for k, v in model.state_dict().items()}
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tiny_run")
+    metrics = train.train(tiny_config(out), progress=False)
+    return out, metrics
+
+
+def test_training_writes_a_loadable_bundle_and_lowers_the_loss(trained):
+    out, metrics = trained
+    bundle = load_bundle(out / "model")
+    assert set(bundle.hands) == {"allegro", "barrett", "jaco", "panda", "shadow"}
+    assert metrics["instruct"]["val_bins"] > 0 and np.isfinite(metrics["instruct"]["val_loss"])
+    log = [json.loads(line) for line in (out / "train_log.jsonl").read_text().splitlines()]
+    losses = [entry["loss"] for entry in log if "loss" in entry]
+    assert losses[-1] < losses[0]
+
+
+def test_a_stopped_run_resumes_to_the_same_weights(trained, tmp_path, monkeypatch):
+    out, _ = trained
+    reference = weights(load_bundle(out / "model").model)
+    import llm_frontend.data as data
+
+    real_collate, calls = data.collate, {"n": 0}
+
+    def interrupted(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 8:  # in the middle of the align stage, after its step-5 checkpoint
+            raise KeyboardInterrupt
+        return real_collate(*args, **kwargs)
+
+    monkeypatch.setattr(data, "collate", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        train.train(tiny_config(tmp_path), progress=False)
+    monkeypatch.setattr(data, "collate", real_collate)
+    assert not (tmp_path / "model").exists() and (tmp_path / "checkpoint" / "state.pt").is_file()
+    train.train(tiny_config(tmp_path), progress=False)
+    resumed = weights(load_bundle(tmp_path / "model").model)
+    assert resumed.keys() == reference.keys()
+    assert all(torch.equal(resumed[k], reference[k]) for k in reference)
+
+
+def test_a_run_folder_refuses_another_configuration(trained):
+    out, _ = trained
+    (out / "checkpoint").mkdir(exist_ok=True)
+    with pytest.raises(ValueError, match="another configuration"):
+        train.train(tiny_config(out, seed=1), progress=False)
+
+
+def test_unknown_config_keys_are_named():
+    with pytest.raises(ValueError, match="unknown training config keys"):
+        train.config_from_dict({"learning_rate": 1e-3})
+
+
+@pytest.fixture(scope="module")
+def bundle(trained):
+    return load_bundle(trained[0] / "model")
+
+
+@pytest.fixture(scope="module")
+def mug():
+    from graspopt.objects import load_object
+
+    return load_object("mug-s0-188d427e")
+
+
+def test_proposals_are_complete_valid_grasps_for_the_requested_hand(bundle, mug):
+    from graspopt.record import ObjectRef
+    from llm_frontend.instruction import parse_instruction
+
+    cloud = cloud_from_object(mug, bundle.num_points, 0)
+    text = "use the Allegro hand to grasp the mug by its handle with thumb and index finger"
+    specs = {h: hands.load_hand_spec(h) for h in bundle.hands}
+    parsed = parse_instruction(text, hands=specs, part_names=mug.part_names, category=mug.category)
+    records = propose(bundle, cloud, GenerateRequest(text, num=3, temperature=1.0, seed=4),
+                      ObjectRef(id=mug.object_id), parsed)
+    assert len(records) == 3 and {r.hand for r in records} == {"allegro"}
+    for record in records:
+        validate_record(record, specs["allegro"])
+        assert record.contacts == {"thumb": "handle", "index": "handle"}
+        assert len(record.provenance["bins"]) == bundle.codec.num_values("allegro")
+    again = propose(bundle, cloud, GenerateRequest(text, num=3, temperature=1.0, seed=4),
+                    ObjectRef(id=mug.object_id), parsed)
+    assert [r.provenance["bins"] for r in again] == [r.provenance["bins"] for r in records]  # seeded
+
+
+def test_cli_refines_and_verifies_and_writes_jsonl(trained, tmp_path, capsys):
+    out = tmp_path / "grasps.jsonl"
+    code = generate.main(["--model", str(trained[0] / "model"), "--object", "mug-s0-188d427e",
+                          "--instruction", "Grasp the mug with the Barrett hand.", "--refine", "--out", str(out),
+                          "--quiet"])
+    assert code == 0
+    (record,), errors = read_records(out)
+    assert not errors and record[1].hand == "barrett"
+    metrics = record[1].metrics
+    assert "refine" in metrics and "verification" in metrics and "penetration_cm" in metrics
+    assert "Suc" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["--instruction", "grasp the mug with the Shadow hand", "--hand", "panda"], "contradicts"),
+    (["--instruction", "   "], "instruction is empty"),
+    (["--instruction", "grasp it with the Allegro hand", "--num", "3", "--temperature", "0"], "temperature > 0"),
+    (["--instruction", "grasp the mug by its blade with the Allegro hand"], ""),
+])
+def test_cli_mistakes_exit_2_with_a_reason(trained, capsys, arguments, message):
+    code = generate.main(["--model", str(trained[0] / "model"), "--object", "mug-s0-188d427e", *arguments])
+    err = capsys.readouterr().err
+    if message:
+        assert code == 2 and message in err
+    else:
+        assert code in (0, 2)  # a part the mug lacks is either ignored by the parser or refused with a reason
+        assert "Traceback" not in err
+
+
+def test_missing_model_folder_and_point_clouds_without_a_mesh(tmp_path, capsys):
+    assert generate.main(["--model", str(tmp_path / "none"), "--object", "mug", "--instruction", "grasp it"]) == 2
+    assert "model folder not found" in capsys.readouterr().err
+    cloud = tmp_path / "cloud.npy"
+    np.save(cloud, np.random.default_rng(0).normal(size=(100, 3)) * 0.03)
+    assert generate.main(["--model", str(tmp_path), "--points", str(cloud), "--instruction", "grasp", "--refine"]) == 2
+    assert "need the object's mesh" in capsys.readouterr().err
+    with pytest.raises(BundleError, match="bundle.json is missing"):
+        load_bundle(tmp_path)
