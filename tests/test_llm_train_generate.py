@@ -163,3 +163,14 @@ def test_missing_model_folder_and_point_clouds_without_a_mesh(tmp_path, capsys):
     assert "need the object's mesh" in capsys.readouterr().err
     with pytest.raises(BundleError, match="bundle.json is missing"):
         load_bundle(tmp_path)
+
+
+def test_evaluation_scores_every_sampled_request_before_and_after_refinement(bundle):
+    from llm_frontend.evaluate import evaluate, table
+
+    results = evaluate(bundle, DATASET, "val", per_cell=1, seed=0, refine=True, progress=False, hands_filter=["panda"])
+    assert [r["level"] for r in results] == ["low", "mid"]  # the Panda has no high-level instructions
+    for result in results:
+        assert result["hand"] == "panda" and result["raw"]["cd_cm"] > 0 and np.isfinite(result["raw"]["pen_cm"])
+        assert "refined" in result or "refine_error" in result
+    assert "| all | 2 |" in table(results, "raw", "hand")

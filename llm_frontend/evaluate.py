@@ -1,0 +1,192 @@
+"""Score a trained front end on a dataset split, as in the seed paper's tables.
+
+    python -m llm_frontend.evaluate --model runs/graspllm-tiny/model --split test --per-cell 10
+
+For sampled single-round conversations of the split (by hand x instruction level, seen and
+held-out phrasings alike), the model answers greedily; each proposal is scored as it is and after
+the Drake post-solver (`--refine`):
+
+* ``CD``: Chamfer distance (cm, unsquared) between 512 hand-surface samples of the proposal and of
+  the dataset grasp the conversation was written from (grasp intention);
+* ``Pen``: maximum penetration (cm) of the hand into the object;
+* ``Suc``: share passing the simulated lift test (`graspopt.verification`, protocol ``lift``);
+* ``Part``: share whose contacts include the instructed part (mid and high levels);
+* ``Fingers``: share of instructed finger -> part contacts the grasp makes (high level).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+LOG = logging.getLogger("llm_frontend.evaluate")
+LEVELS = ("low", "mid", "high")
+
+
+def sample_rows(rows: Sequence[dict], per_cell: int, seed: int, hands: Sequence[str] | None = None) -> list[dict]:
+    """Up to ``per_cell`` single-round rows per (hand, level), drawn with a seeded generator."""
+    cells: dict[tuple[str, str], list[dict]] = {}
+    for row in rows:
+        if row["type"] == "single_round" and row["level"] in LEVELS and (not hands or row["hand"] in hands):
+            cells.setdefault((row["hand"], row["level"]), []).append(row)
+    rng = np.random.default_rng(seed)
+    chosen = []
+    for key in sorted(cells):
+        group = cells[key]
+        chosen += [group[i] for i in sorted(rng.permutation(len(group))[:per_cell])]
+    return chosen
+
+
+def grasp_score(data: dict, reference, instructed_part: str | None, instructed: dict[str, str]) -> dict[str, Any]:
+    """CD / Pen / Suc / Part / Fingers of one grasp (JSON record with metrics) against its reference record."""
+    from graspopt.metrics import chamfer_distance_cm
+    from graspopt.record import record_from_dict
+    from graspopt.workbench import get_workbench
+
+    record = record_from_dict(data)
+    bench = get_workbench(record.hand, record.object.ref)
+    spec = bench.spec
+    points = bench.kinematics.sample_surface_points(record.X_OH(), spec.joint_vector(record.joints))
+    reference_points = bench.kinematics.sample_surface_points(reference.X_OH(), spec.joint_vector(reference.joints))
+    metrics = data.get("metrics", {})
+    # Contacts the grasp makes (refine stores them on the record, verify in the metrics).
+    details = data.get("contact_details") or metrics.get("contact_details") or []
+    made = {d["finger"]: d["part"] for d in details if d.get("finger")}
+    parts = {d["part"] for d in details}
+    score = {"cd_cm": chamfer_distance_cm(points, reference_points, squared=False),
+             "pen_cm": float(metrics.get("penetration_cm", np.nan)),
+             "suc": bool(metrics.get("verification", {}).get("passed", False))}
+    if instructed_part:
+        score["part"] = instructed_part in parts
+    if instructed:
+        score["fingers"] = float(np.mean([made.get(f) == p for f, p in instructed.items()]))
+    return score
+
+
+def evaluate(bundle, dataset: str | Path, split: str, per_cell: int, seed: int, refine: bool,
+             progress: bool = True, hands_filter: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    """Per-conversation results: hand, level, held-out phrasing, and scores ``raw`` (and ``refined``)."""
+    from tqdm import tqdm
+
+    from graspopt import hands
+    from graspopt.dataset import load_conversations, load_records
+    from graspopt.objects import load_object
+    from graspopt.record import ObjectRef, record_to_dict
+    from graspopt.refine import refine_one
+    from graspopt.verify import verify_one
+    from llm_frontend.generate import GenerateRequest, propose
+    from llm_frontend.instruction import parse_instruction
+    from llm_frontend.pointcloud import cloud_from_object
+
+    records = {r.record_id: r for r in load_records(dataset, split=split)}
+    rows = sample_rows(load_conversations(dataset, split=split), per_cell, seed, hands_filter)
+    specs = {h: hands.load_hand_spec(h) for h in bundle.hands}
+    clouds: dict[str, Any] = {}
+    results = []
+    for row in tqdm(rows, desc=f"evaluate {split}", unit="request", disable=not progress):
+        reference = records[row["grasp_ids"][0]]
+        obj = load_object(row["object_id"])
+        if row["object_id"] not in clouds:
+            clouds[row["object_id"]] = cloud_from_object(obj, bundle.num_points, seed)
+        instruction = row["conversations"][0]["value"]
+        parsed = parse_instruction(instruction, hands=specs, part_names=obj.part_names, category=obj.category)
+        started = time.perf_counter()
+        (proposal,) = propose(bundle, clouds[row["object_id"]], GenerateRequest(instruction, hand=row["hand"]),
+                              ObjectRef(id=obj.object_id), parsed)
+        decode_s = time.perf_counter() - started
+        _, raw, error = verify_one((0, record_to_dict(proposal), "lift", ()))
+        if raw is None:
+            raise RuntimeError(f"{row['id']}: verification failed to run: {error}")
+        entry = {"conversation": row["id"], "hand": row["hand"], "level": row["level"],
+                 "heldout_phrasing": bool(row["heldout_phrasing"]), "decode_s": decode_s,
+                 "raw": grasp_score(raw, reference, parsed.part if row["level"] != "low" else None, parsed.contacts)}
+        if refine:
+            _, refined, error = refine_one((0, record_to_dict(proposal), "lift", ()))
+            if refined is not None:
+                entry["refined"] = grasp_score(refined, reference, parsed.part if row["level"] != "low" else None,
+                                               parsed.contacts)
+                entry["refine_s"] = refined["metrics"]["refine"]["time_s"]
+            else:
+                entry["refine_error"] = error
+        results.append(entry)
+    return results
+
+
+def _mean(values) -> str:
+    values = [float(v) for v in values if v is not None and np.isfinite(float(v))]
+    return f"{np.mean(values):.3f}" if values else "-"
+
+
+def _share(values) -> str:
+    values = [float(v) for v in values if v is not None]
+    return f"{100 * np.mean(values):.0f}%" if values else "-"
+
+
+def table(results: list[dict], stage: str, group_by: str) -> str:
+    """Markdown table of mean scores for ``stage`` ('raw' or 'refined') grouped by 'hand' or 'level'."""
+    header = [group_by, "n", "CD cm", "Pen cm", "Suc", "Part", "Fingers"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    keys = sorted({r[group_by] for r in results}, key=lambda k: LEVELS.index(k) if k in LEVELS else k)
+    for key in keys + ["all"]:
+        group = [r[stage] for r in results if stage in r and (key == "all" or r[group_by] == key)]
+        if not group:
+            continue
+        lines.append("| " + " | ".join([str(key), str(len(group)), _mean(g["cd_cm"] for g in group),
+                                        _mean(g["pen_cm"] for g in group), _share(g["suc"] for g in group),
+                                        _share(g.get("part") for g in group), _share(g.get("fingers") for g in group)]) + " |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m llm_frontend.evaluate", description=__doc__.split("\n\n")[0],
+                                     epilog=__doc__.split("\n\n", 2)[2], formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--model", type=Path, required=True, help="a trained bundle folder")
+    parser.add_argument("--dataset", type=Path, default=Path("data/multigraspset_mini"))
+    parser.add_argument("--split", default="test", choices=("train", "val", "test"))
+    parser.add_argument("--per-cell", type=int, default=10, help="conversations per (hand, level)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--hand", action="append", help="only this hand (repeatable; default: all)")
+    parser.add_argument("--refine", action="store_true", help="also score the proposals after the Drake post-solver")
+    parser.add_argument("--out", type=Path, help="write per-conversation results as JSON here")
+    parser.add_argument("--quiet", action="store_true")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    from graspopt.dataset import DatasetError
+    from graspopt.fileio import atomic_write
+    from llm_frontend.bundle import BundleError, load_bundle
+
+    try:
+        bundle = load_bundle(args.model)
+        started = time.perf_counter()
+        results = evaluate(bundle, args.dataset, args.split, args.per_cell, args.seed, args.refine, not args.quiet,
+                           args.hand)
+    except (BundleError, DatasetError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    elapsed = time.perf_counter() - started
+    if args.out:
+        atomic_write(args.out, json.dumps(results, indent=1))
+    print(f"# llm_frontend.evaluate: {args.model}, {args.dataset} split {args.split}, {len(results)} single-round "
+          f"requests (<= {args.per_cell} per hand x level, seed {args.seed}); {elapsed:.0f} s on {os.cpu_count()} cores")
+    for stage in ("raw", "refined") if args.refine else ("raw",):
+        for group_by in ("hand", "level"):
+            print(f"\n{stage} proposals by {group_by}:\n" + table(results, stage, group_by))
+    seen = [r for r in results if not r["heldout_phrasing"]]
+    unseen = [r for r in results if r["heldout_phrasing"]]
+    for name, group in (("seen phrasings", seen), ("held-out phrasings", unseen)):
+        if group:
+            stage = "refined" if args.refine else "raw"
+            print(f"\n{stage} proposals, {name}:\n" + table(group, stage, "level"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
