@@ -12,7 +12,7 @@ seed: 0
 attempts_per_batch: 8
 max_batches: 8         # give up on a (hand, object) after 64 attempts
 per_hand:
-  panda:               # the parallel gripper's yield is ~8%: try twice as long
-    max_batches: 16
+  panda:               # the parallel gripper's yield is ~8%: try longer
+    max_batches: 10
 protocol: lift
 out: data/multigraspset_mini/build
