@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 
 from graspopt import evaluate
 from graspopt.batch import map_records, report_skipped
@@ -78,10 +78,32 @@ def back_off(program: GraspProgram, pose: HandPose, config: RefineConfig, max_st
     return HandPose(X, q_open)
 
 
+def aim_at_object(program: GraspProgram, X_OH: RigidTransform) -> RigidTransform:
+    """X_OH turned (by the smallest rotation) so that its approach axis points from the palm at
+    the nearest point of the object's surface, and moved to the approach standoff from it.
+
+    For proposals whose approach axis misses the object (a learned model's wrist a few cm or
+    tens of degrees off): the re-approach then reaches the surface. Roll is kept.
+    """
+    from graspopt.metrics import closest_surface_points
+    from graspopt.synthesis import _rotation_between
+
+    palm_O = X_OH @ np.asarray(program.spec.palm_point_H, float)
+    _, closest, face = closest_surface_points(palm_O[None], program.object.mesh)
+    target = closest[0] - palm_O
+    if np.linalg.norm(target) < 1e-6:  # palm on the surface: approach along the inward normal
+        target = -program.object.mesh.face_normals[face[0]]
+    target = target / np.linalg.norm(target)
+    R_OH = RotationMatrix(_rotation_between(_approach_axis_O(program, X_OH), target) @ X_OH.rotation().matrix())
+    palm_new = closest[0] - program.config.standoff_m * target
+    return RigidTransform(R_OH, palm_new - R_OH.matrix() @ np.asarray(program.spec.palm_point_H, float))
+
+
 def _starts(program: GraspProgram, proposal: HandPose, config: RefineConfig):
     """Start poses for the projection, nearest first: the proposal itself (backed off if deep,
     re-approached if far), then its wrist with the fingers re-closed from the open pose, then
-    backed off and re-approached along the approach axis."""
+    the wrist aimed at the nearest surface point and re-approached, then rolled, backed off and
+    re-approached along the approach axis."""
     distance = program.min_distance(proposal, max_distance_m=0.5)
     if distance < -config.deep_penetration_m:
         yield f"back off ({distance * 1000:.1f} mm inside)", program.close(back_off(program, proposal, config))
@@ -94,6 +116,9 @@ def _starts(program: GraspProgram, proposal: HandPose, config: RefineConfig):
     opened = HandPose(proposal.X_OH, program.spec.open_pose.copy())
     if program.min_distance(opened, max_distance_m=0.05) >= 0:
         yield "fingers re-closed", program.close(opened)
+    aimed = program.approach(HandPose(aim_at_object(program, proposal.X_OH), program.spec.open_pose.copy()))
+    if not isinstance(aimed, ProgramFailure):
+        yield "aimed at the nearest surface point and re-approached", program.close(aimed)
     for restart in range(config.restarts):
         roll = config.restart_roll_rad * (restart // 2 + 1) * (1 if restart % 2 == 0 else -1)
         backed = back_off(program, HandPose(_rolled(program, proposal.X_OH, roll), proposal.q), config)
@@ -136,7 +161,7 @@ def refine_pose(
     seen = 0
     for label, pose in _starts(program, start, config):
         seen += 1
-        if seen > config.restarts + 2:
+        if seen > config.restarts + 3:
             break
         targets = program.contact_targets(pose, contacts, max_distance_m=0.03)
         if len(targets) < needed:

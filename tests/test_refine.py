@@ -59,3 +59,25 @@ def test_a_hopeless_proposal_fails_with_a_reason_not_an_exception(grasp):
     outcome = refine_pose(bench.program, hopeless, contacts, accept=_acceptance(bench, RefineConfig()))
     assert not outcome.success
     assert outcome.reason
+
+
+def test_a_proposal_whose_approach_misses_the_object_is_aimed_back_at_it(grasp):
+    from graspopt.metrics import closest_surface_points
+    from graspopt.refine import aim_at_object
+
+    bench, X_OH, q, contacts = grasp
+    # 6 cm back along the approach axis, then turned 60 degrees away: the approach axis misses the can.
+    backed = along_approach(bench, X_OH, -0.06)
+    palm = backed @ bench.spec.palm_point_H
+    turn = RotationMatrix(AngleAxis(np.radians(60), np.array([0.0, 0.0, 1.0])))
+    missed = RigidTransform(turn, palm - turn @ palm) @ backed
+    aimed = aim_at_object(bench.program, missed)
+    axis = aimed.rotation().matrix() @ bench.spec.approach_axis_H
+    palm_aimed = aimed @ bench.spec.palm_point_H
+    _, closest, _ = closest_surface_points(palm_aimed[None], bench.object.mesh)
+    to_surface = (closest[0] - palm_aimed) / np.linalg.norm(closest[0] - palm_aimed)
+    assert float(axis @ to_surface) > 0.99  # the approach axis now points at the surface
+    outcome = refine_pose(bench.program, HandPose(missed, bench.spec.open_pose), contacts,
+                          accept=_acceptance(bench, RefineConfig()))
+    assert outcome.success, outcome.steps
+    assert bench.analyzer.measure(outcome.pose.X_OH, outcome.pose.q)["penetration_cm"] <= 0.1
