@@ -14,12 +14,16 @@ import numpy as np
 
 from llm_frontend.constants import IGNORE_INDEX
 from llm_frontend.pointcloud import ObjectCloud, cloud_from_object
-from llm_frontend.tokenizer import GraspCodec, SpecialIds, encode_conversation
+from llm_frontend.tokenizer import GraspCodec, SpecialIds, encode_conversation, grasp_values
 
 
 @dataclass(frozen=True)
 class Example:
-    """One conversation ready for the model: ``input_ids``/``labels`` (T,), its object and kind."""
+    """One conversation ready for the model: ``input_ids``/``labels`` (T,), its object and kind.
+
+    ``grasps`` holds (hand, grasp values) of the conversation's grasps in order of appearance, so
+    that an augmented copy (`turned`) can re-bin them.
+    """
 
     conversation_id: str
     object_id: str
@@ -28,6 +32,24 @@ class Example:
     level: str
     input_ids: tuple[int, ...]
     labels: tuple[int, ...]
+    grasps: tuple[tuple[str, tuple[float, ...]], ...] = ()
+
+
+def turned(example: Example, angle_rad: float, codec: GraspCodec, ids: SpecialIds) -> tuple[list[int], list[int]]:
+    """``(input_ids, labels)`` of the example with its object turned by ``angle_rad`` about z:
+    every grasp's bin tokens re-encoded from its turned values (`tokenizer.rotate_about_z`)."""
+    from llm_frontend.tokenizer import rotate_about_z, to_bins
+
+    new_bins = [ids.bins[int(b)] for hand, values in example.grasps
+                for b in to_bins(rotate_about_z(np.array(values), angle_rad), codec.bounds[hand], codec.num_bins)]
+    input_ids, labels = list(example.input_ids), list(example.labels)
+    positions = [i for i, token in enumerate(input_ids) if ids.bin_of(token) is not None]
+    if len(positions) != len(new_bins):
+        raise ValueError(f"{example.conversation_id}: {len(positions)} bin tokens but {len(new_bins)} grasp values")
+    for position, token in zip(positions, new_bins):
+        input_ids[position] = token
+        labels[position] = token if labels[position] != IGNORE_INDEX else IGNORE_INDEX
+    return input_ids, labels
 
 
 @dataclass(frozen=True)
@@ -69,32 +91,53 @@ def make_examples(rows: Sequence[Mapping], records_by_id: Mapping, specs: Mappin
     for row in rows:
         if not keep.keeps(row):
             continue
-        bins = [codec.encode(records_by_id[g], specs[records_by_id[g].hand]) for g in row["grasp_ids"]]
+        grasps = [records_by_id[g] for g in row["grasp_ids"]]
+        bins = [codec.encode(record, specs[record.hand]) for record in grasps]
         input_ids, labels = encode_conversation(row["conversations"], bins, tokenizer, ids,
                                                 clouds[row["object_id"]].radius_m)
         if max_length is not None and len(input_ids) > max_length:
             continue
+        values = tuple((r.hand, tuple(grasp_values(r, specs[r.hand]).tolist())) for r in grasps)
         examples.append(Example(row["id"], row["object_id"], row["hand"], row["type"], row["level"],
-                                tuple(input_ids), tuple(labels)))
+                                tuple(input_ids), tuple(labels), values))
     return examples
 
 
-def collate(examples: Sequence[Example], clouds: Mapping[str, ObjectCloud], pad_id: int):
+def turn_points(points: np.ndarray, angle_rad: float) -> np.ndarray:
+    """(N, 3) points turned by ``angle_rad`` about z (same dtype)."""
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=points.dtype)
+    return points @ Rz.T
+
+
+def collate(examples: Sequence[Example], clouds: Mapping[str, ObjectCloud], pad_id: int,
+            angles_rad: Sequence[float] | None = None, codec: GraspCodec | None = None, ids: SpecialIds | None = None):
     """A right-padded batch: dict of torch tensors input_ids, attention_mask, labels (B, T) and
-    points (B, N, 3) (normalised to the unit sphere)."""
+    points (B, N, 3) (normalised to the unit sphere).
+
+    With ``angles_rad`` (one per example, with ``codec`` and ``ids``) each example's object and
+    grasps are turned about z by its angle (yaw augmentation).
+    """
     import torch
 
     length = max(len(e.input_ids) for e in examples)
     input_ids = torch.full((len(examples), length), pad_id, dtype=torch.long)
     labels = torch.full((len(examples), length), IGNORE_INDEX, dtype=torch.long)
     mask = torch.zeros((len(examples), length), dtype=torch.long)
+    points = []
     for row, example in enumerate(examples):
-        n = len(example.input_ids)
-        input_ids[row, :n] = torch.tensor(example.input_ids)
-        labels[row, :n] = torch.tensor(example.labels)
+        tokens, targets = example.input_ids, example.labels
+        cloud = clouds[example.object_id].normalised
+        if angles_rad is not None:
+            tokens, targets = turned(example, angles_rad[row], codec, ids)
+            cloud = turn_points(cloud, angles_rad[row])
+        n = len(tokens)
+        input_ids[row, :n] = torch.tensor(tokens)
+        labels[row, :n] = torch.tensor(targets)
         mask[row, :n] = 1
-    points = torch.from_numpy(np.stack([clouds[e.object_id].normalised for e in examples]))
-    return {"input_ids": input_ids, "attention_mask": mask, "labels": labels, "points": points}
+        points.append(cloud)
+    return {"input_ids": input_ids, "attention_mask": mask, "labels": labels,
+            "points": torch.from_numpy(np.stack(points).astype(np.float32))}
 
 
 def epoch_order(num_examples: int, seed: int, stage: int, epoch: int) -> np.ndarray:

@@ -233,17 +233,51 @@ class GraspCodec:
         return GraspCodec(bounds, int(data["num_bins"]))
 
 
+def rotate_about_z(values: np.ndarray, angle_rad: float) -> np.ndarray:
+    """Grasp values of the same grasp on the object turned by ``angle_rad`` about O's z axis
+    (wrist position and both rotation columns turn; joints do not)."""
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    out = np.array(values, dtype=float)
+    for start in (0, 3, 6):
+        out[start:start + 3] = Rz @ out[start:start + 3]
+    return out
+
+
+# Indices of the values that a turn about z mixes: x, y of the position and of both rotation columns.
+_YAW_POSITION = (0, 1)
+_YAW_ROTATION = (3, 4, 6, 7)
+
+
+def yaw_symmetric(bounds: HandBounds, values: np.ndarray, margin: float = 0.05) -> HandBounds:
+    """``bounds`` widened to cover every turn of ``values`` (M, n) about z: x and y get the
+    symmetric range of the largest horizontal wrist distance, the rotations' x/y parts [-1, 1]."""
+    lower, upper = bounds.lower.copy(), bounds.upper.copy()
+    if len(values):
+        radius = float(np.max(np.hypot(values[:, 0], values[:, 1]))) * (1.0 + margin)
+    else:
+        radius = DEFAULT_POSITION_BOUND_M
+    lower[list(_YAW_POSITION)], upper[list(_YAW_POSITION)] = -radius, radius
+    lower[list(_YAW_ROTATION)], upper[list(_YAW_ROTATION)] = -1.0, 1.0
+    return HandBounds(bounds.hand, bounds.names, lower, upper)
+
+
 def fit_codec(records: Iterable[GraspRecord], specs: Mapping[str, Any], num_bins: int = NUM_BINS,
-              margin: float = 0.05) -> GraspCodec:
+              margin: float = 0.05, yaw_invariant: bool = False) -> GraspCodec:
     """A codec whose bounds cover ``records`` (normally the training split); hands in ``specs``
-    without records get `default_bounds`."""
+    without records get `default_bounds`. ``yaw_invariant``: the bounds also cover the grasps
+    turned by any angle about z (training with yaw augmentation, see `rotate_about_z`)."""
     values: dict[str, list[np.ndarray]] = {hand: [] for hand in specs}
     for record in records:
         if record.hand not in specs:
             raise TokenizerError(f"record {record.record_id} is for hand '{record.hand}', which has no spec here")
         values[record.hand].append(grasp_values(record, specs[record.hand]))
-    bounds = {hand: fit_bounds(specs[hand], np.array(rows).reshape(len(rows), -1) if rows else np.empty((0,)), margin)
-              for hand, rows in values.items()}
+    bounds = {}
+    for hand, rows in values.items():
+        table = np.array(rows).reshape(len(rows), -1) if rows else np.empty((0,))
+        bounds[hand] = fit_bounds(specs[hand], table, margin)
+        if yaw_invariant:
+            bounds[hand] = yaw_symmetric(bounds[hand], table.reshape(len(rows), -1) if rows else np.empty((0, 3)), margin)
     return GraspCodec(bounds, num_bins)
 
 

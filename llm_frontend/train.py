@@ -71,6 +71,9 @@ class TrainConfig:
         max_steps: cap on steps per stage (smoke tests); None trains the full epochs.
         val_examples: validation conversations scored after each stage.
         object_ids: only conversations about these objects (quick experiments, tests); None: all.
+        augment_yaw: turn each training example's object and grasps by a random angle about z
+            (seeded per step), so the model does not learn one resting yaw per category; the
+            codec's x/y bounds are then symmetric (`tokenizer.yaw_symmetric`).
     """
 
     dataset: str = "data/multigraspset_mini"
@@ -95,6 +98,7 @@ class TrainConfig:
     val_examples: int = 512
     threads: int | None = None
     object_ids: tuple[str, ...] | None = None
+    augment_yaw: bool = True
 
     def __post_init__(self):
         for stage in self.stages:
@@ -151,7 +155,7 @@ def prepare_corpus(config: TrainConfig, progress: bool = True) -> Corpus:
     train_records = [r for r in load_records(dataset, split="train")]
     hand_names = sorted({r.hand for r in records.values()})
     specs = {h: hands.load_hand_spec(h) for h in hand_names}
-    codec = tok.fit_codec(train_records, specs)
+    codec = tok.fit_codec(train_records, specs, yaw_invariant=config.augment_yaw)
     rows = {split: [row for row in load_conversations(dataset, split=split)
                     if config.object_ids is None or row["object_id"] in config.object_ids]
             for split in ("train", "val")}
@@ -323,8 +327,10 @@ def train(config: TrainConfig, progress: bool = True) -> dict[str, Any]:
         for step in range(first, total):
             epoch, offset = divmod(step, steps_per_epoch)
             order = epoch_order(len(examples), config.seed, stage_index, epoch)
-            batch = collate([examples[i] for i in order[offset * config.batch_size:(offset + 1) * config.batch_size]],
-                            corpus.clouds, corpus.ids.pad)
+            chosen = [examples[i] for i in order[offset * config.batch_size:(offset + 1) * config.batch_size]]
+            angles = (np.random.default_rng([config.seed, stage_index, step]).uniform(0, 2 * np.pi, len(chosen))
+                      if config.augment_yaw else None)
+            batch = collate(chosen, corpus.clouds, corpus.ids.pad, angles, corpus.codec, corpus.ids)
             for group in optimizer.param_groups:
                 group["lr"] = learning_rate(step, total, stage.learning_rate, config.warmup_steps)
             loss = model(**batch).loss

@@ -199,3 +199,26 @@ def test_incomplete_answers_are_reported(text_tokenizer, specs, codec):
         T.parse_answer([ids.bins[0]], ids, codec)
     with pytest.raises(T.TokenizerError, match="of 10 bins"):
         T.parse_answer([ids.hands["panda"], ids.bins[0]], ids, codec)
+
+
+def test_turning_values_about_z_turns_the_wrist_pose_and_keeps_the_joints(specs, records):
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    record = next(r for r in records if r.hand == "allegro")
+    spec = specs["allegro"]
+    angle = 0.7
+    turned = T.record_from_values(T.rotate_about_z(T.grasp_values(record, spec), angle), spec, record.object)
+    expected = RigidTransform(RotationMatrix.MakeZRotation(angle), np.zeros(3)) @ record.X_OH()
+    assert np.allclose(turned.X_OH().GetAsMatrix4(), expected.GetAsMatrix4(), atol=1e-9)
+    assert all(np.isclose(turned.joints[n], record.joints[n]) for n in spec.joint_names)
+
+
+def test_yaw_invariant_bounds_cover_the_data_turned_by_any_angle(specs, records):
+    codec = T.fit_codec(records, specs, yaw_invariant=True)
+    for hand in HANDS:
+        bounds, spec = codec.bounds[hand], specs[hand]
+        for record in (r for r in records if r.hand == hand):
+            for angle in np.linspace(0, 2 * np.pi, 13):
+                values = T.rotate_about_z(T.grasp_values(record, spec), angle)
+                assert np.all(values >= bounds.lower - 1e-12) and np.all(values <= bounds.upper + 1e-12)
+        assert np.isclose(bounds.lower[0], -bounds.upper[0]) and np.isclose(bounds.upper[0], bounds.upper[1])
