@@ -13,8 +13,6 @@ Writes go to a temporary sibling folder renamed into place, so a bundle is compl
 from __future__ import annotations
 
 import json
-import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -44,32 +42,18 @@ class Bundle:
         return self.codec.hands
 
 
-def _replace_dir(staging: Path, target: Path) -> None:
-    if target.exists():
-        retired = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".old", dir=target.parent))
-        target.rename(retired / target.name)
-        staging.rename(target)
-        shutil.rmtree(retired, ignore_errors=True)
-    else:
-        staging.rename(target)
-
-
 def save_bundle(directory: str | Path, model, tokenizer, codec: GraspCodec, num_points: int,
                 info: Mapping[str, Any] | None = None) -> Path:
     """Write a bundle folder atomically (replacing an old one only when the new one is complete)."""
+    from graspopt.fileio import atomic_directory
+
     directory = Path(directory)
-    directory.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", suffix=".tmp", dir=directory.parent))
-    try:
+    with atomic_directory(directory) as staging:
         model.save(staging / "model")
         tokenizer.save_pretrained(staging / "tokenizer")
         (staging / "codec.json").write_text(json.dumps(codec.to_json(), indent=1) + "\n")
         meta = {"version": BUNDLE_VERSION, "hands": list(codec.hands), "num_points": int(num_points), **(info or {})}
         (staging / "bundle.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")
-        _replace_dir(staging, directory)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
     return directory
 
 

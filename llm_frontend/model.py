@@ -11,8 +11,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
-import shutil
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -485,10 +483,10 @@ def save_checkpoint(model: GraspLLM, directory: str | Path) -> Path:
     Layout: `lm/` (save_pretrained), `point_modules.safetensors` (encoder.* and adaptor.*),
     `graspllm.json` (format version, point_token_id, encoder config, adaptor sizes).
     """
+    from graspopt.fileio import atomic_directory
+
     directory = Path(directory)
-    directory.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", suffix=".tmp", dir=directory.parent))
-    try:
+    with atomic_directory(directory) as staging:
         model.lm.save_pretrained(staging / LM_FOLDER)
         tensors = {f"{part}.{key}": value.detach().contiguous().cpu()
                    for part in ("encoder", "adaptor")
@@ -498,17 +496,6 @@ def save_checkpoint(model: GraspLLM, directory: str | Path) -> Path:
                     "encoder": dataclasses.asdict(model.encoder.config),
                     "adaptor": {"input_size": model.adaptor.input_size, "output_size": model.adaptor.output_size}}
         (staging / CONFIG_FILE).write_text(json.dumps(metadata, indent=2) + "\n")
-        if directory.exists():
-            # Two renames: the old checkpoint stays complete (at `retired`) until the new one is in place.
-            retired = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", suffix=".old", dir=directory.parent))
-            directory.rename(retired / directory.name)
-            staging.rename(directory)
-            shutil.rmtree(retired, ignore_errors=True)
-        else:
-            staging.rename(directory)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
     return directory
 
 
