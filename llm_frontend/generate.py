@@ -9,7 +9,8 @@ model answers with the hand token and that hand's bin tokens under constrained d
 a complete grasp), which the codec turns into a wrist pose in the object frame (metres, wxyz)
 and joint angles. ``--refine`` projects each proposal to the nearest penetration-free,
 force-closure grasp that keeps the instructed contacts (`graspopt.refine`) and verifies it by
-the simulated lift; ``--verify`` verifies proposals as they are.
+the simulated lift; ``--verify`` verifies proposals as they are. Results come best first
+(lift passed, refined, least penetration).
 """
 
 from __future__ import annotations
@@ -138,6 +139,17 @@ def post_process(records: Sequence, refine: bool, verify: bool, protocol: str = 
     return out
 
 
+def best_first(results: Sequence[dict]) -> list[dict]:
+    """Results ordered best first: lift passed, then refined, then least penetration (stable)."""
+    def key(data: dict):
+        metrics = data.get("metrics", {})
+        return (not metrics.get("verification", {}).get("passed", False),
+                not metrics.get("refine", {}).get("success", False),
+                metrics.get("penetration_cm", float("inf")))
+
+    return sorted(results, key=key)
+
+
 def load_target(object_arg: str | None, points_arg: str | None, num_points: int, seed: int, scale: float | None):
     """(ObjectInstance or None, ObjectCloud, ObjectRef, part names, category) of the CLI's object."""
     from graspopt.objects import load_object
@@ -198,7 +210,8 @@ def main(argv: list[str] | None = None) -> int:
             raise GenerateError(f"the instruction names part '{parsed.part}', which this object does not have; "
                                 f"its parts: {', '.join(part_names)}")
         records = propose(bundle, cloud, request, ref, parsed)
-        results = post_process(records, args.refine, args.verify or args.refine, args.protocol, not args.quiet)
+        results = best_first(post_process(records, args.refine, args.verify or args.refine, args.protocol,
+                                          not args.quiet))
     except (GenerateError, BundleError, CloudError, ObjectError, InstructionError, TokenizerError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -174,3 +174,13 @@ def test_evaluation_scores_every_sampled_request_before_and_after_refinement(bun
         assert result["hand"] == "panda" and result["raw"]["cd_cm"] > 0 and np.isfinite(result["raw"]["pen_cm"])
         assert "refined" in result or "refine_error" in result
     assert "| all | 2 |" in table(results, "raw", "hand")
+
+
+def test_results_come_best_first():
+    from llm_frontend.generate import best_first
+
+    results = [{"id": "fail", "metrics": {"verification": {"passed": False}, "penetration_cm": 0.0}},
+               {"id": "deep", "metrics": {"verification": {"passed": True}, "penetration_cm": 0.09}},
+               {"id": "pass", "metrics": {"verification": {"passed": True}, "penetration_cm": 0.01}},
+               {"id": "raw"}]
+    assert [r["id"] for r in best_first(results)] == ["pass", "deep", "fail", "raw"]
