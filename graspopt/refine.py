@@ -198,6 +198,18 @@ def _acceptance(bench, config: RefineConfig):
     return accept
 
 
+def instructed_contacts(record, spec) -> dict[str, str] | None:
+    """The finger -> part contacts refinement must keep: the record's ``contacts``; else, when
+    its ``provenance`` names an ``instructed_part`` (a mid-level instruction), any finger on that
+    part; else None (the fingers already near the surface)."""
+    if record.contacts:
+        return dict(record.contacts)
+    part = (record.provenance or {}).get("instructed_part")
+    if part:
+        return {finger: part for finger in spec.fingers}
+    return None
+
+
 def refine_one(task: tuple[int, dict, str | None, tuple[str, ...]]) -> tuple[int, dict | None, str | None]:
     """Refine one record (JSON form); returns (line, output record or None, error or None)."""
     from graspopt.workbench import get_workbench
@@ -214,7 +226,7 @@ def refine_one(task: tuple[int, dict, str | None, tuple[str, ...]]) -> tuple[int
         record = record.with_updates(joints=dict(zip(spec.joint_names, q)))
         validate_record(record, spec)
         before = bench.analyzer.measure(record.X_OH(), q)
-        outcome = refine_pose(bench.program, HandPose(record.X_OH(), q), record.contacts or None, config,
+        outcome = refine_pose(bench.program, HandPose(record.X_OH(), q), instructed_contacts(record, spec), config,
                               accept=_acceptance(bench, config))
         pose = HandPose(as_stored(outcome.pose.X_OH), outcome.pose.q)  # measured as it will be stored
         after = bench.analyzer.measure(pose.X_OH, pose.q)

@@ -103,7 +103,7 @@ def propose(bundle, cloud, request: GenerateRequest, object_ref, parsed=None) ->
         record = bundle.codec.decode(
             hand, bins, spec, object_ref, contacts=contacts, source="llm_frontend", instruction=request.instruction,
             record_id=f"llm-{hand}-{request.seed}-{index:02d}",
-            provenance={"seed": request.seed, "sample": index,
+            provenance={"instructed_part": parsed.part if parsed else None, "seed": request.seed, "sample": index,
                         "temperature": request.temperature, "bins": bins.tolist(),
                         "answer": bundle.tokenizer.decode(generated, skip_special_tokens=False),
                         "model": bundle.info.get("path", ""), "decode_s": seconds})

@@ -81,3 +81,18 @@ def test_a_proposal_whose_approach_misses_the_object_is_aimed_back_at_it(grasp):
                           accept=_acceptance(bench, RefineConfig()))
     assert outcome.success, outcome.steps
     assert bench.analyzer.measure(outcome.pose.X_OH, outcome.pose.q)["penetration_cm"] <= 0.1
+
+
+def test_a_part_named_by_the_instruction_is_kept_when_no_finger_is(grasp):
+    from graspopt.record import GraspRecord, ObjectRef
+    from graspopt.refine import instructed_contacts
+
+    bench = grasp[0]
+    spec = bench.spec
+    bare = GraspRecord(hand=spec.name, object=ObjectRef(id="can"), position_m=np.zeros(3),
+                       quaternion_wxyz=np.array([1.0, 0, 0, 0]), joints={})
+    assert instructed_contacts(bare, spec) is None
+    by_part = bare.with_updates(provenance={"instructed_part": "body"})
+    assert instructed_contacts(by_part, spec) == {finger: "body" for finger in spec.fingers}
+    with_fingers = by_part.with_updates(contacts={"finger_1": "lid"})
+    assert instructed_contacts(with_fingers, spec) == {"finger_1": "lid"}
