@@ -179,6 +179,9 @@ def main(argv: list[str] | None = None) -> int:
     for stage in ("raw", "refined") if args.refine else ("raw",):
         for group_by in ("hand", "level"):
             print(f"\n{stage} proposals by {group_by}:\n" + table(results, stage, group_by))
+    decode = [r["decode_s"] for r in results]
+    refine = [r["refine_s"] for r in results if "refine_s" in r]
+    print(f"\nmedian decode {np.median(decode):.3f} s per grasp" + (f", median refine {np.median(refine):.3f} s" if refine else ""))
     seen = [r for r in results if not r["heldout_phrasing"]]
     unseen = [r for r in results if r["heldout_phrasing"]]
     for name, group in (("seen phrasings", seen), ("held-out phrasings", unseen)):
