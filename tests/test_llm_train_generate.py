@@ -184,3 +184,45 @@ def test_results_come_best_first():
                {"id": "pass", "metrics": {"verification": {"passed": True}, "penetration_cm": 0.01}},
                {"id": "raw"}]
     assert [r["id"] for r in best_first(results)] == ["pass", "deep", "fail", "raw"]
+
+
+@pytest.fixture(scope="module")
+def pretrained_folder(tmp_path_factory):
+    """A stand-in for a downloaded LM folder (config, weights, its own tokenizer without any of
+    the front end's special tokens)."""
+    from tokenizers import Tokenizer, models, pre_tokenizers, trainers
+    from transformers import PreTrainedTokenizerFast
+
+    from llm_frontend.model import create_tiny_lm
+
+    folder = tmp_path_factory.mktemp("pretrained_lm")
+    core = Tokenizer(models.BPE(unk_token="<unk>"))
+    core.pre_tokenizer = pre_tokenizers.ByteLevel(add_prefix_space=False)
+    core.train_from_iterator(["the quick brown fox grasps the mug by its handle"] * 20,
+                             trainers.BpeTrainer(vocab_size=300, special_tokens=["<unk>", "<s>", "</s>"],
+                                                 initial_alphabet=pre_tokenizers.ByteLevel.alphabet()))
+    tokenizer = PreTrainedTokenizerFast(tokenizer_object=core, bos_token="<s>", eos_token="</s>", unk_token="<unk>")
+    lm = create_tiny_lm(len(tokenizer), hidden_size=32, num_layers=1, num_heads=2, intermediate_size=64, seed=5,
+                        bos_token_id=tokenizer.bos_token_id, eos_token_id=tokenizer.eos_token_id)
+    lm.save_pretrained(folder)
+    tokenizer.save_pretrained(folder)
+    return folder, len(tokenizer)
+
+
+def test_a_local_pretrained_lm_folder_gets_the_special_tokens_and_trains(pretrained_folder, tmp_path, mug):
+    from graspopt.record import ObjectRef
+
+    folder, vocabulary = pretrained_folder
+    config = tiny_config(tmp_path, lm=str(folder), max_steps=3)
+    train.train(config, progress=False)
+    bundle = load_bundle(tmp_path / "model")
+    assert len(bundle.tokenizer) > vocabulary + 384  # hands, scales, bins and the point token added
+    assert bundle.model.lm.get_input_embeddings().num_embeddings >= len(bundle.tokenizer)
+    cloud = cloud_from_object(mug, bundle.num_points, 0)
+    (record,) = propose(bundle, cloud, GenerateRequest("grasp the mug", hand="jaco"), ObjectRef(id=mug.object_id))
+    validate_record(record, hands.load_hand_spec("jaco"))
+
+
+def test_a_folder_that_is_not_a_model_is_refused_by_the_cli(tmp_path, capsys):
+    assert train.main(["--lm", str(tmp_path), "--out", str(tmp_path / "run"), "--quiet"]) == 2
+    assert "no config.json" in capsys.readouterr().err
