@@ -5,6 +5,9 @@
 Runs `graspopt.synthesize` (Drake NLP + force-closure QP + simulated lift, all on the CPU) for the
 Panda gripper and the Barrett hand on the library mug (seed 0), writes the grasp records, the
 attempt summary and one MeshCat HTML file per hand (one grasp per second of its animation).
+Then the language step: the shipped front-end model (`models/graspllm/tiny-mini`) answers an
+instruction on the same mug, and `llm_frontend.generate --refine` refines and verifies its
+proposals (`language.jsonl`, `language.html`).
 """
 
 from __future__ import annotations
@@ -17,6 +20,31 @@ from pathlib import Path
 
 DEFAULT_HANDS = ("panda", "barrett")
 DEFAULT_OBJECT = "mug"
+SHIPPED_MODEL = Path(__file__).resolve().parents[1] / "models" / "graspllm" / "tiny-mini"
+DEFAULT_INSTRUCTION = "Use the Barrett hand to grasp the mug by its body."
+
+
+def language_step(out: Path, object_id: str, instruction: str, num: int, seed: int) -> int:
+    """Run the front end on the shipped model (if the checkout has it); returns the exit code."""
+    from graspopt import hands, objects, viz
+    from graspopt.record import atomic_write_text, read_records
+    from llm_frontend import generate
+
+    if not (SHIPPED_MODEL / "bundle.json").is_file():
+        print(f"language step skipped: no trained model at {SHIPPED_MODEL}")
+        return 0
+    print(f"language step: {instruction!r}")
+    code = generate.main(["--model", str(SHIPPED_MODEL), "--object", object_id, "--instruction", instruction,
+                          "--num", str(num), "--seed", str(seed), "--refine", "--out", str(out / "language.jsonl"),
+                          "--quiet"])
+    if code != 0:
+        return code
+    records = [record for _, record in read_records(out / "language.jsonl")[0]]
+    obj = objects.load_object(object_id)
+    poses = [(r.X_OH(), hands.load_hand_spec(r.hand).joint_vector(r.joints)) for r in records]
+    path = atomic_write_text(out / "language.html", viz.scene_html(records[0].hand, obj, poses))
+    print(f"language step: view {path}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -31,6 +59,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--num", type=int, default=3, help="verified grasps per hand")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--instruction", default=DEFAULT_INSTRUCTION, help="the language step's request")
+    parser.add_argument("--no-language", action="store_true", help="skip the language step")
     args = parser.parse_args(argv)
 
     from graspopt import hands, objects, synthesize, viz
@@ -58,7 +88,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name}: {len(poses)} grasps ({passed} verified by '{records[0].metrics['verification']['protocol']}'), view {path}")
     summary = json.loads((args.out / "summary.json").read_text())
     total = sum(row["kept"] for row in summary["rows"])
-    print(f"done: {total} verified grasps in {time.perf_counter() - started:.0f} s; records in {args.out / 'grasps.jsonl'}")
+    print(f"synthesis: {total} verified grasps in {time.perf_counter() - started:.0f} s; records in {args.out / 'grasps.jsonl'}")
+    if not args.no_language:
+        code = language_step(args.out, obj.object_id, args.instruction, 4, args.seed)
+        if code != 0:
+            return code
+    print(f"done in {time.perf_counter() - started:.0f} s")
     return 0 if total else 1
 
 
