@@ -11,6 +11,6 @@ batch_size: 16
 max_length: 320
 stages:
   - {name: align, epochs: 1, learning_rate: 1.0e-3, types: [single_round]}   # encoder, adaptor, token rows
-  - {name: instruct, epochs: 4, learning_rate: 5.0e-4}                       # everything, all conversation types
+  - {name: instruct, epochs: 2, learning_rate: 5.0e-4}                       # everything, all conversation types
 seed: 0
 checkpoint_every: 250

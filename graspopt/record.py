@@ -114,11 +114,18 @@ def pose_from_fields(position_m, quaternion_wxyz):
     return RigidTransform(Quaternion(q / np.linalg.norm(q)), np.asarray(position_m, float))
 
 
-def as_stored(X_OH):
-    """``X_OH`` exactly as it reads back from a record. Grasps are measured and verified in this
-    form, so that re-verifying a stored record reproduces its result to the last bit (contact
-    simulation can turn a 1e-16 difference into a different outcome on a marginal grasp)."""
-    return pose_from_fields(*pose_fields(X_OH))
+def stored_pose(X_OH):
+    """``(X_read, position_m, quaternion_wxyz)``: the pose fields a record stores for ``X_OH`` and
+    the transform they read back as, bit for bit.
+
+    Grasps are measured and verified as ``X_read`` and stored with exactly these fields, so that
+    re-verifying a stored record reproduces its result to the last bit (contact simulation can
+    turn a 1e-16 difference into another outcome on a marginal grasp). Recomputing the fields
+    from ``X_read`` would not do: the quaternion -> matrix -> quaternion round trip can move the
+    last bit, and the record would then read back as a neighbouring transform.
+    """
+    position, quaternion = pose_fields(X_OH)
+    return pose_from_fields(position, quaternion), position, quaternion
 
 
 def record_from_dict(data: dict[str, Any]) -> GraspRecord:

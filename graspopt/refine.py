@@ -23,7 +23,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from graspopt import evaluate
 from graspopt.batch import map_records, report_skipped
-from graspopt.record import RecordError, as_stored, pose_fields, record_from_dict, record_to_dict, validate_record, write_records
+from graspopt.record import RecordError, record_from_dict, record_to_dict, stored_pose, validate_record, write_records
 from graspopt.synthesis import GraspProgram, HandPose, ProgramConfig, ProgramFailure
 
 LOG = logging.getLogger("graspopt.refine")
@@ -228,7 +228,8 @@ def refine_one(task: tuple[int, dict, str | None, tuple[str, ...]]) -> tuple[int
         before = bench.analyzer.measure(record.X_OH(), q)
         outcome = refine_pose(bench.program, HandPose(record.X_OH(), q), instructed_contacts(record, spec), config,
                               accept=_acceptance(bench, config))
-        pose = HandPose(as_stored(outcome.pose.X_OH), outcome.pose.q)  # measured as it will be stored
+        X_read, position, quaternion = stored_pose(outcome.pose.X_OH)  # measured as it will read back
+        pose = HandPose(X_read, outcome.pose.q)
         after = bench.analyzer.measure(pose.X_OH, pose.q)
         reason = outcome.reason
         if outcome.success and after["penetration_cm"] > config.max_penetration_cm:
@@ -239,7 +240,6 @@ def refine_one(task: tuple[int, dict, str | None, tuple[str, ...]]) -> tuple[int
         metrics = {**record.metrics, **{key: after[key] for key in keys}, "refine": diagnostics}
         if protocol:
             metrics["verification"] = bench.verifier(protocol).verify(pose.X_OH, pose.q).to_json()
-        position, quaternion = pose_fields(pose.X_OH)
         refined = record.with_updates(
             position_m=position, quaternion_wxyz=quaternion,
             joints=dict(zip(spec.joint_names, map(float, pose.q))),

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from graspopt.record import GraspRecord, ObjectRef, as_stored, atomic_write_text, pose_fields, record_to_dict, write_records
+from graspopt.record import GraspRecord, ObjectRef, atomic_write_text, record_to_dict, stored_pose, write_records
 from graspopt.synthesis import HandPose, ProgramConfig, ProgramFailure, approach_pose, grip_direction
 
 LOG = logging.getLogger("graspopt.synthesize")
@@ -193,7 +193,8 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
         stats["projection_failed"] += 1
         LOG.debug("attempt %d: %s", attempt_index, projected)
         return None
-    projected = HandPose(as_stored(projected.X_OH), np.array([float(v) for v in projected.q]))
+    X_read, position, quaternion = stored_pose(projected.X_OH)  # measured and verified as it will read back
+    projected = HandPose(X_read, np.array([float(v) for v in projected.q]))
     measured = bench.analyzer.measure(projected.X_OH, projected.q)
     reason = rejection(measured, config, needed)
     if reason:
@@ -206,7 +207,6 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
         stats["failed_verification"] += 1
         return None
     stats["verified"] += 1
-    position, quaternion = pose_fields(projected.X_OH)
     record = GraspRecord(
         hand=spec.name,
         object=ObjectRef(id=obj.object_id),

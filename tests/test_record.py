@@ -112,3 +112,24 @@ def test_write_records_is_atomic_and_leaves_no_temporary_files(tmp_path):
     write_records(path, [record_from_dict(panda_record())])
     assert [p.name for p in path.parent.iterdir()] == ["grasps.jsonl"]
     assert len(read_records(path)[0]) == 1
+
+
+def test_a_stored_pose_reads_back_bit_for_bit_through_json():
+    from pydrake.common.eigen_geometry import Quaternion
+    from pydrake.math import RigidTransform
+
+    from graspopt.record import ObjectRef, pose_fields, pose_from_fields, record_from_dict, record_to_dict, stored_pose
+
+    rng = np.random.default_rng(0)
+    drifted = 0
+    for _ in range(2000):
+        q = rng.normal(size=4)
+        X = RigidTransform(Quaternion(q / np.linalg.norm(q)), rng.uniform(-0.3, 0.3, 3))
+        X_read, position, quaternion = stored_pose(X)
+        record = GraspRecord(hand="panda", object=ObjectRef(id="can"), position_m=position,
+                             quaternion_wxyz=quaternion, joints={"panda_finger_joint1": 0.02})
+        back = record_from_dict(json.loads(json.dumps(record_to_dict(record))))
+        assert np.array_equal(back.X_OH().GetAsMatrix34(), X_read.GetAsMatrix34())
+        # Recomputing the fields from X_read (what the code once did) does not always read back.
+        drifted += not np.array_equal(pose_from_fields(*pose_fields(X_read)).GetAsMatrix34(), X_read.GetAsMatrix34())
+    assert drifted > 0
