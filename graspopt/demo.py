@@ -20,7 +20,6 @@ from pathlib import Path
 
 DEFAULT_HANDS = ("panda", "barrett")
 DEFAULT_OBJECT = "mug"
-SHIPPED_MODEL = Path(__file__).resolve().parents[1] / "models" / "graspllm" / "tiny-mini"
 DEFAULT_INSTRUCTION = "Use the Barrett hand to grasp the mug by its body."
 
 
@@ -30,11 +29,11 @@ def language_step(out: Path, object_id: str, instruction: str, num: int, seed: i
     from graspopt.record import atomic_write_text, read_records
     from llm_frontend import generate
 
-    if not (SHIPPED_MODEL / "bundle.json").is_file():
-        print(f"language step skipped: no trained model at {SHIPPED_MODEL}")
+    if not (generate.SHIPPED_MODEL / "bundle.json").is_file():
+        print(f"language step skipped: no trained model at {generate.SHIPPED_MODEL}")
         return 0
     print(f"language step: {instruction!r}")
-    code = generate.main(["--model", str(SHIPPED_MODEL), "--object", object_id, "--instruction", instruction,
+    code = generate.main(["--model", str(generate.SHIPPED_MODEL), "--object", object_id, "--instruction", instruction,
                           "--num", str(num), "--seed", str(seed), "--refine", "--out", str(out / "language.jsonl"),
                           "--quiet"])
     if code != 0:

@@ -26,6 +26,7 @@ from typing import Any, Sequence
 import numpy as np
 
 LOG = logging.getLogger("llm_frontend.generate")
+SHIPPED_MODEL = Path(__file__).resolve().parents[1] / "models" / "graspllm" / "tiny-mini"
 
 
 @dataclass(frozen=True)
@@ -170,7 +171,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m llm_frontend.generate", description=__doc__.split("\n\n")[0],
         epilog=__doc__.split("\n\n")[1], formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--model", type=Path, required=True, help="a trained bundle folder (llm_frontend.train's out/model)")
+    parser.add_argument("--model", type=Path, default=SHIPPED_MODEL,
+                        help="a trained bundle folder (llm_frontend.train's out/model); default: the shipped "
+                             "models/graspllm/tiny-mini")
     parser.add_argument("--instruction", required=True, help="what to do, in English")
     parser.add_argument("--object", help="library id (mug-s0-188d427e), category (mug) or mesh file (.obj/.stl/.ply)")
     parser.add_argument("--points", help="a point cloud file (.npy/.xyz/.txt/.pcd/.ply) instead of --object; "
