@@ -86,7 +86,7 @@ def aim_at_object(program: GraspProgram, X_OH: RigidTransform) -> RigidTransform
     tens of degrees off): the re-approach then reaches the surface. Roll is kept.
     """
     from graspopt.metrics import closest_surface_points
-    from graspopt.synthesis import _rotation_between
+    from graspopt.synthesis import rotation_between
 
     palm_O = X_OH @ np.asarray(program.spec.palm_point_H, float)
     _, closest, face = closest_surface_points(palm_O[None], program.object.mesh)
@@ -94,7 +94,7 @@ def aim_at_object(program: GraspProgram, X_OH: RigidTransform) -> RigidTransform
     if np.linalg.norm(target) < 1e-6:  # palm on the surface: approach along the inward normal
         target = -program.object.mesh.face_normals[face[0]]
     target = target / np.linalg.norm(target)
-    R_OH = RotationMatrix(_rotation_between(_approach_axis_O(program, X_OH), target) @ X_OH.rotation().matrix())
+    R_OH = RotationMatrix(rotation_between(_approach_axis_O(program, X_OH), target) @ X_OH.rotation().matrix())
     palm_new = closest[0] - program.config.standoff_m * target
     return RigidTransform(R_OH, palm_new - R_OH.matrix() @ np.asarray(program.spec.palm_point_H, float))
 

@@ -120,7 +120,7 @@ def approach_pose(spec, p_O: np.ndarray, n_O: np.ndarray, roll_rad: float, stand
     approach_H = approach_H / np.linalg.norm(approach_H)
     target_O = -np.asarray(n_O, float) / np.linalg.norm(n_O)
     # Rotation taking approach_H to target_O, then a roll about target_O.
-    R_align = _rotation_between(approach_H, target_O)
+    R_align = rotation_between(approach_H, target_O)
     if closing_axis_H is not None and grip_direction_O is not None:
         c_O = R_align @ np.asarray(closing_axis_H, float)
         g_O = np.asarray(grip_direction_O, float)
@@ -164,7 +164,7 @@ def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
 
 
-def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The smallest rotation matrix R with R a = b (unit vectors)."""
     v = np.cross(a, b)
     c = float(np.dot(a, b))

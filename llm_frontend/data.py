@@ -14,7 +14,7 @@ import numpy as np
 
 from llm_frontend.constants import IGNORE_INDEX
 from llm_frontend.pointcloud import ObjectCloud, cloud_from_object
-from llm_frontend.tokenizer import GraspCodec, SpecialIds, encode_conversation, grasp_values
+from llm_frontend.tokenizer import GraspCodec, SpecialIds, encode_conversation, grasp_values, yaw_matrix
 
 
 @dataclass(frozen=True)
@@ -105,9 +105,7 @@ def make_examples(rows: Sequence[Mapping], records_by_id: Mapping, specs: Mappin
 
 def turn_points(points: np.ndarray, angle_rad: float) -> np.ndarray:
     """(N, 3) points turned by ``angle_rad`` about z (same dtype)."""
-    c, s = np.cos(angle_rad), np.sin(angle_rad)
-    Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=points.dtype)
-    return points @ Rz.T
+    return points @ yaw_matrix(angle_rad).T.astype(points.dtype)
 
 
 def collate(examples: Sequence[Example], clouds: Mapping[str, ObjectCloud], pad_id: int,

@@ -78,10 +78,10 @@ def evaluate(bundle, dataset: str | Path, split: str, per_cell: int, seed: int, 
 
     from graspopt import hands
     from graspopt.dataset import load_conversations, load_records
-    from graspopt.objects import load_object
     from graspopt.record import ObjectRef, record_to_dict
     from graspopt.refine import refine_one
     from graspopt.verify import verify_one
+    from graspopt.workbench import get_workbench
     from llm_frontend.generate import GenerateRequest, propose
     from llm_frontend.instruction import parse_instruction
     from llm_frontend.pointcloud import cloud_from_object
@@ -93,7 +93,7 @@ def evaluate(bundle, dataset: str | Path, split: str, per_cell: int, seed: int, 
     results = []
     for row in tqdm(rows, desc=f"evaluate {split}", unit="request", disable=not progress):
         reference = records[row["grasp_ids"][0]]
-        obj = load_object(row["object_id"])
+        obj = get_workbench(row["hand"], row["object_id"]).object  # loaded once per process, shared with scoring
         if row["object_id"] not in clouds:
             clouds[row["object_id"]] = cloud_from_object(obj, bundle.num_points, seed)
         instruction = row["conversations"][0]["value"]

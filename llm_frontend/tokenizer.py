@@ -26,7 +26,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from graspopt.record import ObjectRef, GraspRecord, pose_from_fields, vector_to_record
+from graspopt.record import GraspRecord, ObjectRef, stored_pose, vector_to_record
 from llm_frontend.constants import GRASP_PLACEHOLDER, IGNORE_INDEX, NUM_BINS, POINT_CLOUD_TOKEN, bin_token, hand_token
 
 WRIST_VALUE_NAMES = ("x_m", "y_m", "z_m", "r_0", "r_1", "r_2", "r_3", "r_4", "r_5")
@@ -95,22 +95,12 @@ def record_from_values(values: np.ndarray, spec, object_ref: ObjectRef, **fields
         raise TokenizerError(f"a '{spec.name}' grasp has {expected} values, got {values.size}")
     if not np.all(np.isfinite(values)):
         raise TokenizerError("grasp values contain NaN or infinity")
-    R = rotation_from_6d(values[3:9])
     from pydrake.math import RigidTransform, RotationMatrix
 
-    X_OH = RigidTransform(RotationMatrix(R), values[:3])
-    quaternion = X_OH.rotation().ToQuaternion()
-    wxyz = np.array([quaternion.w(), quaternion.x(), quaternion.y(), quaternion.z()])
+    X_OH = RigidTransform(RotationMatrix(rotation_from_6d(values[3:9])), values[:3])
+    _, position, wxyz = stored_pose(X_OH)
     joints = np.clip(spec.expand(values[9:]), spec.lower, spec.upper)
-    position, wxyz = _stored_pose(values[:3], wxyz)
     return vector_to_record(np.concatenate([position, wxyz, joints]), spec, object_ref, **fields)
-
-
-def _stored_pose(position: np.ndarray, wxyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    X = pose_from_fields(position, wxyz)
-    quaternion = X.rotation().ToQuaternion()
-    wxyz = np.array([quaternion.w(), quaternion.x(), quaternion.y(), quaternion.z()])
-    return np.asarray(X.translation(), float), (wxyz if wxyz[0] >= 0 else -wxyz)
 
 
 # ----------------------------------------------------------------------------- bounds and bins
@@ -233,11 +223,16 @@ class GraspCodec:
         return GraspCodec(bounds, int(data["num_bins"]))
 
 
+def yaw_matrix(angle_rad: float) -> np.ndarray:
+    """The rotation (3, 3) by ``angle_rad`` about z."""
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 def rotate_about_z(values: np.ndarray, angle_rad: float) -> np.ndarray:
     """Grasp values of the same grasp on the object turned by ``angle_rad`` about O's z axis
     (wrist position and both rotation columns turn; joints do not)."""
-    c, s = np.cos(angle_rad), np.sin(angle_rad)
-    Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    Rz = yaw_matrix(angle_rad)
     out = np.array(values, dtype=float)
     for start in (0, 3, 6):
         out[start:start + 3] = Rz @ out[start:start + 3]
@@ -274,10 +269,10 @@ def fit_codec(records: Iterable[GraspRecord], specs: Mapping[str, Any], num_bins
         values[record.hand].append(grasp_values(record, specs[record.hand]))
     bounds = {}
     for hand, rows in values.items():
-        table = np.array(rows).reshape(len(rows), -1) if rows else np.empty((0,))
+        table = np.array(rows) if rows else np.empty((0, len(value_names(specs[hand]))))
         bounds[hand] = fit_bounds(specs[hand], table, margin)
         if yaw_invariant:
-            bounds[hand] = yaw_symmetric(bounds[hand], table.reshape(len(rows), -1) if rows else np.empty((0, 3)), margin)
+            bounds[hand] = yaw_symmetric(bounds[hand], table, margin)
     return GraspCodec(bounds, num_bins)
 
 

@@ -152,7 +152,7 @@ def prepare_corpus(config: TrainConfig, progress: bool = True) -> Corpus:
 
     dataset = Path(config.dataset)
     records = {r.record_id: r for r in load_records(dataset)}
-    train_records = [r for r in load_records(dataset, split="train")]
+    train_records = load_records(dataset, split="train")
     hand_names = sorted({r.hand for r in records.values()})
     specs = {h: hands.load_hand_spec(h) for h in hand_names}
     codec = tok.fit_codec(train_records, specs, yaw_invariant=config.augment_yaw)
@@ -214,6 +214,8 @@ def evaluate_loss(model, examples, corpus: Corpus, batch_size: int) -> dict[str,
     from llm_frontend.data import collate
 
     bin_ids = torch.tensor(corpus.ids.bins)
+    lookup = torch.full((len(corpus.tokenizer),), -10_000, dtype=torch.long)  # token id -> bin index
+    lookup[bin_ids] = torch.arange(len(bin_ids))
     losses, exact, near, total = [], 0, 0, 0
     model.eval()
     with torch.no_grad():
@@ -225,8 +227,6 @@ def evaluate_loss(model, examples, corpus: Corpus, batch_size: int) -> dict[str,
             labels = spliced.labels[:, 1:]
             predicted = output.logits[:, :-1].argmax(-1)
             is_bin = torch.isin(labels, bin_ids)
-            lookup = torch.full((len(corpus.tokenizer),), -10_000, dtype=torch.long)
-            lookup[bin_ids] = torch.arange(len(bin_ids))
             target_bins, predicted_bins = lookup[labels[is_bin]], lookup[predicted[is_bin]]
             exact += int((target_bins == predicted_bins).sum())
             near += int(((target_bins - predicted_bins).abs() <= 2).sum())
