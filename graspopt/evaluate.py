@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from graspopt import force_closure, metrics
+from graspopt.acceptance import FRICTION
 from graspopt.scene import SceneConfig, SceneQuery, build_scene
 
 CONTACT_THRESHOLD_M = 0.002
@@ -55,8 +56,9 @@ class GraspAnalyzer:
 
     Contacts are exact: Drake's signed distance between each hand collision primitive and each
     convex piece of the object (the pieces tile the mesh); the contact normal is the mesh's
-    outward face normal at the witness point. Penetration uses 512 hand surface samples against
-    the real mesh (`graspopt.metrics.penetration_depth_cm`).
+    outward face normal at the witness point. Penetration is two-sided: 512 hand surface samples
+    against the real mesh, and the object's probe points against the hand's primitives
+    (`graspopt.metrics.two_sided_penetration`).
     """
 
     def __init__(self, spec, obj, query: SceneQuery | None = None, kinematics=None):
@@ -87,16 +89,26 @@ class GraspAnalyzer:
             for pair, normal in zip(pairs, normals)
         ]
 
+    def penetration(self, X_OH, q: np.ndarray) -> "metrics.Penetration":
+        """Two-sided penetration (`graspopt.metrics.Penetration`) of the grasp, cm."""
+        return metrics.two_sided_penetration(
+            self.kinematics.sample_surface_points(X_OH, q), self.mesh, metrics.object_probe_points(self.mesh),
+            self.kinematics.posed_primitives(X_OH, q))
+
     def measure(self, X_OH, q: np.ndarray, *, contact_threshold_m: float = CONTACT_THRESHOLD_M,
-                friction: float = 0.6) -> dict[str, Any]:
-        """penetration_cm, contacts (finger -> part), contact_details, num_contacts, epsilon, fc_residual."""
+                friction: float = FRICTION) -> dict[str, Any]:
+        """penetration_cm (two-sided: the larger of penetration_hand_in_object_cm and
+        penetration_object_in_hand_cm), contacts (finger -> part), contact_details, num_contacts,
+        epsilon, fc_residual."""
         annotations = self.contacts(X_OH, q, contact_threshold_m)
         closure = force_closure.evaluate_force_closure(
             patch_contacts(annotations), force_closure.ForceClosureConfig(friction=friction),
             center_O=np.asarray(self.object.com_O, float))
-        hand_points = self.kinematics.sample_surface_points(X_OH, q)
+        penetration = self.penetration(X_OH, q)
         return {
-            "penetration_cm": float(metrics.penetration_depth_cm(hand_points, self.mesh)),
+            "penetration_cm": float(penetration.cm),
+            "penetration_hand_in_object_cm": float(penetration.hand_in_object_cm),
+            "penetration_object_in_hand_cm": float(penetration.object_in_hand_cm),
             "contacts": metrics.finger_part_map(annotations),
             "contact_details": [
                 {key: (value.tolist() if isinstance(value, np.ndarray) else value) for key, value in asdict(a).items()}
@@ -108,15 +120,29 @@ class GraspAnalyzer:
         }
 
 
+def passed(metrics: dict[str, Any]) -> bool | None:
+    """Did the grasp pass: its verification's result; False for a proposal whose refinement failed
+    (it was never the refined grasp); None when nothing was graded."""
+    if "verification" in metrics:
+        return bool(metrics["verification"]["passed"])
+    if metrics.get("refine", {}).get("success") is False:
+        return False
+    return None
+
+
 def summarize(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per-hand rows: grasps, success rate, mean/max penetration (cm), mean contacts, median epsilon."""
+    """Per-hand rows: grasps, success rate, mean/max penetration (cm), mean contacts, median epsilon.
+
+    Suc counts a proposal whose refinement failed as a failure; ``refined`` is the share of
+    refinement attempts that succeeded (None when nothing was refined)."""
     by_hand: dict[str, list[dict]] = {}
     for data in results:
         by_hand.setdefault(data["hand"], []).append(data.get("metrics", {}))
     rows = []
     for hand in sorted(by_hand):
         rows_metrics = by_hand[hand]
-        verified = [m["verification"]["passed"] for m in rows_metrics if "verification" in m]
+        verified = [p for p in map(passed, rows_metrics) if p is not None]
+        refined = [m["refine"]["success"] for m in rows_metrics if "refine" in m]
         penetration = [m["penetration_cm"] for m in rows_metrics if "penetration_cm" in m]
         contacts = [m["num_contacts"] for m in rows_metrics if "num_contacts" in m]
         epsilon = [m["epsilon"] for m in rows_metrics if "epsilon" in m]
@@ -125,6 +151,7 @@ def summarize(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "hand": hand,
                 "grasps": len(rows_metrics),
                 "suc": (sum(verified) / len(verified)) if verified else float("nan"),
+                "refined": (sum(refined) / len(refined)) if refined else None,
                 "pen_mean_cm": statistics.fmean(penetration) if penetration else float("nan"),
                 "pen_max_cm": max(penetration) if penetration else float("nan"),
                 "contacts_mean": statistics.fmean(contacts) if contacts else float("nan"),

@@ -17,6 +17,8 @@ import numpy as np
 from scipy import sparse
 from scipy.spatial import ConvexHull, QhullError
 
+from graspopt.acceptance import FRICTION
+
 logger = logging.getLogger(__name__)
 
 # Wrench-space tolerances. Primitive wrenches have entries of order 1 (unit normal force, torque
@@ -66,7 +68,7 @@ class ForceClosureConfig:
         epsilon_tolerance: `is_force_closure` is `epsilon > epsilon_tolerance`.
     """
 
-    friction: float = 0.6
+    friction: float = FRICTION
     num_cone_edges: int = 8
     torque_reference_m: float | None = None
     center_O: tuple[float, float, float] | None = None

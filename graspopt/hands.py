@@ -490,6 +490,13 @@ class HandKinematics:
         """(link name, shape, X_LG) of every collision primitive of the hand."""
         return [(link, shape, X_LG) for link, shape, X_LG, _ in self._geometries]
 
+    def posed_primitives(self, X_OH: RigidTransform, q: np.ndarray) -> list:
+        """Every collision primitive posed at (X_OH, q): `graspopt.primitives.PosedPrimitive`s in O."""
+        from graspopt.primitives import PosedPrimitive
+
+        X_OL = self.link_poses(X_OH, q)
+        return [PosedPrimitive(link, shape, X_OL[link] @ X_LG) for link, shape, X_LG, _ in self._geometries]
+
     def self_collisions(self, q: np.ndarray, margin: float = 0.0) -> list[tuple[str, str, float]]:
         """Unfiltered hand geometry pairs closer than `margin` (m) at q: (link A, link B, signed distance)."""
         self.set_configuration(RigidTransform(), q)

@@ -227,6 +227,69 @@ def penetration_depth_cm(hand_points_O: np.ndarray, mesh: trimesh.Trimesh) -> fl
     return float(max(0.0, -signed_distance_to_mesh(points, mesh).min()) * 100.0)
 
 
+@dataclass(frozen=True)
+class Penetration:
+    """Two-sided penetration of a grasp, in centimetres.
+
+    Attributes:
+        hand_in_object_cm: deepest hand surface sample inside the object (against the real mesh).
+        object_in_hand_cm: deepest object surface sample (or mesh vertex) inside the hand's
+            collision primitives. A grasp with the object's wall through the palm shows up here,
+            and only here, when no hand sample happens to fall inside the wall.
+    """
+
+    hand_in_object_cm: float
+    object_in_hand_cm: float
+
+    @property
+    def cm(self) -> float:
+        """The penetration of the grasp: the larger of the two sides."""
+        return max(self.hand_in_object_cm, self.object_in_hand_cm)
+
+
+OBJECT_PROBE_SAMPLES = 4096  # area-weighted object surface samples of the object-in-hand test
+_PROBES: "weakref.WeakKeyDictionary[trimesh.Trimesh, np.ndarray]" = weakref.WeakKeyDictionary()
+
+
+def object_probe_points(mesh: trimesh.Trimesh) -> np.ndarray:
+    """The object points the object-in-hand test checks: ``OBJECT_PROBE_SAMPLES`` seeded
+    area-weighted surface samples plus every mesh vertex; (M, 3) in O, metres. Cached per mesh.
+
+    Vertices catch sharp edges and corners poking into the hand; the samples catch flat faces
+    crossing it.
+    """
+    probes = _PROBES.get(mesh)
+    if probes is None:
+        samples, _ = trimesh.sample.sample_surface(mesh, OBJECT_PROBE_SAMPLES, seed=0)
+        probes = np.vstack([np.asarray(samples, float), np.asarray(mesh.vertices, float)])
+        _PROBES[mesh] = probes
+    return probes
+
+
+def object_in_hand_depth_cm(object_points_O: np.ndarray, primitives) -> float:
+    """Deepest of ``object_points_O`` (N, 3) in O, metres, inside the posed hand primitives
+    (`graspopt.primitives.PosedPrimitive`), in centimetres; 0 if none is inside."""
+    from graspopt.primitives import depth_inside
+
+    points = np.asarray(object_points_O, dtype=float).reshape(-1, 3)
+    if len(points) == 0 or not primitives:
+        return 0.0
+    return float(depth_inside(primitives, points).max() * 100.0)
+
+
+def two_sided_penetration(hand_points_O: np.ndarray, mesh: trimesh.Trimesh, object_points_O: np.ndarray,
+                          primitives) -> Penetration:
+    """Both halves of the penetration measure (see `Penetration`).
+
+    Args:
+        hand_points_O: (N, 3) samples of the posed hand's surface in O, metres.
+        mesh: the object mesh in O (closed).
+        object_points_O: (M, 3) samples of the object's surface (and its vertices) in O, metres.
+        primitives: the posed hand collision primitives.
+    """
+    return Penetration(penetration_depth_cm(hand_points_O, mesh), object_in_hand_depth_cm(object_points_O, primitives))
+
+
 def chamfer_distance_cm(points_a: np.ndarray, points_b: np.ndarray, squared: bool = True
                         ) -> float:
     """Symmetric chamfer distance between two point clouds given in metres.

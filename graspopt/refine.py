@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
-from graspopt import evaluate
+from graspopt import acceptance, evaluate
+from graspopt.acceptance import AcceptanceConfig
 from graspopt.batch import map_records, report_skipped
 from graspopt.record import RecordError, record_from_dict, record_to_dict, stored_pose, validate_record, write_records
 from graspopt.synthesis import GraspProgram, HandPose, ProgramConfig, ProgramFailure
@@ -37,8 +38,9 @@ class RefineConfig:
     backoff_step_m: step of the back-off along the approach axis.
     restarts: how many restarts (rolled about the approach axis by +-restart_roll_rad, +-2x, ...,
         then backed off and re-approached) after the direct attempts fail.
-    min_contact_fingers: fewer targets than this triggers a re-approach.
-    max_penetration_cm / max_fc_residual: acceptance of the refined grasp.
+    acceptance: the shared acceptance rule (`graspopt.acceptance`, the same limits synthesis
+        keeps grasps by); its ``min_contact_fingers`` is also the number of contact targets below
+        which a start is re-approached.
     """
 
     program: ProgramConfig = field(default_factory=ProgramConfig)
@@ -47,9 +49,7 @@ class RefineConfig:
     backoff_step_m: float = 0.01
     restarts: int = 4
     restart_roll_rad: float = 0.35
-    min_contact_fingers: int = 2
-    max_penetration_cm: float = 0.1
-    max_fc_residual: float = 0.1
+    acceptance: AcceptanceConfig = field(default_factory=AcceptanceConfig)
 
 
 @dataclass
@@ -156,7 +156,7 @@ def refine_pose(
     """
     began = time.perf_counter()
     steps: list[str] = []
-    needed = min(config.min_contact_fingers, len(program.spec.fingers))
+    needed = config.acceptance.needed_fingers(len(program.spec.fingers))
     reason = "no start reached the object"
     seen = 0
     for label, pose in _starts(program, start, config):
@@ -184,71 +184,154 @@ def refine_pose(
 
 
 # --- command line -----------------------------------------------------------------------------
-def _acceptance(bench, config: RefineConfig):
-    """The refined grasp must not penetrate and must pass the force-closure residual test."""
+def _acceptance(bench, config: RefineConfig, part: str | None = None, contacts: dict[str, str] | None = None):
+    """``accept(pose) -> str``: "" when the projected grasp passes the shared acceptance rule
+    (`graspopt.acceptance.check`: penetration both ways, force closure, the instructed part or
+    contacts), else why not."""
 
     def accept(pose: HandPose) -> str:
         measured = bench.analyzer.measure(pose.X_OH, pose.q)
-        if measured["penetration_cm"] > config.max_penetration_cm:
-            return f"penetration {measured['penetration_cm']:.2f} cm"
-        if measured["fc_residual"] > config.max_fc_residual:
-            return f"force-closure residual {measured['fc_residual']:.2f}"
-        return ""
+        verdict = acceptance.check(measured, config.acceptance, len(bench.spec.fingers), part=part, contacts=contacts)
+        return str(verdict) if verdict else ""
 
     return accept
 
 
-def instructed_contacts(record, spec) -> dict[str, str] | None:
-    """The finger -> part contacts refinement must keep: the record's ``contacts``; else, when
-    its ``provenance`` names an ``instructed_part`` (a mid-level instruction), any finger on that
-    part; else None (the fingers already near the surface)."""
+def instructed_targets(record, spec) -> tuple[dict[str, str] | None, str | None]:
+    """What refinement must keep, as (contacts, part): the record's finger -> part ``contacts``
+    (a high-level instruction, or a grasp's own contacts), else the ``instructed_part`` its
+    ``provenance`` names (a mid-level instruction: every finger contact on that part), else
+    (None, None) (the fingers already near the surface)."""
     if record.contacts:
-        return dict(record.contacts)
+        return {f: p for f, p in record.contacts.items() if f in spec.fingers} or None, None
     part = (record.provenance or {}).get("instructed_part")
-    if part:
-        return {finger: part for finger in spec.fingers}
-    return None
+    return None, part or None
 
 
-def refine_one(task: tuple[int, dict, str | None, tuple[str, ...]]) -> tuple[int, dict | None, str | None]:
-    """Refine one record (JSON form); returns (line, output record or None, error or None)."""
+def instructed_contacts(record, spec) -> dict[str, str] | None:
+    """The finger -> part contacts the projection aims for (see `instructed_targets`)."""
+    contacts, part = instructed_targets(record, spec)
+    if contacts:
+        return contacts
+    return {finger: part for finger in spec.fingers} if part else None
+
+
+_SUMMARY_KEYS = ("penetration_cm", "penetration_hand_in_object_cm", "penetration_object_in_hand_cm",
+                 "num_contacts", "epsilon", "fc_residual")
+
+
+def refine_record(record, bench, config: RefineConfig = RefineConfig(), protocol: str | None = None,
+                  verify_unrefined: bool = False):
+    """Refine one grasp record with the post-solver; the library form of ``python -m graspopt.refine``.
+
+    Args:
+        record: a `graspopt.record.GraspRecord` (object frame O, metres, wxyz).
+        bench: the `graspopt.workbench.Workbench` of the record's hand and object.
+        config: post-solver settings and the shared acceptance rule.
+        protocol: if set, verify the refined grasp by simulation under this protocol.
+        verify_unrefined: if refinement fails, verify the proposal as it is, stored apart under
+            ``metrics["verification_unrefined"]`` (never as ``verification``).
+
+    Returns:
+        The output record. ``metrics["refine"]["success"]`` is true only when the post-solver's
+        grasp, as it reads back from the file, passes the acceptance rule; then the record holds
+        that grasp and (with ``protocol``) its ``verification``. On failure the record keeps the
+        proposal's pose, its measurements and the reason, and has no ``verification``.
+
+    Raises:
+        RecordError / ValueError: the record does not fit its hand or object.
+    """
+    spec = bench.spec
+    # Proposals may step over a joint limit; bringing them back is part of refinement.
+    q = np.clip(spec.joint_vector(record.joints), spec.lower, spec.upper)
+    record = record.with_updates(joints=dict(zip(spec.joint_names, q)))
+    validate_record(record, spec)
+    contacts, part = instructed_targets(record, spec)
+    accept = _acceptance(bench, config, part=part, contacts=contacts)
+    before = bench.analyzer.measure(record.X_OH(), q)
+    outcome = refine_pose(bench.program, HandPose(record.X_OH(), q), instructed_contacts(record, spec), config,
+                          accept=accept)
+    reason = outcome.reason
+    if outcome.success:
+        X_read, position, quaternion = stored_pose(outcome.pose.X_OH)  # judged as it will read back
+        pose = HandPose(X_read, outcome.pose.q)
+        verdict = accept(pose)
+        if verdict:
+            reason = f"{verdict} after read-back"
+    diagnostics = {"success": not reason, "reason": reason, "steps": outcome.steps, "time_s": outcome.time_s,
+                   "before": {key: before[key] for key in _SUMMARY_KEYS}}
+    if reason:  # failed: the proposal stays, measured as it is, and is not verified in its place
+        metrics = {**record.metrics, **{key: before[key] for key in _SUMMARY_KEYS}, "refine": diagnostics}
+        metrics.pop("verification", None)
+        if protocol and verify_unrefined:
+            metrics["verification_unrefined"] = bench.verifier(protocol).verify(record.X_OH(), q).to_json()
+        return record.with_updates(metrics=metrics)
+    after = bench.analyzer.measure(pose.X_OH, pose.q)
+    metrics = {**record.metrics, **{key: after[key] for key in _SUMMARY_KEYS}, "refine": diagnostics}
+    if protocol:
+        metrics["verification"] = bench.verifier(protocol).verify(pose.X_OH, pose.q).to_json()
+    return record.with_updates(
+        position_m=position, quaternion_wxyz=quaternion,
+        joints=dict(zip(spec.joint_names, map(float, pose.q))),
+        contacts=record.contacts or after["contacts"], contact_details=after["contact_details"],
+        source=f"refine({record.source})", metrics=metrics,
+    )
+
+
+def refine_one(task: tuple) -> tuple[int, dict | None, str | None]:
+    """Worker adapter of `refine_record` for `graspopt.batch.map_records`.
+
+    ``task`` is (line, record dict, protocol or None, hand_dirs[, verify_unrefined]); returns
+    (line, output record dict or None, error or None).
+    """
     from graspopt.workbench import get_workbench
 
-    line, data, protocol, hand_dirs = task
-    config = RefineConfig()
+    line, data, protocol, hand_dirs, *rest = task
+    verify_unrefined = bool(rest[0]) if rest else False
     try:
         record = record_from_dict(data)
         scale = record.object.scale if record.object.path is not None else None
         bench = get_workbench(record.hand, record.object.ref, scale, hand_dirs)
-        spec = bench.spec
-        # Proposals may step over a joint limit; bringing them back is part of refinement.
-        q = np.clip(spec.joint_vector(record.joints), spec.lower, spec.upper)
-        record = record.with_updates(joints=dict(zip(spec.joint_names, q)))
-        validate_record(record, spec)
-        before = bench.analyzer.measure(record.X_OH(), q)
-        outcome = refine_pose(bench.program, HandPose(record.X_OH(), q), instructed_contacts(record, spec), config,
-                              accept=_acceptance(bench, config))
-        X_read, position, quaternion = stored_pose(outcome.pose.X_OH)  # measured as it will read back
-        pose = HandPose(X_read, outcome.pose.q)
-        after = bench.analyzer.measure(pose.X_OH, pose.q)
-        reason = outcome.reason
-        if outcome.success and after["penetration_cm"] > config.max_penetration_cm:
-            reason = f"penetration {after['penetration_cm']:.2f} cm after projection"
-        keys = ("penetration_cm", "num_contacts", "epsilon", "fc_residual")
-        diagnostics = {"success": not reason, "reason": reason, "steps": outcome.steps, "time_s": outcome.time_s,
-                       "before": {key: before[key] for key in keys}}
-        metrics = {**record.metrics, **{key: after[key] for key in keys}, "refine": diagnostics}
-        if protocol:
-            metrics["verification"] = bench.verifier(protocol).verify(pose.X_OH, pose.q).to_json()
-        refined = record.with_updates(
-            position_m=position, quaternion_wxyz=quaternion,
-            joints=dict(zip(spec.joint_names, map(float, pose.q))),
-            contacts=record.contacts or after["contacts"], contact_details=after["contact_details"],
-            source=f"refine({record.source})", metrics=metrics,
-        )
+        refined = refine_record(record, bench, RefineConfig(), protocol, verify_unrefined)
         return line, record_to_dict(refined), None
     except (RecordError, ValueError, FileNotFoundError) as error:
         return line, None, str(error)
+
+
+def accounting(results: list[dict]) -> dict[str, int]:
+    """How refinement and verification went over output records; the four counts add up to
+    ``proposals``: refine failed, refined but not verified, refined and failed the simulation,
+    refined and passed it."""
+    counts = {"proposals": len(results), "refine_failed": 0, "refined_unverified": 0,
+              "refined_verify_failed": 0, "refined_verified": 0}
+    for data in results:
+        metrics = data.get("metrics", {})
+        if not metrics.get("refine", {}).get("success", False):
+            counts["refine_failed"] += 1
+        elif "verification" not in metrics:
+            counts["refined_unverified"] += 1
+        elif metrics["verification"].get("passed"):
+            counts["refined_verified"] += 1
+        else:
+            counts["refined_verify_failed"] += 1
+    return counts
+
+
+def format_accounting(counts: dict[str, int]) -> str:
+    """Refinement success and verified success, as separate lines that add up."""
+    n = counts["proposals"]
+    refined = n - counts["refine_failed"]
+    lines = [f"refinement: {refined}/{n} refined, {counts['refine_failed']} failed (not verified)"]
+    graded = counts["refined_verified"] + counts["refined_verify_failed"]
+    if graded:
+        lines.append(f"verification of the refined: {counts['refined_verified']} passed, "
+                     f"{counts['refined_verify_failed']} failed")
+        lines.append(f"verified success: {counts['refined_verified']}/{n} proposals "
+                     f"({counts['refine_failed']} + {counts['refined_verify_failed']} + "
+                     f"{counts['refined_verified']}"
+                     + (f" + {counts['refined_unverified']} unverified" if counts["refined_unverified"] else "")
+                     + f" = {n})")
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -260,6 +343,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("grasps", type=Path)
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--verify", action="store_true", help="also verify each refined grasp in simulation")
+    parser.add_argument("--verify-unrefined", action="store_true",
+                        help="with --verify: also grade proposals whose refinement failed, as they are, under "
+                             "metrics.verification_unrefined (never counted as refined)")
     parser.add_argument("--protocol", default="lift")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--hand-dir", action="append", default=[])
@@ -268,15 +354,16 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     protocol = args.protocol if args.verify else None
     try:
-        results, errors = map_records(args.grasps, refine_one, (protocol, tuple(args.hand_dir)), args.workers,
+        results, errors = map_records(args.grasps, refine_one, (protocol, tuple(args.hand_dir), args.verify_unrefined),
+                                      args.workers,
                                       "refine", progress=not args.quiet)
     except RecordError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     report_skipped(args.grasps, errors)
     write_records(args.out, results)
-    refined = sum(1 for r in results if r["metrics"]["refine"]["success"])
-    print(f"refined {refined}/{len(results)} grasps; skipped {len(errors)} bad lines; wrote {args.out}")
+    print(f"skipped {len(errors)} bad lines; wrote {args.out}")
+    print(format_accounting(accounting(results)))
     if args.verify:
         print(evaluate.format_table(evaluate.summarize(results)))
     return 0

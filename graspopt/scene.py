@@ -44,6 +44,7 @@ from pydrake.multibody.tree import (
 )
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
+from graspopt.acceptance import FRICTION
 from graspopt import hands as hands_module
 
 SceneMode = Literal["optimization", "simulation"]
@@ -82,7 +83,7 @@ class SceneConfig:
     mode: SceneMode = "optimization"
     contact_approximation: str = "sap"
     time_step_s: float = 0.002
-    friction: float = 0.6
+    friction: float = FRICTION
     point_stiffness_N_per_m: float = 2.0e4
     dissipation_s: float = 0.05
     pd_saturation_revolute_rad: float = 0.15

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from graspopt import acceptance
 from graspopt.record import GraspRecord, ObjectRef, atomic_write_text, record_to_dict, stored_pose, write_records
 from graspopt.synthesis import HandPose, ProgramConfig, ProgramFailure, approach_pose, grip_direction
 
@@ -53,9 +54,9 @@ class SynthesisConfig:
 
     attempts_per_batch: int = 8
     max_batches: int = 12
-    max_penetration_cm: float = 0.1
-    max_fc_residual: float = 0.3
-    min_contact_fingers: int = 2
+    max_penetration_cm: float = acceptance.MAX_PENETRATION_CM
+    max_fc_residual: float = acceptance.MAX_FC_RESIDUAL
+    min_contact_fingers: int = acceptance.MIN_CONTACT_FINGERS
     protocol: str = "lift"
     part: str | None = None
     contacts: dict[str, str] | None = None
@@ -63,6 +64,11 @@ class SynthesisConfig:
     rolls_free: int = 2
     max_tilt_rad: float = 1.1
     program: ProgramConfig = field(default_factory=ProgramConfig)
+
+    @property
+    def acceptance(self) -> "acceptance.AcceptanceConfig":
+        """The shared acceptance rule's limits, as this config sets them."""
+        return acceptance.AcceptanceConfig(self.max_penetration_cm, self.max_fc_residual, self.min_contact_fingers)
 
 
 @dataclass(frozen=True)
@@ -162,17 +168,10 @@ def wanted_contacts(spec, config: SynthesisConfig) -> dict[str, str] | None:
 
 
 def rejection(measured: dict, config: SynthesisConfig, needed: int) -> str | None:
-    """The statistics key of the first acceptance test a projected grasp fails, or None."""
-    if measured["penetration_cm"] > config.max_penetration_cm:
-        return "penetrating"
-    if measured["fc_residual"] > config.max_fc_residual or len(set(measured["contacts"])) < needed:
-        return "not_force_closure"
-    fingers = [a for a in measured["contact_details"] if a["finger"] != "palm"]
-    if config.part and not all(a["part"] == config.part for a in fingers):
-        return "off_part"
-    if config.contacts and not all(measured["contacts"].get(f) == p for f, p in config.contacts.items()):
-        return "wrong_contacts"
-    return None
+    """The statistics key of the first acceptance test (`graspopt.acceptance`) a projected grasp
+    fails, or None. ``needed`` is the number of fingers that must touch."""
+    verdict = acceptance.check(measured, config.acceptance, needed, part=config.part, contacts=config.contacts)
+    return verdict.key if verdict else None
 
 
 def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> dict | None:

@@ -23,6 +23,7 @@ from pydrake.systems.analysis import Simulator
 
 from graspopt import hands as hands_module
 from graspopt import metrics
+from graspopt.acceptance import FRICTION
 from graspopt.scene import Scene, SceneConfig, build_scene
 
 LOG = logging.getLogger(__name__)
@@ -78,7 +79,7 @@ class Protocol:
     description: str
     trials: tuple[tuple[ForcePhase, ...], ...]
     reset_each_trial: bool = False
-    friction: float = 0.6
+    friction: float = FRICTION
     time_step_s: float = 0.002
     squeeze_duration_s: float = 0.4
     squeeze_ramp_s: float = 0.25
@@ -166,6 +167,8 @@ class VerificationResult:
         phases: per phase (or per direction) the largest translation (m) and rotation (deg) of
             the object relative to the hand.
         contacts_after_squeeze: number of hand-object contact pairs after the (first) squeeze.
+        initial_penetration_cm: two-sided penetration at the start (the larger of the
+            hand-in-object and object-in-hand depths, both stored), cm; the start limit applies to it.
     """
 
     passed: bool
@@ -173,6 +176,8 @@ class VerificationResult:
     protocol: str
     initial_penetration_cm: float
     contacts_after_squeeze: int = 0
+    initial_penetration_hand_in_object_cm: float = float("nan")
+    initial_penetration_object_in_hand_cm: float = float("nan")
     phases: list[PhaseResult] = field(default_factory=list)
     sim_time_s: float = 0.0
     wall_time_s: float = 0.0
@@ -386,12 +391,16 @@ class Verifier:
         wall_start = time.perf_counter()
         protocol = self.protocol
         q = np.clip(self.spec.expand(self.spec.reduce(np.asarray(q, float))), self.spec.lower, self.spec.upper)
-        hand_points = self.kinematics.sample_surface_points(X_OH, q)
-        penetration_cm = metrics.penetration_depth_cm(hand_points, self.mesh)
-        result = VerificationResult(False, "", protocol.name, penetration_cm)
-        if penetration_cm > protocol.max_initial_penetration_m * 100.0:
+        penetration = metrics.two_sided_penetration(
+            self.kinematics.sample_surface_points(X_OH, q), self.mesh, metrics.object_probe_points(self.mesh),
+            self.kinematics.posed_primitives(X_OH, q))
+        result = VerificationResult(False, "", protocol.name, penetration.cm,
+                                    initial_penetration_hand_in_object_cm=penetration.hand_in_object_cm,
+                                    initial_penetration_object_in_hand_cm=penetration.object_in_hand_cm)
+        if penetration.cm > protocol.max_initial_penetration_m * 100.0:
+            side = "hand in object" if penetration.hand_in_object_cm >= penetration.object_in_hand_cm else "object in hand"
             result.reason = (
-                f"penetrating at start ({penetration_cm:.2f} cm > {protocol.max_initial_penetration_m * 100:.2f} cm)"
+                f"penetrating at start ({penetration.cm:.2f} cm {side} > {protocol.max_initial_penetration_m * 100:.2f} cm)"
             )
             result.wall_time_s = time.perf_counter() - wall_start
             return result

@@ -1,0 +1,86 @@
+"""One acceptance rule for a projected grasp, shared by synthesis and the post-solver.
+
+A grasp the Drake program returns is kept (synthesis) or called refined (refine) only if its
+static measurements (`graspopt.evaluate.GraspAnalyzer.measure`) pass `check`: no penetration
+beyond a limit (two-sided, see `graspopt.metrics.Penetration`), a force-closure QP residual below
+a limit with enough fingers in contact, and, when an instruction asks for them, the part and the
+finger-to-part contacts. The simulated lift (`graspopt.verification`) comes after, and only for
+grasps that pass here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+# The project's physical constants that more than one layer uses.
+FRICTION = 0.6  # Coulomb friction of every hand/object pair: program, force closure, simulation
+MAX_PENETRATION_CM = 0.1  # two-sided penetration of an accepted grasp, cm
+MAX_FC_RESIDUAL = 0.3  # force-closure QP residual of an accepted grasp (unit normal force)
+MIN_CONTACT_FINGERS = 2  # distinct fingers (palm excluded) in contact, capped at the hand's count
+
+
+@dataclass(frozen=True)
+class AcceptanceConfig:
+    """Limits of the acceptance rule.
+
+    Attributes:
+        max_penetration_cm: accepted grasps penetrate at most this much (cm), measured both ways
+            (hand samples inside the object, object samples inside the hand).
+        max_fc_residual: accepted grasps have a force-closure QP residual at most this.
+        min_contact_fingers: accepted grasps touch the object with at least this many fingers
+            (capped at the hand's finger count; the palm counts as one).
+    """
+
+    max_penetration_cm: float = MAX_PENETRATION_CM
+    max_fc_residual: float = MAX_FC_RESIDUAL
+    min_contact_fingers: int = MIN_CONTACT_FINGERS
+
+    def needed_fingers(self, num_fingers: int) -> int:
+        return min(self.min_contact_fingers, num_fingers)
+
+
+@dataclass(frozen=True)
+class Rejection:
+    """Why a grasp was not accepted: a statistics ``key`` and a sentence for people."""
+
+    key: str
+    message: str
+
+    def __str__(self) -> str:
+        return self.message
+
+
+def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: int, *,
+          part: str | None = None, contacts: Mapping[str, str] | None = None) -> Rejection | None:
+    """The first acceptance test ``measured`` fails, or None if it passes them all.
+
+    Args:
+        measured: `GraspAnalyzer.measure` output (penetration_cm, fc_residual, contacts,
+            contact_details).
+        config: the limits.
+        num_fingers: the hand's finger count.
+        part: if set, every finger contact must lie on this part.
+        contacts: if set, finger -> part contacts the grasp must make.
+    """
+    if measured["penetration_cm"] > config.max_penetration_cm:
+        return Rejection("penetrating", f"penetration {measured['penetration_cm']:.3f} cm > "
+                                        f"{config.max_penetration_cm:g} cm")
+    # Assumes: links without a finger count as one "palm" finger, as synthesis always counted them.
+    in_contact = set(measured["contacts"])
+    needed = config.needed_fingers(num_fingers)
+    if len(in_contact) < needed:
+        return Rejection("not_force_closure", f"{len(in_contact)} fingers in contact < {needed}")
+    if measured["fc_residual"] > config.max_fc_residual:
+        return Rejection("not_force_closure", f"force-closure residual {measured['fc_residual']:.3f} > "
+                                              f"{config.max_fc_residual:g}")
+    if part:
+        off = sorted({a["part"] for a in measured["contact_details"] if a["finger"] != "palm" and a["part"] != part})
+        if off:
+            return Rejection("off_part", f"fingers touch {', '.join(off)}, not only the {part}")
+    if contacts:
+        wrong = {finger: want for finger, want in contacts.items() if measured["contacts"].get(finger) != want}
+        if wrong:
+            return Rejection("wrong_contacts", "missing contacts " + ", ".join(f"{f}:{p}" for f, p in sorted(wrong.items())))
+    return None
