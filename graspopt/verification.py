@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
@@ -73,6 +73,15 @@ class Protocol:
         max_squeeze_translation_m / max_squeeze_rotation_deg: the squeeze may settle the object
             a little (gravity is off, so nothing else holds it); a squeeze that moves it farther
             than this has not held the grasp that was proposed ("pushed away while squeezing").
+        start_from: "grasp" (default) starts the simulation at the recorded grasp and squeezes
+            past it. "pregrasp" executes the grasp as a robot would: the fingers start open
+            (``pregrasp_opening``), the wrist starts ``pregrasp_backoff_m`` back along the hand's
+            approach axis and moves in to the recorded wrist pose over ``pregrasp_approach_s``
+            (the object resting on the soft support meanwhile), then the fingers close to the
+            usual squeeze target. The start-penetration limit applies to the pre-grasp.
+        pregrasp_opening: "open_pose" (the spec's open pose) or "margin" (the recorded joints
+            opened by ``pregrasp_margin_revolute_rad`` / ``pregrasp_margin_prismatic_m`` against
+            the closing direction, within the limits).
     """
 
     name: str
@@ -100,6 +109,20 @@ class Protocol:
     contact_approximation: str = "sap"
     point_stiffness_N_per_m: float = 2.0e4
     dissipation_s: float = 0.05
+    start_from: str = "grasp"
+    pregrasp_opening: str = "open_pose"
+    pregrasp_backoff_m: float = 0.005
+    pregrasp_approach_s: float = 0.2
+    pregrasp_margin_revolute_rad: float = 0.3
+    pregrasp_margin_prismatic_m: float = 0.01
+
+    def __post_init__(self) -> None:
+        if self.start_from not in ("grasp", "pregrasp"):
+            raise ValueError(f"start_from must be 'grasp' or 'pregrasp', got {self.start_from!r}")
+        if self.pregrasp_opening not in ("open_pose", "margin"):
+            raise ValueError(f"pregrasp_opening must be 'open_pose' or 'margin', got {self.pregrasp_opening!r}")
+        if not (self.pregrasp_backoff_m >= 0 and self.pregrasp_approach_s > 0):
+            raise ValueError("pregrasp_backoff_m must be >= 0 and pregrasp_approach_s > 0")
 
 
 def _directions(accel: float) -> list[tuple[str, tuple[float, float, float]]]:
@@ -141,12 +164,29 @@ DEXGRASPBENCH = Protocol(
 )
 
 PROTOCOLS: dict[str, Protocol] = {protocol.name: protocol for protocol in (LIFT, DEXGRASPBENCH)}
+PREGRASP_SUFFIX = "+pregrasp"  # "lift+pregrasp": the lift protocol, executed from a pre-grasp
+
+
+def from_pregrasp(protocol: Protocol) -> Protocol:
+    """The same protocol executed open-then-close from a pre-grasp (see `Protocol.start_from`)."""
+    if protocol.start_from == "pregrasp":
+        return protocol
+    return replace(protocol, name=protocol.name + PREGRASP_SUFFIX, start_from="pregrasp",
+                   description=protocol.description + "; executed from a pre-grasp: fingers open, wrist "
+                               f"{protocol.pregrasp_backoff_m * 1000:g} mm back along the approach, moves in, then closes")
+
+
+def protocol_names() -> list[str]:
+    """Every protocol name `get_protocol` accepts, the pre-grasp variants included."""
+    return sorted([*PROTOCOLS, *(name + PREGRASP_SUFFIX for name in PROTOCOLS)])
 
 
 def get_protocol(name: str) -> Protocol:
-    if name not in PROTOCOLS:
-        raise ValueError(f"unknown verification protocol '{name}'; known: {sorted(PROTOCOLS)}")
-    return PROTOCOLS[name]
+    """A protocol by name: "lift", "dexgraspbench", or either with "+pregrasp" appended."""
+    base = name[: -len(PREGRASP_SUFFIX)] if name.endswith(PREGRASP_SUFFIX) else name
+    if base not in PROTOCOLS:
+        raise ValueError(f"unknown verification protocol '{name}'; known: {protocol_names()}")
+    return from_pregrasp(PROTOCOLS[base]) if base != name else PROTOCOLS[base]
 
 
 @dataclass
@@ -207,6 +247,26 @@ def squeeze_target(spec: "hands_module.HandSpec", q: np.ndarray, protocol: Proto
         amount = protocol.squeeze_prismatic_m if name in prismatic else protocol.squeeze_revolute_rad
         step[index] = math.copysign(amount, closing[index]) if abs(closing[index]) > 1e-9 else 0.0
     return np.clip(spec.expand(q_independent + step), spec.lower, spec.upper)
+
+
+def pregrasp_joints(spec: "hands_module.HandSpec", q: np.ndarray, protocol: Protocol, prismatic: set[str]) -> np.ndarray:
+    """The fingers' opening before the close (``protocol.pregrasp_opening``), full joint vector."""
+    if protocol.pregrasp_opening == "open_pose":
+        return np.asarray(spec.open_pose, float).copy()
+    q_independent = spec.reduce(q)
+    closing = spec.reduce(spec.closed_pose) - spec.reduce(spec.open_pose)
+    step = np.zeros_like(q_independent)
+    for index, name in enumerate(spec.independent_joint_names):
+        amount = protocol.pregrasp_margin_prismatic_m if name in prismatic else protocol.pregrasp_margin_revolute_rad
+        step[index] = -math.copysign(amount, closing[index]) if abs(closing[index]) > 1e-9 else 0.0
+    return np.clip(spec.expand(q_independent + step), spec.lower, spec.upper)
+
+
+def pregrasp_wrist(spec: "hands_module.HandSpec", X_OH: RigidTransform, backoff_m: float) -> RigidTransform:
+    """X_OH moved ``backoff_m`` back along the hand's approach axis (O frame, metres)."""
+    axis_H = np.asarray(spec.approach_axis_H, float)
+    axis_O = X_OH.rotation().matrix() @ (axis_H / np.linalg.norm(axis_H))
+    return RigidTransform(X_OH.rotation(), X_OH.translation() - backoff_m * axis_O)
 
 
 def _relative_motion(X_ref: RigidTransform, X_now: RigidTransform) -> tuple[float, float]:
@@ -325,7 +385,22 @@ class Verifier:
                 count += 1
         return count
 
-    def _squeeze(self, start: np.ndarray, target: np.ndarray) -> None:
+    def _approach(self, q_open: np.ndarray, X_HO_start: RigidTransform, X_HO_grasp: RigidTransform) -> None:
+        """The wrist moves in from the pre-grasp: the support's reference slides from the object's
+        pre-grasp pose to its grasp pose (in H) over ``pregrasp_approach_s``, fingers held open."""
+        protocol = self.protocol
+        actuated = self._actuated_joint_indices
+        self._desired_port.FixValue(self.plant_context, np.concatenate([q_open[actuated], np.zeros(len(actuated))]))
+        begin = self.context.get_time()
+        steps = max(1, int(round(protocol.pregrasp_approach_s / protocol.support_interval_s)))
+        p_start, p_grasp = X_HO_start.translation(), X_HO_grasp.translation()
+        for step in range(1, steps + 1):
+            fraction = step / steps
+            X_ref = RigidTransform(X_HO_grasp.rotation(), p_start + fraction * (p_grasp - p_start))
+            self._apply_force(*self._support_wrench(X_ref))
+            self.simulator.AdvanceTo(begin + fraction * protocol.pregrasp_approach_s)
+
+    def _squeeze(self, start: np.ndarray, target: np.ndarray, X_rest: RigidTransform | None = None) -> None:
         """Ramp the PD targets from the grasp to the squeeze target, then hold them.
 
         A ramp, not a step, and (``support_during_squeeze``) the object held by a soft support
@@ -335,7 +410,7 @@ class Verifier:
         """
         protocol = self.protocol
         actuated = self._actuated_joint_indices
-        X_rest = self._object_pose()
+        X_rest = self._object_pose() if X_rest is None else X_rest
         begin = self.context.get_time()
         steps = max(1, int(round(protocol.squeeze_duration_s / protocol.support_interval_s)))
         for step in range(1, steps + 1):
@@ -391,9 +466,13 @@ class Verifier:
         wall_start = time.perf_counter()
         protocol = self.protocol
         q = np.clip(self.spec.expand(self.spec.reduce(np.asarray(q, float))), self.spec.lower, self.spec.upper)
+        X_HO = X_OH.inverse()
+        pregrasp = protocol.start_from == "pregrasp"
+        q_start = pregrasp_joints(self.spec, q, protocol, self._prismatic) if pregrasp else q
+        X_OH_start = pregrasp_wrist(self.spec, X_OH, protocol.pregrasp_backoff_m) if pregrasp else X_OH
         penetration = metrics.two_sided_penetration(
-            self.kinematics.sample_surface_points(X_OH, q), self.mesh, metrics.object_probe_points(self.mesh),
-            self.kinematics.posed_primitives(X_OH, q))
+            self.kinematics.sample_surface_points(X_OH_start, q_start), self.mesh,
+            metrics.object_probe_points(self.mesh), self.kinematics.posed_primitives(X_OH_start, q_start))
         result = VerificationResult(False, "", protocol.name, penetration.cm,
                                     initial_penetration_hand_in_object_cm=penetration.hand_in_object_cm,
                                     initial_penetration_object_in_hand_cm=penetration.object_in_hand_cm)
@@ -404,15 +483,18 @@ class Verifier:
             )
             result.wall_time_s = time.perf_counter() - wall_start
             return result
-        X_HO = X_OH.inverse()
+        X_HO_start = X_OH_start.inverse()
         R_HW = X_HO.rotation().matrix()  # W here: the object's canonical frame at the grasp
         target = squeeze_target(self.spec, q, protocol, self._prismatic)
         sim_time = 0.0
         first = True
         for trial in protocol.trials:
             if first or protocol.reset_each_trial:
-                self._reset(X_HO, q)
-                self._squeeze(q, target)
+                self._reset(X_HO_start, q_start)
+                if pregrasp:
+                    self._approach(q_start, X_HO_start, X_HO)
+                    sim_time += protocol.pregrasp_approach_s
+                self._squeeze(q_start, target, X_HO if pregrasp else None)
                 sim_time += protocol.squeeze_duration_s
                 contacts = self._hand_object_contacts()
                 if first:

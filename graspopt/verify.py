@@ -17,7 +17,7 @@ from pathlib import Path
 from graspopt import evaluate
 from graspopt.batch import map_records, report_skipped
 from graspopt.record import RecordError, record_from_dict, record_to_dict, validate_record, write_records
-from graspopt.verification import PROTOCOLS
+from graspopt.verification import PREGRASP_SUFFIX, protocol_names
 
 LOG = logging.getLogger("graspopt.verify")
 
@@ -50,12 +50,18 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("grasps", type=Path, help="input JSONL of grasp records")
     parser.add_argument("--out", type=Path, required=True, help="output JSONL (written atomically)")
-    parser.add_argument("--protocol", default="lift", choices=sorted(PROTOCOLS), help="verification protocol")
+    parser.add_argument("--protocol", default="lift", choices=protocol_names(),
+                        help="verification protocol; NAME+pregrasp executes open-then-close from a pre-grasp")
+    parser.add_argument("--from-pregrasp", action="store_true",
+                        help="execute each grasp as a robot would: fingers open, wrist backed off along the "
+                             "approach, move in, close (same as --protocol NAME+pregrasp)")
     parser.add_argument("--workers", type=int, default=1, help="local worker processes")
     parser.add_argument("--hand-dir", action="append", default=[], help="extra folder of hand models")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    if args.from_pregrasp and not args.protocol.endswith(PREGRASP_SUFFIX):
+        args.protocol += PREGRASP_SUFFIX
 
     try:
         results, errors = map_records(args.grasps, verify_one, (args.protocol, tuple(args.hand_dir)),

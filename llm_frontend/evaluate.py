@@ -8,10 +8,15 @@ the Drake post-solver (`--refine`):
 
 * ``CD``: Chamfer distance (cm, unsquared) between 512 hand-surface samples of the proposal and of
   the dataset grasp the conversation was written from (grasp intention);
-* ``Pen``: maximum penetration (cm) of the hand into the object;
+* ``Pen``: maximum penetration (cm), two-sided (hand into object, object into hand);
 * ``Suc``: share passing the simulated lift test (`graspopt.verification`, protocol ``lift``);
 * ``Part``: share whose contacts include the instructed part (mid and high levels);
-* ``Fingers``: share of instructed finger -> part contacts the grasp makes (high level).
+* ``Fingers``: share of instructed finger -> part contacts the grasp makes (high level);
+* ``Intent``: share that pass the lift, touch the instructed part and fingers and penetrate at
+  most 0.1 cm;
+* ``Refined``: share of refinements that met the post-solver's own acceptance. A request whose
+  refinement failed counts as a failure in every refined column (no CD/Pen), never as its
+  unrefined proposal.
 """
 
 from __future__ import annotations
@@ -27,8 +32,11 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from graspopt.acceptance import MAX_PENETRATION_CM
+
 LOG = logging.getLogger("llm_frontend.evaluate")
 LEVELS = ("low", "mid", "high")
+
 
 
 def sample_rows(rows: Sequence[dict], per_cell: int, seed: int, hands: Sequence[str] | None = None) -> list[dict]:
@@ -68,6 +76,27 @@ def grasp_score(data: dict, reference, instructed_part: str | None, instructed: 
         score["part"] = instructed_part in parts
     if instructed:
         score["fingers"] = float(np.mean([made.get(f) == p for f, p in instructed.items()]))
+    if "refine" in metrics:
+        score["refine_success"] = bool(metrics["refine"]["success"])
+    score["intent"] = intent_success(score)
+    return score
+
+
+def intent_success(score: dict[str, Any], max_penetration_cm: float = MAX_PENETRATION_CM) -> bool:
+    """Passed the lift, touches the instructed part and every instructed finger's part, and
+    penetrates at most ``max_penetration_cm``."""
+    return bool(score["suc"] and score.get("part", True) and score.get("fingers", 1.0) == 1.0
+                and score["pen_cm"] is not None and score["pen_cm"] <= max_penetration_cm)
+
+
+def failed_refinement_score(instructed_part: str | None, instructed: dict[str, str]) -> dict[str, Any]:
+    """The score of a request whose refinement failed: nothing was delivered, so it fails every
+    test and has no CD or Pen (the unrefined proposal is never scored in its place)."""
+    score: dict[str, Any] = {"cd_cm": None, "pen_cm": None, "suc": False, "refine_success": False, "intent": False}
+    if instructed_part:
+        score["part"] = False
+    if instructed:
+        score["fingers"] = 0.0
     return score
 
 
@@ -110,12 +139,15 @@ def evaluate(bundle, dataset: str | Path, split: str, per_cell: int, seed: int, 
                  "raw": grasp_score(raw, reference, parsed.part if row["level"] != "low" else None, parsed.contacts)}
         if refine:
             _, refined, error = refine_one((0, record_to_dict(proposal), "lift", ()))
-            if refined is not None:
-                entry["refined"] = grasp_score(refined, reference, parsed.part if row["level"] != "low" else None,
-                                               parsed.contacts)
-                entry["refine_s"] = refined["metrics"]["refine"]["time_s"]
-            else:
+            part = parsed.part if row["level"] != "low" else None
+            if refined is None:
                 entry["refine_error"] = error
+                entry["refined"] = failed_refinement_score(part, parsed.contacts)
+            else:
+                entry["refine_s"] = refined["metrics"]["refine"]["time_s"]
+                entry["refined"] = (grasp_score(refined, reference, part, parsed.contacts)
+                                    if refined["metrics"]["refine"]["success"]
+                                    else failed_refinement_score(part, parsed.contacts))
         results.append(entry)
     return results
 
@@ -132,7 +164,7 @@ def _share(values) -> str:
 
 def table(results: list[dict], stage: str, group_by: str) -> str:
     """Markdown table of mean scores for ``stage`` ('raw' or 'refined') grouped by 'hand' or 'level'."""
-    header = [group_by, "n", "CD cm", "Pen cm", "Suc", "Part", "Fingers"]
+    header = [group_by, "n", "CD cm", "Pen cm", "Suc", "Part", "Fingers", "Intent"] + (["Refined"] if stage == "refined" else [])
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     keys = sorted({r[group_by] for r in results}, key=lambda k: LEVELS.index(k) if k in LEVELS else k)
     for key in keys + ["all"]:
@@ -141,7 +173,10 @@ def table(results: list[dict], stage: str, group_by: str) -> str:
             continue
         lines.append("| " + " | ".join([str(key), str(len(group)), _mean(g["cd_cm"] for g in group),
                                         _mean(g["pen_cm"] for g in group), _share(g["suc"] for g in group),
-                                        _share(g.get("part") for g in group), _share(g.get("fingers") for g in group)]) + " |")
+                                        _share(g.get("part") for g in group), _share(g.get("fingers") for g in group),
+                                        _share(g.get("intent") for g in group)]
+                                       + ([_share(g.get("refine_success") for g in group)] if stage == "refined" else []))
+                     + " |")
     return "\n".join(lines)
 
 

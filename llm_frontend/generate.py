@@ -115,28 +115,38 @@ def propose(bundle, cloud, request: GenerateRequest, object_ref, parsed=None) ->
 
 
 def post_process(records: Sequence, refine: bool, verify: bool, protocol: str = "lift",
-                 progress: bool = False) -> list[dict]:
-    """Records as JSON dicts, refined (and verified) or verified as they are, in input order."""
+                 progress: bool = False, refine_config=None, hand_dirs: Sequence[str] = ()) -> list[dict]:
+    """Records as JSON dicts, refined (and verified) or verified as they are, in input order.
+
+    Refinement runs in this process on the records themselves (`graspopt.refine.refine_record`);
+    a proposal whose refinement failed comes back with ``metrics.refine.success = false`` and is
+    not verified in place of a refined grasp.
+    """
     from tqdm import tqdm
 
-    from graspopt.record import record_to_dict
+    from graspopt.record import RecordError, record_to_dict
+    from graspopt.refine import RefineConfig, refine_record
+    from graspopt.verify import verify_one
+    from graspopt.workbench import get_workbench
 
     out = []
     for index, record in enumerate(tqdm(records, desc="refine" if refine else "verify", disable=not progress)):
-        data = record_to_dict(record)
         if refine:
-            from graspopt.refine import refine_one
-
-            _, result, error = refine_one((index, data, protocol if verify else None, ()))
-        elif verify:
-            from graspopt.verify import verify_one
-
-            _, result, error = verify_one((index, data, protocol, ()))
-        else:
-            result, error = data, None
-        if result is None:
-            raise GenerateError(f"grasp {index}: {error}")
-        out.append(result)
+            scale = record.object.scale if record.object.path is not None else None
+            try:
+                bench = get_workbench(record.hand, record.object.ref, scale, tuple(hand_dirs))
+                refined = refine_record(record, bench, refine_config or RefineConfig(), protocol if verify else None)
+            except (RecordError, ValueError, FileNotFoundError) as error:
+                raise GenerateError(f"grasp {index}: {error}") from error
+            out.append(record_to_dict(refined))
+            continue
+        data = record_to_dict(record)
+        if verify:
+            _, result, error = verify_one((index, data, protocol, tuple(hand_dirs)))
+            if result is None:
+                raise GenerateError(f"grasp {index}: {error}")
+            data = result
+        out.append(data)
     return out
 
 
@@ -224,11 +234,16 @@ def main(argv: list[str] | None = None) -> int:
         metrics = data.get("metrics", {})
         passed = metrics.get("verification", {}).get("passed")
         refine = metrics.get("refine", {})
+        failed = refine and not refine.get("success")
         print(f"{data['id']}: hand {data['hand']}, position_m {np.round(data['X_OH']['position_m'], 3).tolist()}"
-              + (f", refined: {refine.get('success')}" if refine else "")
+              + (f", refinement failed ({refine.get('reason')}); not verified" if failed else
+                 (", refined" if refine else ""))
               + (f", lift: {'pass' if passed else 'fail'}" if passed is not None else ""))
     if args.refine or args.verify:
         print(evaluate.format_table(evaluate.summarize(results)))
+        verified = sum(1 for data in results if data.get("metrics", {}).get("verification", {}).get("passed"))
+        print(f"{verified} of {len(results)} proposals " + ("refined and " if args.refine else "") + "verified"
+              + ("" if verified else ": none verified; try a larger --num or another instruction"))
     if args.out:
         print(f"wrote {args.out}")
     return 0

@@ -88,3 +88,27 @@ def test_verify_with_two_workers_gives_the_same_results(verified, tmp_path):
                 for r in map(json.loads, path.read_text().splitlines())]
 
     assert outcomes(out) == outcomes(verified)
+
+
+def test_refine_accounts_for_failed_refinements_apart_from_verified_ones(tmp_path, capsys):
+    """A proposal that cannot be refined is reported as failed and never verified as if refined."""
+    lines = [json.loads(line) for line in EXAMPLE.read_text().splitlines()[:1]]
+    # The can is taller than the Panda's 8 cm opening: no grasp has a finger on its lid and the other on its base.
+    hopeless = dict(lines[0], source="hopeless", contacts={"left": "lid", "right": "base"})
+    proposals = tmp_path / "proposals.jsonl"
+    proposals.write_text("\n".join(json.dumps(d) for d in (lines[0], hopeless)) + "\n")
+    out = tmp_path / "refined.jsonl"
+    assert refine.main([str(proposals), "--out", str(out), "--verify", "--verify-unrefined", "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    results = [json.loads(line) for line in out.read_text().splitlines()]
+    failed = [r for r in results if not r["metrics"]["refine"]["success"]]
+    assert len(failed) == 1 and failed[0]["source"] == "hopeless"
+    assert "verification" not in failed[0]["metrics"]  # graded apart, labelled as unrefined
+    assert "verification_unrefined" in failed[0]["metrics"]
+    counts = refine.accounting(results)
+    assert counts["refine_failed"] == 1
+    assert sum(v for k, v in counts.items() if k != "proposals") == counts["proposals"] == 2
+    assert "refinement: 1/2 refined, 1 failed (not verified)" in printed
+    assert f"verified success: {counts['refined_verified']}/2 proposals (1 + " in printed
+    row = evaluate.summarize(results)[0]
+    assert row["refined"] == 0.5 and row["suc"] <= 0.5  # the failed refinement counts as a failure

@@ -115,3 +115,34 @@ def test_minimum_jerk_lift_integrates_to_its_height():
     height = np.sum(velocity) * (times[1] - times[0])
     assert velocity[-1] == pytest.approx(0.0, abs=1e-3)
     assert height == pytest.approx(0.1, rel=1e-2)
+
+
+def test_a_closed_gripper_prediction_fails_at_its_recorded_opening_but_holds_from_a_pregrasp(can):
+    """A wrist pose with width 0 (a Contact-GraspNet-style prediction): executed as recorded the
+    fingers start inside the can; executed open-then-close from a pre-grasp it holds."""
+    X_OH, _ = panda_side_grasp(can)
+    closed = np.zeros(2)
+    as_recorded = Verifier("panda", can, LIFT).verify(X_OH, closed)
+    assert not as_recorded.passed and as_recorded.reason.startswith("penetrating at start")
+    pregrasp = Verifier("panda", can, get_protocol("lift+pregrasp")).verify(X_OH, closed)
+    assert pregrasp.passed, pregrasp.reason
+    assert pregrasp.protocol == "lift+pregrasp" and pregrasp.initial_penetration_cm == 0.0
+
+
+def test_pregrasp_protocols_are_named_variants_of_every_protocol():
+    for name in PROTOCOLS:
+        variant = get_protocol(name + "+pregrasp")
+        assert variant.start_from == "pregrasp" and variant.trials == PROTOCOLS[name].trials
+    with pytest.raises(ValueError, match="unknown verification protocol"):
+        get_protocol("lift+pregrasp+pregrasp")
+
+
+def test_pregrasp_opening_by_margin_opens_the_recorded_joints_within_limits():
+    from graspopt.verification import pregrasp_joints
+
+    spec = hands.load_hand_spec("panda")
+    protocol = dataclasses.replace(get_protocol("lift+pregrasp"), pregrasp_opening="margin")
+    q = pregrasp_joints(spec, np.array([0.01, 0.01]), protocol, {"panda_finger_joint1", "panda_finger_joint2"})
+    np.testing.assert_allclose(q, [0.02, 0.02])
+    q = pregrasp_joints(spec, np.array([0.035, 0.035]), protocol, {"panda_finger_joint1", "panda_finger_joint2"})
+    np.testing.assert_allclose(q, [0.04, 0.04])  # clipped at the upper limit
