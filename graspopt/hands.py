@@ -486,6 +486,19 @@ class HandKinematics:
         X_OL = self.link_poses(X_OH, q)
         return {f: X_OL[link] @ p_L for f, (link, p_L) in self.spec.fingertips.items()}
 
+    def closing_axis_H(self) -> np.ndarray:
+        """The hand's grip (closing) axis in H, unit, sign as the SVD gives it: the principal axis
+        of its fingertips' open-to-closed motion and open spread, across the approach axis (the
+        Panda's finger axis, the thumb-to-fingers axis of a dexterous hand)."""
+        approach = np.asarray(self.spec.approach_axis_H, float)
+        approach = approach / np.linalg.norm(approach)
+        open_tips = np.array(list(self.fingertip_positions(RigidTransform(), self.spec.open_pose).values()))
+        closed_tips = np.array(list(self.fingertip_positions(RigidTransform(), self.spec.closed_pose).values()))
+        spread = np.vstack([closed_tips - open_tips, open_tips - open_tips.mean(axis=0)])
+        spread = spread - np.outer(spread @ approach, approach)
+        _, _, vt = np.linalg.svd(spread, full_matrices=False)
+        return vt[0] / np.linalg.norm(vt[0])
+
     def collision_geometries(self) -> list[tuple[str, Shape, RigidTransform]]:
         """(link name, shape, X_LG) of every collision primitive of the hand."""
         return [(link, shape, X_LG) for link, shape, X_LG, _ in self._geometries]
@@ -555,8 +568,14 @@ class HandKinematics:
 # ----------------------------------------------------------------------------- CLI
 
 
+def _rounded(vector: np.ndarray) -> list[float]:
+    return [round(float(v), 6) + 0.0 for v in vector]  # + 0.0: no "-0.0" in the JSON
+
+
 def registry_json(extra_dirs=()) -> list[dict]:
-    """A JSON-able summary of every hand: joints (with couplings), counts and fingers."""
+    """A JSON-able summary of every hand: joints (with couplings), counts, fingers, and its axes in
+    H: the approach axis (palm normal, from the spec), the closing axis (unsigned, from the
+    fingertips' motion, see `HandKinematics.closing_axis_H`) and the palm point (m)."""
     out = []
     for name in list_hands(extra_dirs):
         spec = load_hand_spec(name, extra_dirs)
@@ -570,7 +589,10 @@ def registry_json(extra_dirs=()) -> list[dict]:
             joints.append(entry)
         out.append({"name": name, "hand_frame": spec.hand_frame, "sdf": str(spec.sdf_path),
                     "num_finger_joints": spec.num_joints, "num_independent_dof": spec.num_independent,
-                    "joints": joints, "fingers": {f: list(links) for f, links in spec.fingers.items()}})
+                    "joints": joints, "fingers": {f: list(links) for f, links in spec.fingers.items()},
+                    "approach_axis_H": _rounded(spec.approach_axis_H),
+                    "closing_axis_H": _rounded(HandKinematics(spec).closing_axis_H()),
+                    "palm_point_H": _rounded(spec.palm_point_H)})
     return out
 
 

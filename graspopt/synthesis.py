@@ -240,26 +240,9 @@ class GraspProgram:
         return HandPose(X, pose.q)
 
     def closing_axis_H(self) -> np.ndarray:
-        """The hand's grip direction in H: the principal axis of its fingertips' open-to-closed motion
-        across the approach axis (the Panda's finger axis, the thumb-fingers axis of a hand)."""
+        """The hand's grip direction in H (`graspopt.hands.HandKinematics.closing_axis_H`)."""
         if self._closing_axis_H is None:
-            approach = np.asarray(self.spec.approach_axis_H, float)
-            approach = approach / np.linalg.norm(approach)
-            plant, context = self.scene.plant, self.plant_context
-            tips = {}
-            for label, q in (("open", self.spec.open_pose), ("closed", self.spec.closed_pose)):
-                self.query.set_pose(RigidTransform(), q)
-                tips[label] = np.array([
-                    plant.CalcPointsPositions(context, plant.GetBodyByName(link, self.scene.hand_model).body_frame(),
-                                              np.asarray(p_L, float).reshape(3, 1), plant.world_frame()).ravel()
-                    for link, p_L in self.spec.fingertips.values()
-                ])
-            moves = tips["closed"] - tips["open"]
-            centred = tips["open"] - tips["open"].mean(axis=0)
-            spread = np.vstack([moves, centred])
-            spread = spread - np.outer(spread @ approach, approach)
-            _, _, vt = np.linalg.svd(spread, full_matrices=False)
-            self._closing_axis_H = vt[0] / np.linalg.norm(vt[0])
+            self._closing_axis_H = hands_module.HandKinematics(self.spec).closing_axis_H()
         return self._closing_axis_H
 
     def close(self, pose: HandPose) -> HandPose:

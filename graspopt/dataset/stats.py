@@ -93,3 +93,38 @@ def format_reverify(result: dict[str, Any]) -> str:
     lines = [f"re-verified {result['checked']} stored grasps: {result['reproduced']} reproduce their stored result"]
     lines += [f"  mismatch: {json.dumps(m)}" for m in result["mismatches"]]
     return "\n".join(lines)
+
+
+def remeasure_penetration(dataset_dir: str | Path, progress: bool = False) -> list[dict[str, Any]]:
+    """Two-sided penetration (`graspopt.metrics.Penetration`) of every stored grasp, measured
+    again from its stored record: [{record_id, hand, object_id, hand_in_object_cm,
+    object_in_hand_cm, penetration_cm}, ...] in (hand, split, record id) order."""
+    from tqdm import tqdm
+
+    from graspopt.workbench import get_workbench
+
+    rows = sorted(load_grasp_rows(dataset_dir), key=lambda r: (r["hand"], r["split"], r["record_id"]))
+    out = []
+    for row in tqdm(rows, desc="penetration", unit="grasp", disable=not progress):
+        record = row_to_record(row)
+        bench = get_workbench(record.hand, record.object.ref)
+        penetration = bench.analyzer.penetration(record.X_OH(), bench.spec.joint_vector(record.joints))
+        out.append({"record_id": record.record_id, "hand": record.hand, "object_id": record.object.ref,
+                    "hand_in_object_cm": penetration.hand_in_object_cm,
+                    "object_in_hand_cm": penetration.object_in_hand_cm, "penetration_cm": penetration.cm})
+    return out
+
+
+def format_penetration(measured: list[dict[str, Any]], limit_cm: float) -> str:
+    """Per hand: grasps, median / 99th percentile / max of each side (cm), and how many exceed the limit."""
+    header = ["hand", "grasps", "hand-in-object median / p99 / max cm", "object-in-hand median / p99 / max cm",
+              f"over {limit_cm:g} cm"]
+    body = []
+    for hand in sorted({m["hand"] for m in measured}) + ["all"]:
+        group = [m for m in measured if hand == "all" or m["hand"] == hand]
+        cells = []
+        for side in ("hand_in_object_cm", "object_in_hand_cm"):
+            values = np.array([m[side] for m in group])
+            cells.append(f"{np.median(values):.3f} / {np.percentile(values, 99):.3f} / {values.max():.3f}")
+        body.append([hand, len(group), *cells, sum(m["penetration_cm"] > limit_cm for m in group)])
+    return "\n".join(_table(header, body))
