@@ -181,12 +181,13 @@ def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 class GraspProgram:
     """The grasp program for one hand and one object; its scene is built once and reused."""
 
-    def __init__(self, hand, obj, config: ProgramConfig = ProgramConfig()):
+    def __init__(self, hand, obj, config: ProgramConfig = ProgramConfig(), query: SceneQuery | None = None):
+        """``query``: the optimization scene's `SceneQuery` to share (built here when None)."""
         self.spec = hands_module.load_hand_spec(hand) if isinstance(hand, str) else hand
         self.object = obj
         self.config = config
-        self.scene: Scene = build_scene(self.spec, obj, SceneConfig(mode="optimization"))
-        self.query = SceneQuery(self.scene)
+        self.query = query or SceneQuery(build_scene(self.spec, obj, SceneConfig(mode="optimization")))
+        self.scene: Scene = self.query.scene
         self.plant_context = self.query.plant_context
         self._finger_of_independent = self._independent_joint_fingers()
         self._closing_axis_H: np.ndarray | None = None

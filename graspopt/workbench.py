@@ -2,6 +2,8 @@
 
 Worker processes (local pools or Ray) cannot receive pydrake objects, so each builds its own
 workbench on first use from plain names; `synthesize`, `refine` and `verify` all go through here.
+The scene layer (one optimization scene and its `SceneQuery`) is shared by the yardstick
+(analyzer, verifiers) and the program; the yardstick never builds the program.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ class Workbench:
 
     spec: "hands.HandSpec"
     object: "objects.ObjectInstance"
+    _query: Any = None
     _program: Any = None
     _analyzer: Any = None
     _verifiers: dict[str, Any] = field(default_factory=dict)
@@ -39,21 +42,30 @@ class Workbench:
         return self._surface
 
     @property
+    def query(self):
+        """Distance queries on the optimization scene (object welded at O, hand floating)."""
+        if self._query is None:
+            from graspopt.scene import SceneConfig, SceneQuery, build_scene
+
+            self._query = SceneQuery(build_scene(self.spec, self.object, SceneConfig(mode="optimization")))
+        return self._query
+
+    @property
     def program(self):
-        """The grasp program (`graspopt.synthesis.GraspProgram`, optimization scene)."""
+        """The grasp program (`graspopt.synthesis.GraspProgram`) on the shared scene."""
         if self._program is None:
             from graspopt.synthesis import GraspProgram
 
-            self._program = GraspProgram(self.spec, self.object)
+            self._program = GraspProgram(self.spec, self.object, query=self.query)
         return self._program
 
     @property
     def analyzer(self):
-        """The grasp metrics (`graspopt.evaluate.GraspAnalyzer`), sharing the program's scene."""
+        """The grasp metrics (`graspopt.evaluate.GraspAnalyzer`) on the shared scene."""
         if self._analyzer is None:
             from graspopt.evaluate import GraspAnalyzer
 
-            self._analyzer = GraspAnalyzer(self.spec, self.object, query=self.program.query, kinematics=self.kinematics)
+            self._analyzer = GraspAnalyzer(self.spec, self.object, query=self.query, kinematics=self.kinematics)
         return self._analyzer
 
     def verifier(self, protocol: str):
