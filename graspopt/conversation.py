@@ -21,7 +21,7 @@ import numpy as np
 from graspopt.annotate import (
     GraspAnnotation, annotate, category_phrases, finger_phrases, hand_phrases, join_words, number_word,
     part_phrases)
-from llm_frontend.constants import GRASP_PLACEHOLDER, POINT_CLOUD_TOKEN, hand_token
+from graspopt.tokens import GRASP_PLACEHOLDER, POINT_CLOUD_TOKEN, hand_token
 
 LEVELS = ("low", "mid", "high")
 CONVERSATION_TYPES = ("single_round", "multi_round_mix", "multi_round_grasp", "caption")

@@ -101,14 +101,24 @@ def remeasure_penetration(dataset_dir: str | Path, progress: bool = False) -> li
     object_in_hand_cm, penetration_cm}, ...] in (hand, split, record id) order."""
     from tqdm import tqdm
 
-    from graspopt.workbench import get_workbench
+    from graspopt import metrics
+    from graspopt.hands import HandKinematics, load_hand_spec
+    from graspopt.objects import load_object
 
     rows = sorted(load_grasp_rows(dataset_dir), key=lambda r: (r["hand"], r["split"], r["record_id"]))
+    kinematics: dict[str, HandKinematics] = {}
+    meshes: dict[str, Any] = {}
     out = []
     for row in tqdm(rows, desc="penetration", unit="grasp", disable=not progress):
         record = row_to_record(row)
-        bench = get_workbench(record.hand, record.object.ref)
-        penetration = bench.analyzer.penetration(record.X_OH(), bench.spec.joint_vector(record.joints))
+        if record.hand not in kinematics:
+            kinematics[record.hand] = HandKinematics(load_hand_spec(record.hand))
+        if record.object.ref not in meshes:
+            meshes[record.object.ref] = load_object(record.object.ref).mesh
+        hand, mesh = kinematics[record.hand], meshes[record.object.ref]
+        X_OH, q = record.X_OH(), hand.spec.joint_vector(record.joints)
+        penetration = metrics.two_sided_penetration(hand.sample_surface_points(X_OH, q), mesh,
+                                                    metrics.object_probe_points(mesh), hand.posed_primitives(X_OH, q))
         out.append({"record_id": record.record_id, "hand": record.hand, "object_id": record.object.ref,
                     "hand_in_object_cm": penetration.hand_in_object_cm,
                     "object_in_hand_cm": penetration.object_in_hand_cm, "penetration_cm": penetration.cm})
