@@ -21,6 +21,7 @@ SCHEMA_VERSION = "graspopt.grasp/1"
 QUATERNION_TOLERANCE = 1e-3
 LIMIT_TOLERANCE = 1e-6
 WRIST_VECTOR_SIZE = 7  # [x, y, z, qw, qx, qy, qz]
+PALM = "palm"  # the contact "finger" of links outside every finger (graspopt.annotate.PALM)
 
 
 class RecordError(ValueError):
@@ -29,21 +30,69 @@ class RecordError(ValueError):
 
 @dataclass(frozen=True)
 class ObjectRef:
-    """Which object a grasp is on: a library id (``mug-s3-1a2b3c4d``) or a mesh path + scale."""
+    """Which object a grasp is on.
+
+    A library object is named by its id (``mug-s3-1a2b3c4d``, regenerated on load). An object
+    loaded from a mesh file or an exported folder is named by ``path`` (absolute) and ``scale``,
+    plus, when synthesis wrote it, its ``id`` (``mesh-<hash8>``), the ``sha256`` of the file's or
+    folder's content and the ``options`` `graspopt.objects.import_mesh` was called with; loading
+    checks all three (`graspopt.objects.load_reference`).
+    """
 
     id: str | None = None
     path: str | None = None
     scale: float = 1.0
+    sha256: str | None = None
+    options: dict[str, Any] | None = None
 
     @property
     def ref(self) -> str:
-        """The string `graspopt.objects.load_object` accepts."""
-        return self.id if self.id is not None else str(self.path)
+        """The string `graspopt.objects.load_object` accepts (the path when there is one); prefer
+        `load`, which also checks the id and content hash."""
+        return str(self.path) if self.path is not None else str(self.id)
+
+    def load(self):
+        """The object this reference names (`graspopt.objects.load_reference`).
+
+        Raises:
+            graspopt.objects.ObjectError: the source moved, changed, or cannot be loaded.
+        """
+        from graspopt.objects import load_reference
+
+        return load_reference(self.id, self.path, sha256=self.sha256, options=self.options,
+                              scale=self.scale if self.path is not None else None)
 
     def to_json(self) -> dict[str, Any]:
-        if self.id is not None:
+        if self.path is None:
             return {"id": self.id}
-        return {"path": self.path, "scale": self.scale}
+        data: dict[str, Any] = {"path": self.path, "scale": self.scale}
+        if self.id is not None:
+            data["id"] = self.id
+        if self.sha256 is not None:
+            data["sha256"] = self.sha256
+        if self.options:
+            data["import"] = _jsonable(self.options)
+        return data
+
+    @classmethod
+    def from_json(cls, obj: Any) -> "ObjectRef":
+        """Parse a record's ``object`` field: an id string, ``{"id"}`` or ``{"path", "scale", ...}``."""
+        if isinstance(obj, str):
+            return cls(id=obj)
+        if not isinstance(obj, dict) or not ("id" in obj or "path" in obj):
+            raise RecordError("object must be a library id string or {'id': ...} or {'path': ..., 'scale': ...}")
+        try:
+            scale = float(obj.get("scale", 1.0))
+        except (TypeError, ValueError):
+            scale = float("nan")
+        if not math.isfinite(scale) or scale <= 0:
+            raise RecordError(f"object.scale must be a positive number, got {obj.get('scale')!r}")
+        sha256, options = obj.get("sha256"), obj.get("import")
+        if sha256 is not None and not (isinstance(sha256, str) and len(sha256) == 64):
+            raise RecordError(f"object.sha256 must be 64 hex digits, got {sha256!r}")
+        if options is not None and not isinstance(options, dict):
+            raise RecordError(f"object.import must be a mapping of import options, got {options!r}")
+        return cls(id=obj.get("id"), path=obj.get("path"), scale=scale, sha256=sha256, options=options)
 
 
 @dataclass(frozen=True)
@@ -135,16 +184,7 @@ def record_from_dict(data: dict[str, Any]) -> GraspRecord:
     for key in ("hand", "object", "X_OH", "joints"):
         if key not in data:
             raise RecordError(f"record is missing the required field '{key}'")
-    obj = data["object"]
-    if isinstance(obj, str):
-        obj_ref = ObjectRef(id=obj)
-    elif isinstance(obj, dict) and ("id" in obj or "path" in obj):
-        scale = float(obj.get("scale", 1.0))
-        if not math.isfinite(scale) or scale <= 0:
-            raise RecordError(f"object.scale must be a positive number, got {obj.get('scale')!r}")
-        obj_ref = ObjectRef(id=obj.get("id"), path=obj.get("path"), scale=scale)
-    else:
-        raise RecordError("object must be a library id string or {'id': ...} or {'path': ..., 'scale': ...}")
+    obj_ref = ObjectRef.from_json(data["object"])
     pose = data["X_OH"]
     if not isinstance(pose, dict) or "position_m" not in pose or "quaternion_wxyz" not in pose:
         raise RecordError("X_OH must be {'position_m': [x, y, z], 'quaternion_wxyz': [w, x, y, z]}")
@@ -216,12 +256,14 @@ def record_to_dict(record: GraspRecord) -> dict[str, Any]:
     return data
 
 
-def validate_record(record: GraspRecord, spec) -> None:
-    """Check a record against its hand spec (`graspopt.hands.HandSpec`).
+def validate_record(record: GraspRecord, spec, part_names: Iterable[str] | None = None) -> None:
+    """Check a record against its hand spec (`graspopt.hands.HandSpec`) and, given the object's
+    ``part_names``, its contacts against the object's parts.
 
     Raises:
         RecordError: hand mismatch, unknown or missing joints, values outside the joint limits,
-            a non-unit quaternion, or non-finite numbers.
+            a non-unit quaternion, non-finite numbers, or a contact naming a finger the hand or a
+            part the object does not have.
     """
     if record.hand != spec.name:
         raise RecordError(f"record is for hand '{record.hand}' but was checked against '{spec.name}'")
@@ -245,6 +287,26 @@ def validate_record(record: GraspRecord, spec) -> None:
             raise RecordError(
                 f"joint '{joint.name}' = {value:.6g} is outside its limits [{joint.lower:.6g}, {joint.upper:.6g}]"
             )
+    validate_contacts(record, spec, part_names)
+
+
+def validate_contacts(record: GraspRecord, spec, part_names: Iterable[str] | None = None) -> None:
+    """Check ``contacts`` (finger -> part) and ``contact_details`` against the hand's fingers (and
+    ``palm``) and, when given, the object's ``part_names``.
+
+    Raises:
+        RecordError: naming the bad finger or part and listing the valid ones.
+    """
+    fingers = [*spec.fingers, PALM]
+    parts = None if part_names is None else list(part_names)
+    entries = [(f"contacts.{finger}", finger, part) for finger, part in record.contacts.items()]
+    entries += [(f"contact_details[{index}]", detail.get("finger"), detail.get("part"))
+                for index, detail in enumerate(record.contact_details) if isinstance(detail, dict)]
+    for where, finger, part in entries:
+        if finger is not None and finger not in fingers:
+            raise RecordError(f"{where}: hand '{spec.name}' has no finger '{finger}'; its fingers: {', '.join(fingers)}")
+        if parts is not None and part is not None and part not in parts:
+            raise RecordError(f"{where}: the object has no part '{part}'; its parts: {', '.join(parts)}")
 
 
 def record_to_vector(record: GraspRecord, spec) -> np.ndarray:

@@ -245,7 +245,7 @@ def refine_record(record, bench, config: RefineConfig = RefineConfig(), protocol
     # Proposals may step over a joint limit; bringing them back is part of refinement.
     q = np.clip(spec.joint_vector(record.joints), spec.lower, spec.upper)
     record = record.with_updates(joints=dict(zip(spec.joint_names, q)))
-    validate_record(record, spec)
+    validate_record(record, spec, bench.object.part_names)
     contacts, part = instructed_targets(record, spec)
     accept = _acceptance(bench, config, part=part, contacts=contacts)
     before = bench.analyzer.measure(record.X_OH(), q)
@@ -290,8 +290,7 @@ def refine_one(task: tuple) -> tuple[int, dict | None, str | None]:
     verify_unrefined = bool(rest[0]) if rest else False
     try:
         record = record_from_dict(data)
-        scale = record.object.scale if record.object.path is not None else None
-        bench = get_workbench(record.hand, record.object.ref, scale, hand_dirs)
+        bench = get_workbench(record.hand, record.object, None, hand_dirs)
         refined = refine_record(record, bench, RefineConfig(), protocol, verify_unrefined)
         return line, record_to_dict(refined), None
     except (RecordError, ValueError, FileNotFoundError) as error:

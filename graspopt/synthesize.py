@@ -25,11 +25,17 @@ import numpy as np
 from tqdm import tqdm
 
 from graspopt import acceptance
-from graspopt.record import GraspRecord, ObjectRef, atomic_write_text, record_to_dict, stored_pose, write_records
+from graspopt.record import GraspRecord, atomic_write_text, record_to_dict, stored_pose, write_records
+from graspopt.runstate import MANIFEST_NAME, RunIdentity, RunStateError, claim_folder, run_lock
 from graspopt.synthesis import HandPose, ProgramConfig, ProgramFailure, approach_pose, grip_direction
 
 LOG = logging.getLogger("graspopt.synthesize")
 VERSION = "0.1.0"
+# Part of every shard's identity (graspopt.runstate): bump when a code change makes a batch with
+# the same config and seed produce other grasps, so that old shards are refused, not mixed in.
+BATCH_CODE_VERSION = "graspopt.synthesize/batch-1"
+# Config fields that limit how many batches run but never change what a batch produces.
+NOT_BATCH_IDENTITY = ("max_batches",)
 
 
 @dataclass(frozen=True)
@@ -208,7 +214,7 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
     stats["verified"] += 1
     record = GraspRecord(
         hand=spec.name,
-        object=ObjectRef(id=obj.object_id),
+        object=bench.object_ref,
         position_m=position,
         quaternion_wxyz=quaternion,
         joints=dict(zip(spec.joint_names, map(float, projected.q))),
@@ -306,11 +312,54 @@ def synthesize(
     ``per_hand`` overrides ``num`` and ``config.max_batches`` for some hands, e.g.
     ``{"panda": {"max_batches": 16}}`` for a hand whose yield is low. Batch seeds do not depend on
     either limit, so raising them later extends a build without changing what is already there.
+    ``out`` is locked for the run (`graspopt.runstate.run_lock`) and its ``manifest.json`` must
+    match this run's batch identity (`run_identity`), else nothing is run or written.
+
+    Raises:
+        RunStateError: ``out`` holds shards of another config or is in use by another run.
     """
     limits = hand_limits(hands, num, config.max_batches, per_hand)
     if compute:
         check_request(hands, object_refs, config, hand_dirs)
     out.mkdir(parents=True, exist_ok=True)
+    with run_lock(out):
+        claim_folder(out, run_identity(seed, config, object_refs), legacy_identity(out))
+        found = _build(hands, object_refs, seed, out, config, limits, workers, backend, address, hand_dirs,
+                       progress, compute)
+        return _write_outputs(found, limits, seed, num, out, config, per_hand)
+
+
+def run_identity(seed: int, config: SynthesisConfig, refs: list[str]) -> RunIdentity:
+    """The identity of every batch of a run: code version, seed, the config minus the limits
+    (`NOT_BATCH_IDENTITY`), and the content digest of objects given as files or folders."""
+    from graspopt.objects import source_digest
+
+    def batch(of: SynthesisConfig) -> dict:
+        values = asdict(of)
+        for key in NOT_BATCH_IDENTITY:
+            values.pop(key)
+        return {"code": BATCH_CODE_VERSION, "seed": seed, "config": values}
+
+    digests = {ref: source_digest(ref) for ref in refs if Path(ref).exists()}
+    return RunIdentity(batch(config), batch(SynthesisConfig()), digests)
+
+
+def legacy_identity(out: Path) -> dict | None:
+    """The batch identity a folder made before manifests existed reports in its summary.json."""
+    path = out / "summary.json"
+    if (out / MANIFEST_NAME).is_file() or not path.is_file():
+        return None
+    try:
+        summary = json.loads(path.read_text())
+        values = {k: v for k, v in summary["config"].items() if k not in NOT_BATCH_IDENTITY}
+        return {"code": BATCH_CODE_VERSION, "seed": summary["seed"], "config": values}
+    except (ValueError, KeyError, TypeError, AttributeError):
+        return None
+
+
+def _build(hands, object_refs, seed, out, config, limits, workers, backend, address, hand_dirs, progress,
+           compute) -> dict[tuple[str, str], dict[int, dict]]:
+    """Read the shards there and run the missing batches: (hand, object) -> batch -> shard."""
     # Object-major order: a partial build covers every hand on the objects it has reached.
     found: dict[tuple[str, str], dict[int, dict]] = {(h, o): {} for o in object_refs for h in hands}
     for (hand, ref), batches in found.items():
@@ -346,6 +395,11 @@ def synthesize(
             found[key][task.batch] = output
             bar.update(kept_count(task.hand, found[key]) - before)
     bar.close()
+    return found
+
+
+def _write_outputs(found, limits, seed, num, out, config, per_hand) -> dict:
+    """Write grasps.jsonl (the first N grasps per (hand, object) in batch order) and summary.json."""
     kept, summary_rows = [], []
     for (hand, ref), batches in found.items():
         grasps = [g for batch in sorted(batches) for g in batches[batch]["grasps"]][:limits[hand][0]]
@@ -386,7 +440,8 @@ def hand_limits(
         values = (override.get("num", num), override.get("max_batches", max_batches))
         for key, value in zip(("num", "max_batches"), values):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"per_hand.{hand}.{key} must be a positive integer, got {value!r}")
+                name = f"per_hand.{hand}.{key}" if key in override else key  # blame where the value came from
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
         limits[hand] = values
     return limits
 
@@ -506,9 +561,13 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    summary = synthesize(hand_names, refs, args.num, args.seed, args.out, config, args.workers, args.backend,
-                         args.address, tuple(args.hand_dir), progress=not args.quiet, compute=not args.collect,
-                         per_hand=per_hand)
+    try:
+        summary = synthesize(hand_names, refs, args.num, args.seed, args.out, config, args.workers, args.backend,
+                             args.address, tuple(args.hand_dir), progress=not args.quiet, compute=not args.collect,
+                             per_hand=per_hand)
+    except RunStateError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
     print(per_hand_table(summary["rows"]))
     print(f"wrote {args.out / 'grasps.jsonl'}")
     return 0

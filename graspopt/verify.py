@@ -28,9 +28,8 @@ def verify_one(task: tuple[int, dict, str, tuple[str, ...]]) -> tuple[int, dict 
     line_number, data, protocol, hand_dirs = task
     try:
         record = record_from_dict(data)
-        scale = record.object.scale if record.object.path is not None else None
-        bench = get_workbench(record.hand, record.object.ref, scale, hand_dirs)
-        validate_record(record, bench.spec)
+        bench = get_workbench(record.hand, record.object, None, hand_dirs)
+        validate_record(record, bench.spec, bench.object.part_names)
         q = bench.spec.joint_vector(record.joints)
         X_OH = record.X_OH()
         result = bench.verifier(protocol).verify(X_OH, q)

@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
         if hand is None or ref is None:
             raise ValueError("give --hand and --object, or --grasp with records")
         spec = hands.load_hand_spec(hand, extra_dirs=args.hand_dir)
-        obj = objects.load_object(ref, seed=args.seed)
+        obj = objects.load_object(ref, seed=args.seed) if args.object or not records else records[0].object.load()
         chosen = [r for r in records if r.hand == spec.name]
         poses = [(r.X_OH(), spec.joint_vector(r.joints)) for r in chosen] or [default_pose(spec, obj)]
     except (ValueError, FileNotFoundError) as error:

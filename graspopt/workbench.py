@@ -6,10 +6,12 @@ workbench on first use from plain names; `synthesize`, `refine` and `verify` all
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from typing import Any
 
 from graspopt import hands, objects
+from graspopt.record import ObjectRef
 
 
 @dataclass
@@ -23,6 +25,16 @@ class Workbench:
     _verifiers: dict[str, Any] = field(default_factory=dict)
     _kinematics: Any = None
     _surface: Any = None
+    _reference: Any = None
+
+    @property
+    def object_ref(self) -> ObjectRef:
+        """How records made here name the object (`graspopt.objects.reference_json`): the library
+        id, or the file or folder it was loaded from with its content hash and import options."""
+        if not isinstance(self._reference, ObjectRef):
+            reference = objects.reference_json(self.object, str(self._reference or self.object.object_id))
+            self._reference = ObjectRef.from_json(reference)
+        return self._reference
 
     @property
     def kinematics(self):
@@ -68,11 +80,24 @@ class Workbench:
 _WORKBENCHES: dict[tuple, Workbench] = {}
 
 
-def get_workbench(hand: str, object_ref: str, scale: float | None = None, hand_dirs: tuple[str, ...] = ()) -> Workbench:
-    """The cached workbench of this process for (hand, object reference, scale)."""
-    key = (hand, object_ref, scale, tuple(hand_dirs))
+def get_workbench(hand: str, object_ref: "str | ObjectRef", scale: float | None = None,
+                  hand_dirs: tuple[str, ...] = ()) -> Workbench:
+    """The cached workbench of this process for (hand, object reference, scale).
+
+    ``object_ref`` is a string `graspopt.objects.load_object` accepts, or a record's `ObjectRef`
+    (loaded with its id and content hash checked; ``scale`` is then ignored: the reference has it).
+    """
+    if isinstance(object_ref, ObjectRef) and object_ref.path is None:
+        object_ref = object_ref.ref  # a library id: the same workbench as for the id string
+    if isinstance(object_ref, ObjectRef):
+        key = (hand, json.dumps(object_ref.to_json(), sort_keys=True), None, tuple(hand_dirs))
+    else:
+        key = (hand, object_ref, scale, tuple(hand_dirs))
     if key not in _WORKBENCHES:
         spec = hands.load_hand_spec(hand, extra_dirs=hand_dirs)
-        obj = objects.load_object(object_ref, scale=scale)
-        _WORKBENCHES[key] = Workbench(spec, obj)
+        if isinstance(object_ref, ObjectRef):
+            obj = object_ref.load()
+        else:
+            obj = objects.load_object(object_ref, scale=scale)
+        _WORKBENCHES[key] = Workbench(spec, obj, _reference=object_ref)
     return _WORKBENCHES[key]

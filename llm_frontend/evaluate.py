@@ -60,7 +60,7 @@ def grasp_score(data: dict, reference, instructed_part: str | None, instructed: 
     from graspopt.workbench import get_workbench
 
     record = record_from_dict(data)
-    bench = get_workbench(record.hand, record.object.ref)
+    bench = get_workbench(record.hand, record.object)
     spec = bench.spec
     points = bench.kinematics.sample_surface_points(record.X_OH(), spec.joint_vector(record.joints))
     reference_points = bench.kinematics.sample_surface_points(reference.X_OH(), spec.joint_vector(reference.joints))

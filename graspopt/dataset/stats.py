@@ -80,7 +80,7 @@ def reverify(dataset_dir: str | Path, num: int, seed: int = 0, progress: bool = 
     for index in picks:
         record = row_to_record(rows[index])
         stored = record.metrics.get("verification", {})
-        bench = get_workbench(record.hand, record.object.ref)
+        bench = get_workbench(record.hand, record.object)
         result = bench.verifier(stored.get("protocol", "lift")).verify(record.X_OH(), bench.spec.joint_vector(record.joints))
         if bool(result.passed) != bool(stored.get("passed")):
             mismatches.append({"record_id": record.record_id, "hand": record.hand, "object_id": record.object.ref,

@@ -10,9 +10,10 @@ from graspopt.objects.importer import default_cache_dir, import_mesh, load_objec
 from graspopt.objects.instance import (
     ConvexPiece, ObjectError, ObjectInstance, SurfaceSamples, export_object, sample_surface)
 from graspopt.objects.library import category_info, list_categories, make_object
+from graspopt.objects.source import load_reference, reference_json, source_digest
 
 __all__ = [
     "ConvexPiece", "ObjectError", "ObjectInstance", "SurfaceSamples", "category_info",
-    "default_cache_dir", "export_object", "import_mesh", "list_categories", "load_object", "main",
-    "make_object", "sample_surface",
+    "default_cache_dir", "export_object", "import_mesh", "list_categories", "load_object", "load_reference",
+    "main", "make_object", "reference_json", "sample_surface", "source_digest",
 ]

@@ -307,10 +307,29 @@ def import_mesh(path=None, *, scale: float | None = None, part_files: dict | Non
                                   options=coacd_options, cache_dir=cache_dir, scale=factor)
     digest = hashlib.sha256(np.ascontiguousarray(vertices).tobytes() + faces.tobytes()
                             + labels.tobytes() + json.dumps(names).encode()).hexdigest()[:8]
+    options = _import_options(factor, part_files, face_labels, part_names, coacd_threshold,
+                              density_kg_m3, repair, seed, coacd_options)
     return instance_from_mesh(object_id=f"mesh-{digest}", category="imported", seed=None,
-                              params={"scale": factor}, vertices_O=vertices, faces=faces,
+                              params={"scale": factor, "import": options}, vertices_O=vertices, faces=faces,
                               face_labels=labels, part_names=names, convex_pieces=pieces,
                               density_kg_m3=density_kg_m3, source=what)
+
+
+def _import_options(scale, part_files, face_labels, part_names, coacd_threshold, density_kg_m3, repair,
+                    seed, coacd_options) -> dict:
+    """The `import_mesh` keywords that rebuild this import from its files (paths made absolute;
+    face labels given inline cannot be named and are left out)."""
+    options = {"scale": float(scale), "coacd_threshold": float(coacd_threshold), "seed": int(seed),
+               "density_kg_m3": float(density_kg_m3), "repair": bool(repair)}
+    if coacd_options:
+        options["coacd_options"] = dict(coacd_options)
+    if part_files:
+        options["part_files"] = {name: str(Path(p).resolve()) for name, p in part_files.items()}
+    if isinstance(face_labels, (str, Path)):
+        options["face_labels"] = str(Path(face_labels).resolve())
+    if part_names:
+        options["part_names"] = list(part_names)
+    return options
 
 
 def load_object(ref, *, scale: float | None = None, seed: int = 0, part_files=None,
