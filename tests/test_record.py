@@ -2,6 +2,7 @@
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -133,3 +134,48 @@ def test_a_stored_pose_reads_back_bit_for_bit_through_json():
         # Recomputing the fields from X_read (what the code once did) does not always read back.
         drifted += not np.array_equal(pose_from_fields(*pose_fields(X_read)).GetAsMatrix34(), X_read.GetAsMatrix34())
     assert drifted > 0
+
+
+def test_contacts_naming_a_finger_the_hand_lacks_are_refused_listing_its_fingers(panda):
+    record = record_from_dict(panda_record(contacts={"panda_leftfinger": "body"}))
+    with pytest.raises(RecordError, match=r"contacts.panda_leftfinger: hand 'panda' has no finger "
+                                          r"'panda_leftfinger'; its fingers: left, right, palm"):
+        validate_record(record, panda)
+
+
+def test_contacts_naming_a_part_the_object_lacks_are_refused_listing_its_parts(panda):
+    parts = ("body", "rim", "base", "handle")
+    validate_record(record_from_dict(panda_record(contacts={"left": "rim", "palm": "body"})), panda, parts)
+    with pytest.raises(RecordError, match=r"contacts.left: the object has no part 'spout'; its parts: body, rim"):
+        validate_record(record_from_dict(panda_record(contacts={"left": "spout"})), panda, parts)
+    details = [{"link": "panda_leftfinger", "finger": "left", "part": "lid"}]
+    with pytest.raises(RecordError, match=r"contact_details\[0\]: the object has no part 'lid'"):
+        validate_record(record_from_dict(panda_record(contacts={}, contact_details=details)), panda, parts)
+
+
+def test_verify_reports_an_unknown_contact_finger_on_its_line(tmp_path, capsys):
+    from graspopt import verify
+
+    path = tmp_path / "bad.jsonl"
+    lines = (Path(__file__).parent / "fixtures" / "grasps" / "barrett_can.jsonl").read_text().splitlines()
+    data = json.loads(lines[0])
+    data["contacts"] = {"panda_leftfinger": "body"}
+    path.write_text(json.dumps(data) + "\n")
+    verify.main([str(path), "--out", str(tmp_path / "out.jsonl"), "--quiet"])
+    err = capsys.readouterr().err
+    assert "bad.jsonl:1: skipped: contacts.panda_leftfinger: hand 'barrett' has no finger 'panda_leftfinger'" in err
+
+
+def test_an_imported_object_reference_round_trips_and_a_missing_source_names_its_hash(tmp_path):
+    from graspopt.objects import ObjectError
+
+    reference = {"id": "mesh-1a2b3c4d", "path": str(tmp_path / "gone"), "scale": 1.0, "sha256": "ab" * 32,
+                 "import": {"coacd_threshold": 0.05, "repair": False}}
+    record = record_from_dict(panda_record(object=reference))
+    assert record.object.ref == str(tmp_path / "gone")
+    assert record_to_dict(record)["object"] == reference
+    with pytest.raises(ObjectError, match=r"object mesh-1a2b3c4d \(content sha256 abababababab\) was loaded from "
+                                          r".*gone, which no longer exists"):
+        record.object.load()
+    with pytest.raises(RecordError, match="object.sha256"):
+        record_from_dict(panda_record(object={**reference, "sha256": "short"}))

@@ -165,3 +165,153 @@ def test_config_file_per_hand_block_reaches_the_build(tmp_path, can, capsys):
                       f"per_hand:\n  pandaa: {{max_batches: 3}}\nout: {tmp_path / 'out'}\n")
     assert main(["--config", str(config), "--quiet"]) == 2
     assert "pandaa" in capsys.readouterr().err
+
+
+# --- Config-keyed resume and the folder lock (graspopt.runstate) ---------------------------------
+
+def _stamps(out):
+    return {path: path.stat().st_mtime_ns for path in out.rglob("*") if path.is_file()}
+
+
+def test_resume_under_another_part_is_refused_naming_the_key_and_touches_nothing(barrett_run, can):
+    from graspopt.runstate import RunStateError
+
+    out, _ = barrett_run
+    before = _stamps(out)
+    with pytest.raises(RunStateError, match=r'part: null -> "lid"'):
+        synthesize(["barrett"], [can.object_id], 1, 0, out, SynthesisConfig(attempts_per_batch=4, max_batches=4,
+                                                                             part="lid"), progress=False)
+    with pytest.raises(RunStateError, match=r"seed: 0 -> 1"):
+        synthesize(["barrett"], [can.object_id], 2, 1, out, SMALL, progress=False, compute=False)
+    assert _stamps(out) == before  # no shard, grasps.jsonl, summary or manifest rewritten
+    assert not (out / "synthesize.lock").exists()
+
+
+def test_cli_refuses_the_stale_shard_repro_with_one_line_and_exit_2(barrett_run, can, capsys):
+    from graspopt.synthesize import main
+
+    out, _ = barrett_run
+    code = main(["--hand", "barrett", "--object", can.object_id, "--num", "1", "--seed", "0", "--part", "lid",
+                 "--attempts-per-batch", "4", "--max-batches", "4", "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "another config" in err and "part" in err and "Traceback" not in err
+
+
+def test_raising_num_and_max_batches_is_not_a_config_change(barrett_run, can):
+    out, _ = barrett_run
+    before = grasps(out / "grasps.jsonl")
+    summary = synthesize(["barrett"], [can.object_id], 2, 0, out, SynthesisConfig(attempts_per_batch=4, max_batches=9),
+                         progress=False)
+    assert grasps(out / "grasps.jsonl") == before and summary["config"]["max_batches"] == 9
+
+
+def test_a_folder_made_before_manifests_is_adopted_only_if_its_summary_matches(barrett_run, can, tmp_path):
+    import shutil
+
+    from graspopt.runstate import RunStateError
+
+    out, _ = barrett_run
+    legacy = tmp_path / "legacy"
+    shutil.copytree(out, legacy)
+    (legacy / "manifest.json").unlink()
+    summary = json.loads((legacy / "summary.json").read_text())
+    summary["config"]["part"] = "lid"
+    (legacy / "summary.json").write_text(json.dumps(summary))
+    with pytest.raises(RunStateError, match="part"):
+        synthesize(["barrett"], [can.object_id], 2, 0, legacy, SMALL, progress=False, compute=False)
+    (legacy / "summary.json").unlink()
+    with pytest.raises(RunStateError, match="neither manifest.json nor summary.json"):
+        synthesize(["barrett"], [can.object_id], 2, 0, legacy, SMALL, progress=False, compute=False)
+    shutil.copy(out / "summary.json", legacy / "summary.json")
+    synthesize(["barrett"], [can.object_id], 2, 0, legacy, SMALL, progress=False, compute=False)
+    assert json.loads((legacy / "manifest.json").read_text())["batch"] == json.loads(
+        (out / "manifest.json").read_text())["batch"]
+    assert grasps(legacy / "grasps.jsonl") == grasps(out / "grasps.jsonl")
+
+
+def test_the_committed_mini_build_matches_its_config_so_it_resumes_without_resynthesis():
+    from pathlib import Path
+
+    import yaml
+
+    from graspopt.runstate import identity_differences, read_manifest
+    from graspopt.synthesize import run_identity
+
+    root = Path(__file__).resolve().parents[1]
+    values = yaml.safe_load((root / "configs" / "multigraspset_mini.yaml").read_text())
+    config = SynthesisConfig(attempts_per_batch=values["attempts_per_batch"], max_batches=values["max_batches"],
+                             protocol=values["protocol"])
+    identity = run_identity(values["seed"], config, [])
+    manifest = read_manifest(root / values["out"])
+    assert identity_differences(manifest["batch"], identity.batch, identity.defaults) == []
+
+
+def test_a_second_run_on_a_locked_folder_is_refused_naming_the_owner(barrett_run, can, capsys):
+    import os
+
+    from graspopt.runstate import RunStateError, run_lock
+    from graspopt.synthesize import main
+
+    out, _ = barrett_run
+    with run_lock(out):
+        with pytest.raises(RunStateError, match=f"in use by another synthesize run \\(pid {os.getpid()} on "):
+            synthesize(["barrett"], [can.object_id], 2, 0, out, SMALL, progress=False, compute=False)
+        code = main(["--hand", "barrett", "--object", can.object_id, "--num", "2", "--attempts-per-batch", "4",
+                     "--max-batches", "4", "--out", str(out), "--collect", "--quiet"])
+        assert code == 2 and f"pid {os.getpid()}" in capsys.readouterr().err
+    assert not (out / "synthesize.lock").exists()
+
+
+def test_a_lock_left_by_a_dead_run_is_taken_over_with_a_warning(barrett_run, can, caplog):
+    import socket
+    import subprocess
+    import sys
+
+    out, _ = barrett_run
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    pid = int(dead.stdout)
+    (out / "synthesize.lock").write_text(json.dumps({"pid": pid, "host": socket.gethostname(), "started_utc": "x"}))
+    synthesize(["barrett"], [can.object_id], 2, 0, out, SMALL, progress=False, compute=False)
+    assert f"taking over the lock of pid {pid}" in caplog.text and "no longer running" in caplog.text
+    assert not (out / "synthesize.lock").exists()
+
+
+def test_a_negative_num_blames_num_not_another_hand(capsys):
+    from graspopt.synthesize import main
+
+    with pytest.raises(ValueError, match=r"^num must be a positive integer, got -1"):
+        hand_limits(["allegro", "barrett"], -1, 4, {})
+    assert main(["--hand", "barrett", "--num", "-1", "--out", "unused", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "num" in err and "allegro" not in err
+
+
+# --- Grasps on an imported mesh can be checked again ---------------------------------------------
+
+@pytest.mark.slow
+def test_grasps_on_an_imported_mesh_pass_verify_refine_and_viz(tmp_path, capsys):
+    from graspopt import refine, verify, viz
+    from graspopt.objects import export_object, import_mesh
+
+    export_object(objects.make_object("can", 0), tmp_path / "exported")
+    imported = import_mesh(tmp_path / "exported" / "mesh.obj",
+                           face_labels=tmp_path / "exported" / "face_labels.json")
+    export_object(imported, tmp_path / "imported")
+    out = tmp_path / "run"
+    synthesize(["barrett"], [str(tmp_path / "imported")], 1, 0, out, SMALL, progress=False)
+    record = read_records(out / "grasps.jsonl")[0][0][1]
+    assert record.object.id == imported.object_id and record.object.path == str(tmp_path / "imported")
+    assert record.object.sha256 and record.object.load().object_id == imported.object_id
+    assert verify.main([str(out / "grasps.jsonl"), "--out", str(tmp_path / "v.jsonl"), "--quiet"]) == 0
+    assert read_records(tmp_path / "v.jsonl")[0][0][1].metrics["verification"]["passed"]
+    assert refine.main([str(out / "grasps.jsonl"), "--out", str(tmp_path / "r.jsonl"), "--verify", "--quiet"]) == 0
+    assert len(read_records(tmp_path / "r.jsonl")[0]) == 1
+    assert viz.main(["--grasp", str(out / "grasps.jsonl"), "--out", str(tmp_path / "v.html")]) == 0
+    assert (tmp_path / "v.html").stat().st_size > 0
+    # A moved folder: a clear message naming the object's hash, not a load of something else.
+    (tmp_path / "imported").rename(tmp_path / "moved")
+    capsys.readouterr()
+    assert viz.main(["--grasp", str(out / "grasps.jsonl"), "--out", str(tmp_path / "w.html")]) == 2
+    err = capsys.readouterr().err
+    assert imported.object_id in err and "no longer exists" in err and len(err.strip().splitlines()) == 1

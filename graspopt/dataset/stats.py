@@ -67,12 +67,17 @@ def reverify(dataset_dir: str | Path, num: int, seed: int = 0, progress: bool = 
             ``default_rng(seed).choice`` over all rows ordered by (hand, split, record id).
         seed: sample seed.
 
+    Raises:
+        ValueError: ``num`` is negative or not an integer.
+
     Returns:
         {"checked": n, "reproduced": k, "mismatches": [{record_id, hand, object_id, stored, now,
         reason}, ...]}.
     """
     from graspopt.workbench import get_workbench
 
+    if isinstance(num, bool) or not isinstance(num, (int, np.integer)) or num < 0:
+        raise ValueError(f"the number of grasps to re-verify (--reverify) must be a non-negative integer, got {num!r}")
     rows = sorted(load_grasp_rows(dataset_dir), key=lambda r: (r["hand"], r["split"], r["record_id"]))
     num = min(int(num), len(rows))
     picks = sorted(np.random.default_rng(seed).choice(len(rows), size=num, replace=False).tolist()) if num else []

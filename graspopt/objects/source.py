@@ -64,7 +64,7 @@ def load_reference(object_id: str | None = None, path: str | None = None, *, sha
             raise ObjectError("the record's object names neither an id nor a path")
         return load_object(object_id)
     source = Path(path)
-    name = object_id or "the object"
+    name = f"object {object_id}" if object_id else "the object"
     if not source.exists():
         content = f" (content sha256 {sha256[:12]})" if sha256 else ""
         raise ObjectError(f"{name}{content} was loaded from {path}, which no longer exists (moved or deleted?); "
