@@ -294,3 +294,66 @@ def test_segmented_walls_leave_no_internal_faces(category, library_objects):
         probes = mesh.triangles_center + 1e-6 * mesh.face_normals
         internal = np.array([_winding_number(mesh.triangles, p) > 0.5 for p in probes])
         assert mesh.area_faces[internal].sum() < 1e-7, (category, seed, int(internal.sum()))
+
+
+# --- Importer: closed shells are unioned, separate solids refused ---------------------------------
+
+def _box(size_m, at_m=(0.0, 0.0, 0.0)):
+    box = trimesh.creation.box((size_m, size_m, size_m))
+    box.apply_translation(at_m)
+    return box
+
+
+def _write(path, *meshes, merge=False):
+    mesh = trimesh.util.concatenate(list(meshes))
+    if merge:
+        mesh.merge_vertices()
+    mesh.export(path)
+    return path
+
+
+def test_overlapping_closed_shells_are_unioned_so_the_mass_counts_the_overlap_once(tmp_path):
+    # Two 4 cm cubes, 2 cm through each other: 96 cm^3 of solid, not 128.
+    path = _write(tmp_path / "overlap.obj", _box(0.04), _box(0.04, (0.02, 0.0, 0.0)))
+    obj = import_mesh(path, cache_dir=tmp_path, coacd_options=FAST_COACD)
+    assert obj.mesh.is_volume and len(obj.mesh.split(only_watertight=False)) == 1
+    assert obj.mass_kg == pytest.approx(500.0 * 96e-6, rel=1e-9)
+
+
+@pytest.mark.parametrize("offset_m, volume_m3", [((0.04, 0.04, 0.0), 128e-6), ((0.04, 0.0, 0.0), 128e-6)])
+def test_closed_shells_sharing_edges_are_unioned_not_sent_to_repair(tmp_path, offset_m, volume_m3):
+    # Cubes meeting along an edge, or face to face: edges shared by four faces (non-manifold), no holes.
+    path = _write(tmp_path / "touching.obj", _box(0.04), _box(0.04, offset_m), merge=True)
+    raw = trimesh.load(path, process=False)
+    assert not raw.is_watertight  # the old importer said "pass --repair", which cannot fix this
+    obj = import_mesh(path, cache_dir=tmp_path, coacd_options=FAST_COACD)
+    assert obj.mesh.is_volume and obj.mesh.volume == pytest.approx(volume_m3, rel=1e-9)
+
+
+def test_faces_out_of_orientation_get_a_hint_that_fits(tmp_path):
+    box = _box(0.04)
+    faces = box.faces.copy()
+    faces[0] = faces[0][::-1]
+    path = tmp_path / "flipped.obj"
+    trimesh.Trimesh(box.vertices, faces, process=False).export(path)
+    with pytest.raises(ObjectError, match="no holes but its faces are not consistently oriented; pass --repair"):
+        import_mesh(path, cache_dir=tmp_path)
+    assert import_mesh(path, repair=True, cache_dir=tmp_path, coacd_options=FAST_COACD).mesh.is_volume
+
+
+def test_parts_with_a_gap_are_refused_naming_the_gap_unless_allowed(tmp_path, capsys):
+    body = _write(tmp_path / "body.obj", _box(0.04))
+    handle = _write(tmp_path / "handle.obj", _box(0.02, (0.04, 0.0, 0.0)))  # 1 cm clear of the body
+    with pytest.raises(ObjectError, match=r"2 separate solids: parts body and handle are 10\.00 mm apart"):
+        import_mesh(body, part_files={"handle": handle}, cache_dir=tmp_path)
+    obj = import_mesh(body, part_files={"handle": handle}, cache_dir=tmp_path, coacd_options=FAST_COACD,
+                      allow_disconnected=True)
+    assert obj.part_names == ("body", "handle") and obj.params["import"]["allow_disconnected"] is True
+    one_file = _write(tmp_path / "apart.obj", _box(0.04), _box(0.02, (0.04, 0.0, 0.0)))
+    assert main(["--import", str(one_file), "--out", str(tmp_path / "x")]) == 2
+    error = capsys.readouterr().err.strip()
+    assert "10.00 mm apart" in error and "--allow-disconnected" in error and "\n" not in error
+    assert main(["--import", str(one_file), "--allow-disconnected", "--out", str(tmp_path / "x")]) == 0
+    # Touching parts are one body: no refusal.
+    flush = _write(tmp_path / "flush.obj", _box(0.02, (0.03, 0.0, 0.0)))
+    assert import_mesh(body, part_files={"handle": flush}, cache_dir=tmp_path, coacd_options=FAST_COACD).mass_kg > 0

@@ -45,6 +45,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--cache-dir", help="COACD cache folder (default $GRASPOPT_CACHE/coacd "
                                             "or ~/.cache/graspopt/coacd)")
     parser.add_argument("--repair", action="store_true", help="try to fill holes in open meshes")
+    parser.add_argument("--allow-disconnected", action="store_true",
+                        help="import a mesh whose solids do not touch (refused by default: they would be "
+                             "simulated as one rigid body)")
     parser.add_argument("--density", type=float, default=500.0,
                         help="density of an imported mesh, kg/m^3 (default 500)")
     parser.add_argument("-v", "--verbose", action="store_true", help="log COACD timings")
@@ -74,7 +77,7 @@ def _run(args) -> None:
                           part_files=_part_files(args.part_file) or None,
                           face_labels=args.face_labels, coacd_threshold=args.coacd_threshold,
                           cache_dir=args.cache_dir, repair=args.repair,
-                          density_kg_m3=args.density)
+                          density_kg_m3=args.density, allow_disconnected=args.allow_disconnected)
     written = export_object(obj, args.out)
     print(f"{obj.object_id}: parts {list(obj.part_names)}, {len(obj.convex_pieces)} convex pieces, "
           f"mass {obj.mass_kg:.3f} kg -> {written['meta'].parent}")

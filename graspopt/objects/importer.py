@@ -26,6 +26,7 @@ from graspopt.objects.instance import (
     write_atomic)
 from graspopt.objects.library import (
     LIBRARY_ID_PATTERN, list_categories, make_object, object_from_id)
+from graspopt.objects.solids import check_connected, edge_counts, union_shells
 
 log = logging.getLogger(__name__)
 
@@ -72,11 +73,22 @@ def _edge_report(mesh: trimesh.Trimesh) -> str:
 def _closed_mesh(vertices, faces, labels, what: str, repair: bool):
     """Merge duplicate vertices and require a watertight volume; optionally fill holes first.
 
+    A mesh without holes made of several closed shells (overlapping, touching, or sharing edges,
+    which makes those edges non-manifold) is replaced by their manifold3d union
+    (`graspopt.objects.solids.union_shells`).
+
     Returns:
-        (vertices, faces, labels) of the cleaned mesh; labels follow faces added by repair.
+        (vertices, faces, labels) of the cleaned mesh; labels follow faces added by repair or
+        split by the union.
     """
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     mesh.merge_vertices(merge_tex=True, merge_norm=True)
+    open_edges, nonmanifold = edge_counts(mesh.faces)
+    if open_edges == 0:
+        united = union_shells(np.asarray(mesh.vertices), np.asarray(mesh.faces, np.int64), labels, what)
+        if united is not None:
+            log.info("%s: unioned its closed shells with manifold3d", what)
+            mesh, labels = trimesh.Trimesh(united[0], united[1], process=False), united[2]
     if not (mesh.is_watertight and mesh.is_volume) and repair:
         old_centroids, old_count = mesh.triangles_center.copy(), len(mesh.faces)
         trimesh.repair.fill_holes(mesh)
@@ -86,13 +98,25 @@ def _closed_mesh(vertices, faces, labels, what: str, repair: bool):
             _, nearest = cKDTree(old_centroids).query(mesh.triangles_center[old_count:])
             labels = np.concatenate([labels, labels[nearest]])
     if not (mesh.is_watertight and mesh.is_volume):
-        hint = ("hole filling did not close it; repair the mesh in a tool such as MeshLab or "
-                "Blender (3D Print toolbox)" if repair else
-                "repair it (MeshLab, Blender 3D Print toolbox) or pass repair=True / --repair to "
-                "try automatic hole filling")
         raise ObjectError(f"{what} is not a closed (watertight) volume: {_edge_report(mesh)}; "
-                          f"{hint}")
+                          f"{_closing_hint(mesh, open_edges, nonmanifold, repair)}")
     return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, np.int64), labels
+
+
+def _closing_hint(mesh, open_edges: int, nonmanifold: int, repair: bool) -> str:
+    """What to do about a mesh that is still not a volume, by what is wrong with it."""
+    if open_edges and repair:
+        return "hole filling did not close it; repair the mesh in a tool such as MeshLab or Blender (3D Print toolbox)"
+    if open_edges:
+        return ("repair it (MeshLab, Blender 3D Print toolbox) or pass repair=True / --repair to try automatic "
+                "hole filling")
+    if not mesh.is_winding_consistent:
+        return ("it has no holes but its faces are not consistently oriented; " + (
+            "--repair could not orient them" if repair else "pass --repair to orient them") +
+            ", or recalculate the normals outside in a mesh tool (Blender: Mesh > Normals)")
+    return ("it has no holes, so --repair (hole filling) cannot help; " + (
+        f"{nonmanifold} edges are shared by more than two faces: " if nonmanifold else "") +
+        "split it into closed shells or union them in a mesh tool (Blender: Boolean modifier, Union)")
 
 
 def _resolve_scale(extent_m: float, scale: float | None, what: str) -> float:
@@ -254,7 +278,8 @@ def _mesh_part_inputs(path, part_files, repair):
 def import_mesh(path=None, *, scale: float | None = None, part_files: dict | None = None,
                 face_labels=None, part_names=None, coacd_threshold: float = 0.05,
                 cache_dir=None, density_kg_m3: float = 500.0, repair: bool = False,
-                seed: int = 0, coacd_options: dict | None = None) -> ObjectInstance:
+                seed: int = 0, coacd_options: dict | None = None,
+                allow_disconnected: bool = False) -> ObjectInstance:
     """Import a mesh file as an object in frame O (recentred to its bbox centre, metres).
 
     Args:
@@ -272,6 +297,8 @@ def import_mesh(path=None, *, scale: float | None = None, part_files: dict | Non
         repair: try trimesh hole filling on open meshes instead of failing.
         seed: COACD seed.
         coacd_options: extra `coacd.run_coacd` keyword arguments.
+        allow_disconnected: import a mesh of solids with a gap between them (else refused,
+            naming the gap: they would be simulated as one rigid body).
     """
     if face_labels is not None and part_files:
         raise ObjectError("give either part_files or face_labels, not both")
@@ -303,12 +330,13 @@ def import_mesh(path=None, *, scale: float | None = None, part_files: dict | Non
         part_inputs = [(name, *_cap_boundary_loops(vertices, faces[labels == index]))
                        if len(names) > 1 else (name, vertices, faces)
                        for index, name in enumerate(names)]
+    check_connected(vertices, faces, labels, names, what, allow_disconnected)
     pieces = convex_decomposition(part_inputs, threshold=coacd_threshold, seed=seed,
                                   options=coacd_options, cache_dir=cache_dir, scale=factor)
     digest = hashlib.sha256(np.ascontiguousarray(vertices).tobytes() + faces.tobytes()
                             + labels.tobytes() + json.dumps(names).encode()).hexdigest()[:8]
     options = _import_options(factor, part_files, face_labels, part_names, coacd_threshold,
-                              density_kg_m3, repair, seed, coacd_options)
+                              density_kg_m3, repair, seed, coacd_options, allow_disconnected)
     return instance_from_mesh(object_id=f"mesh-{digest}", category="imported", seed=None,
                               params={"scale": factor, "import": options}, vertices_O=vertices, faces=faces,
                               face_labels=labels, part_names=names, convex_pieces=pieces,
@@ -316,13 +344,15 @@ def import_mesh(path=None, *, scale: float | None = None, part_files: dict | Non
 
 
 def _import_options(scale, part_files, face_labels, part_names, coacd_threshold, density_kg_m3, repair,
-                    seed, coacd_options) -> dict:
+                    seed, coacd_options, allow_disconnected) -> dict:
     """The `import_mesh` keywords that rebuild this import from its files (paths made absolute;
     face labels given inline cannot be named and are left out)."""
     options = {"scale": float(scale), "coacd_threshold": float(coacd_threshold), "seed": int(seed),
                "density_kg_m3": float(density_kg_m3), "repair": bool(repair)}
     if coacd_options:
         options["coacd_options"] = dict(coacd_options)
+    if allow_disconnected:
+        options["allow_disconnected"] = True
     if part_files:
         options["part_files"] = {name: str(Path(p).resolve()) for name, p in part_files.items()}
     if isinstance(face_labels, (str, Path)):
