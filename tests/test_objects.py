@@ -357,3 +357,22 @@ def test_parts_with_a_gap_are_refused_naming_the_gap_unless_allowed(tmp_path, ca
     # Touching parts are one body: no refusal.
     flush = _write(tmp_path / "flush.obj", _box(0.02, (0.03, 0.0, 0.0)))
     assert import_mesh(body, part_files={"handle": flush}, cache_dir=tmp_path, coacd_options=FAST_COACD).mass_kg > 0
+
+
+def test_an_object_loaded_from_a_mesh_file_is_named_by_path_options_and_hash_and_loads_back(tmp_path):
+    from graspopt.objects import load_reference, reference_json
+
+    path = tmp_path / "peg.obj"
+    path.write_bytes((FIXTURES / "peg.obj").read_bytes())
+    obj = import_mesh(path, coacd_threshold=0.2, coacd_options=FAST_COACD, density_kg_m3=800.0)
+    reference = reference_json(obj, str(path))
+    assert reference["path"] == str(path.resolve()) and reference["id"] == obj.object_id
+    assert reference["import"]["coacd_threshold"] == 0.2 and reference["import"]["density_kg_m3"] == 800.0
+    again = load_reference(reference["id"], reference["path"], sha256=reference["sha256"],
+                           options=reference["import"])
+    assert again.object_id == obj.object_id and again.mass_kg == obj.mass_kg
+    assert len(again.convex_pieces) == len(obj.convex_pieces)
+    path.write_text(path.read_text() + "\n# edited\n")
+    with pytest.raises(ObjectError, match=f"has changed since the grasps on object {obj.object_id} were made"):
+        load_reference(reference["id"], reference["path"], sha256=reference["sha256"], options=reference["import"])
+    assert reference_json(make_object("can", 0), "can-s0-d4bcc473") == {"id": "can-s0-d4bcc473"}

@@ -315,3 +315,18 @@ def test_grasps_on_an_imported_mesh_pass_verify_refine_and_viz(tmp_path, capsys)
     assert viz.main(["--grasp", str(out / "grasps.jsonl"), "--out", str(tmp_path / "w.html")]) == 2
     err = capsys.readouterr().err
     assert imported.object_id in err and "no longer exists" in err and len(err.strip().splitlines()) == 1
+
+
+def test_an_object_file_whose_content_changed_is_a_config_change(tmp_path):
+    from graspopt.runstate import RunIdentity, RunStateError, claim_folder
+
+    batch = {"code": "c", "seed": 0, "config": {"part": None}}
+    claim_folder(tmp_path, RunIdentity(batch, batch, {"/data/cup": "aa" * 32}))
+    shard = tmp_path / "shards" / "barrett" / "_data_cup" / "batch_0000.json"
+    shard.parent.mkdir(parents=True)
+    shard.write_text("{}")
+    claim_folder(tmp_path, RunIdentity(batch, batch, {"/data/cup": "aa" * 32, "/data/mug": "cc" * 32}))
+    with pytest.raises(RunStateError, match="object /data/cup: content aaaaaaaaaaaa -> bbbbbbbbbbbb"):
+        claim_folder(tmp_path, RunIdentity(batch, batch, {"/data/cup": "bb" * 32}))
+    assert json.loads((tmp_path / "manifest.json").read_text())["objects"] == {
+        "/data/cup": "aa" * 32, "/data/mug": "cc" * 32}
