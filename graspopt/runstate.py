@@ -122,6 +122,21 @@ def write_manifest(out: Path, identity: RunIdentity, objects: dict[str, str]) ->
     return atomic_write(out / MANIFEST_NAME, json.dumps(manifest, indent=1) + "\n")
 
 
+def legacy_identity(out: Path, code: str, excluded: tuple[str, ...]) -> dict[str, Any] | None:
+    """The batch identity that a folder made before manifests existed reports in its summary.json
+    (``{"seed", "config"}``, written by every run of that code, ``code``), without ``excluded``
+    config keys; None if it has a manifest or no readable summary."""
+    path = out / "summary.json"
+    if (out / MANIFEST_NAME).is_file() or not path.is_file():
+        return None
+    try:
+        summary = json.loads(path.read_text())
+        values = {k: v for k, v in summary["config"].items() if k not in excluded}
+        return {"code": code, "seed": summary["seed"], "config": values}
+    except (ValueError, KeyError, TypeError, AttributeError):
+        return None
+
+
 def claim_folder(out: Path, identity: RunIdentity, legacy: dict[str, Any] | None = None) -> dict[str, Any]:
     """Check that ``out`` holds only batches of ``identity`` and record it there.
 

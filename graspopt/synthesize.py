@@ -7,6 +7,12 @@ attempts and writes its verified grasps to its own shard, atomically. A restarte
 same arguments reuses finished shards, so nothing is duplicated or lost; the same seed gives the
 same grasps on local processes or on Ray. ``grasps.jsonl`` holds the first N grasps per
 (hand, object) in batch order, and ``summary.json`` the attempt statistics.
+
+``manifest.json`` records what every shard in the folder was made with (`run_identity`: code
+version, seed, the config except the batch limits, content hashes of objects given as files);
+a run with another identity is refused naming the differing keys, so shards are never mixed.
+Raising ``num``, ``max_batches`` or ``per_hand`` limits is not a change: it extends the build.
+``synthesize.lock`` keeps a second run off the folder (`graspopt.runstate`).
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ from tqdm import tqdm
 
 from graspopt import acceptance
 from graspopt.record import GraspRecord, atomic_write_text, record_to_dict, stored_pose, write_records
-from graspopt.runstate import MANIFEST_NAME, RunIdentity, RunStateError, claim_folder, run_lock
+from graspopt.runstate import RunIdentity, RunStateError, claim_folder, legacy_identity, run_lock
 from graspopt.synthesis import HandPose, ProgramConfig, ProgramFailure, approach_pose, grip_direction
 
 LOG = logging.getLogger("graspopt.synthesize")
@@ -323,7 +329,8 @@ def synthesize(
         check_request(hands, object_refs, config, hand_dirs)
     out.mkdir(parents=True, exist_ok=True)
     with run_lock(out):
-        claim_folder(out, run_identity(seed, config, object_refs), legacy_identity(out))
+        legacy = legacy_identity(out, BATCH_CODE_VERSION, NOT_BATCH_IDENTITY)  # a folder older than manifests
+        claim_folder(out, run_identity(seed, config, object_refs), legacy)
         found = _build(hands, object_refs, seed, out, config, limits, workers, backend, address, hand_dirs,
                        progress, compute)
         return _write_outputs(found, limits, seed, num, out, config, per_hand)
@@ -342,19 +349,6 @@ def run_identity(seed: int, config: SynthesisConfig, refs: list[str]) -> RunIden
 
     digests = {ref: source_digest(ref) for ref in refs if Path(ref).exists()}
     return RunIdentity(batch(config), batch(SynthesisConfig()), digests)
-
-
-def legacy_identity(out: Path) -> dict | None:
-    """The batch identity a folder made before manifests existed reports in its summary.json."""
-    path = out / "summary.json"
-    if (out / MANIFEST_NAME).is_file() or not path.is_file():
-        return None
-    try:
-        summary = json.loads(path.read_text())
-        values = {k: v for k, v in summary["config"].items() if k not in NOT_BATCH_IDENTITY}
-        return {"code": BATCH_CODE_VERSION, "seed": summary["seed"], "config": values}
-    except (ValueError, KeyError, TypeError, AttributeError):
-        return None
 
 
 def _build(hands, object_refs, seed, out, config, limits, workers, backend, address, hand_dirs, progress,
@@ -496,7 +490,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m graspopt.synthesize",
         description="Synthesize verified grasps (Drake NLP + force-closure QP + simulated lift). Resumable: "
-                    "run the same command again to continue.",
+                    "run the same command again to continue (a different config on the same --out is refused; "
+                    "raising --num or --max-batches extends the build).",
         epilog="examples:\n  python -m graspopt.synthesize --hand all --object mug --num 5 --seed 0 --out out/mug\n"
                "  python -m graspopt.synthesize --config configs/multigraspset_mini.yaml --workers 2",
         formatter_class=argparse.RawDescriptionHelpFormatter,

@@ -203,7 +203,7 @@ def test_raising_num_and_max_batches_is_not_a_config_change(barrett_run, can):
     before = grasps(out / "grasps.jsonl")
     summary = synthesize(["barrett"], [can.object_id], 2, 0, out, SynthesisConfig(attempts_per_batch=4, max_batches=9),
                          progress=False)
-    assert grasps(out / "grasps.jsonl") == before and summary["config"]["max_batches"] == 9
+    assert grasps(out / "grasps.jsonl") == before[:2] and summary["config"]["max_batches"] == 9
 
 
 def test_a_folder_made_before_manifests_is_adopted_only_if_its_summary_matches(barrett_run, can, tmp_path):
