@@ -112,7 +112,7 @@ def remeasure_penetration(dataset_dir: str | Path, progress: bool = False) -> li
     out = []
     for row in tqdm(rows, desc="penetration", unit="grasp", disable=not progress):
         record = row_to_record(row)
-        bench = get_workbench(record.hand, record.object.ref)
+        bench = get_workbench(record.hand, record.object)
         penetration = bench.analyzer.penetration(record.X_OH(), bench.spec.joint_vector(record.joints))
         out.append({"record_id": record.record_id, "hand": record.hand, "object_id": record.object.ref,
                     "hand_in_object_cm": penetration.hand_in_object_cm,
