@@ -67,12 +67,17 @@ def reverify(dataset_dir: str | Path, num: int, seed: int = 0, progress: bool = 
             ``default_rng(seed).choice`` over all rows ordered by (hand, split, record id).
         seed: sample seed.
 
+    Raises:
+        ValueError: ``num`` is negative or not an integer.
+
     Returns:
         {"checked": n, "reproduced": k, "mismatches": [{record_id, hand, object_id, stored, now,
         reason}, ...]}.
     """
     from graspopt.workbench import get_workbench
 
+    if isinstance(num, bool) or not isinstance(num, (int, np.integer)) or num < 0:
+        raise ValueError(f"the number of grasps to re-verify (--reverify) must be a non-negative integer, got {num!r}")
     rows = sorted(load_grasp_rows(dataset_dir), key=lambda r: (r["hand"], r["split"], r["record_id"]))
     num = min(int(num), len(rows))
     picks = sorted(np.random.default_rng(seed).choice(len(rows), size=num, replace=False).tolist()) if num else []
@@ -80,7 +85,7 @@ def reverify(dataset_dir: str | Path, num: int, seed: int = 0, progress: bool = 
     for index in picks:
         record = row_to_record(rows[index])
         stored = record.metrics.get("verification", {})
-        bench = get_workbench(record.hand, record.object.ref)
+        bench = get_workbench(record.hand, record.object)
         result = bench.verifier(stored.get("protocol", "lift")).verify(record.X_OH(), bench.spec.joint_vector(record.joints))
         if bool(result.passed) != bool(stored.get("passed")):
             mismatches.append({"record_id": record.record_id, "hand": record.hand, "object_id": record.object.ref,
@@ -103,8 +108,6 @@ def remeasure_penetration(dataset_dir: str | Path, progress: bool = False) -> li
 
     from graspopt import metrics
     from graspopt.hands import HandKinematics, load_hand_spec
-    from graspopt.objects import load_object
-
     rows = sorted(load_grasp_rows(dataset_dir), key=lambda r: (r["hand"], r["split"], r["record_id"]))
     kinematics: dict[str, HandKinematics] = {}
     meshes: dict[str, Any] = {}
@@ -114,7 +117,7 @@ def remeasure_penetration(dataset_dir: str | Path, progress: bool = False) -> li
         if record.hand not in kinematics:
             kinematics[record.hand] = HandKinematics(load_hand_spec(record.hand))
         if record.object.ref not in meshes:
-            meshes[record.object.ref] = load_object(record.object.ref).mesh
+            meshes[record.object.ref] = record.object.load().mesh
         hand, mesh = kinematics[record.hand], meshes[record.object.ref]
         X_OH, q = record.X_OH(), hand.spec.joint_vector(record.joints)
         penetration = metrics.two_sided_penetration(hand.sample_surface_points(X_OH, q), mesh,
