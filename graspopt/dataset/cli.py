@@ -35,6 +35,9 @@ def _parser() -> argparse.ArgumentParser:
     stats.add_argument("--dataset", type=Path, required=True)
     stats.add_argument("--reverify", type=int, default=0, metavar="N", help="re-verify N sampled grasps")
     stats.add_argument("--seed", type=int, default=0, help="seed of the re-verification sample")
+    stats.add_argument("--penetration", action="store_true",
+                       help="re-measure every stored grasp's two-sided penetration (hand in object, object in "
+                            "hand) and print its distribution per hand; exit 1 if any exceeds the 0.1 cm limit")
     export = commands.add_parser("export", help="write one hand's grasps as .npy (DexGraspNet dicts or 4x4 X_OH)")
     export.add_argument("--format", choices=("dexgraspnet", "matrix"), required=True)
     export.add_argument("--dataset", type=Path, required=True)
@@ -92,6 +95,14 @@ def _stats(args) -> int:
     from graspopt.dataset.stats import dataset_stats, format_reverify, format_stats, reverify
 
     print(format_stats(dataset_stats(args.dataset)))
+    if args.penetration:
+        from graspopt.acceptance import MAX_PENETRATION_CM
+        from graspopt.dataset.stats import format_penetration, remeasure_penetration
+
+        measured = remeasure_penetration(args.dataset, progress=True)
+        print(format_penetration(measured, MAX_PENETRATION_CM))
+        if any(m["penetration_cm"] > MAX_PENETRATION_CM for m in measured):
+            return 1
     if args.reverify:
         result = reverify(args.dataset, args.reverify, args.seed)
         print(format_reverify(result))
