@@ -5,7 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test venv clean-venv
+.PHONY: demo test test-fast venv clean-venv
 
 $(STAMP): requirements.lock pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -22,6 +22,9 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -n 2 tests
 	GRASPOPT_NOTEBOOK_SMALL=1 $(PY) -m pytest -p no:cacheprovider --nbmake notebooks
+
+test-fast: $(STAMP)   # every module, without the tests marked slow (under 2 minutes on 2 cores)
+	$(PY) -m pytest -n 2 -m "not slow" tests
 
 clean-venv:
 	rm -rf $(VENV)
