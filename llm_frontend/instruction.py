@@ -2,7 +2,11 @@
 
 `parse_instruction` is the inverse of the template grammar in `graspopt.conversation`, built from
 the same lexicon (`graspopt.annotate`): every hand, finger, part and category phrase becomes a
-whole-word regex, so a new hand, part or synonym needs no change here. No torch import.
+whole-word regex, so a new hand, part or synonym needs no change here. Beyond the templates it
+reads bare finger names ("thumb and index"), exclusions ("not the blade", "avoid the spout") and
+position words ("the top of the bottle"), and it refuses what it cannot honour: a misspelt hand, a
+part the object does not have, an instruction of which nothing but the hand is understood
+(word lists: `llm_frontend.vocabulary`). No torch import.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from typing import Any, Iterator, Mapping, Sequence
 from graspopt.annotate import (
     FINGER_SYNONYMS, PAD_WORDS, PALM, category_phrases, finger_phrases, finger_sort_key, hand_phrases,
     part_phrases)
+from llm_frontend import vocabulary as vocab
 
 _DETERMINERS = ("the", "a", "an", "this", "that", "these", "those", "its", "it", "your", "my", "our",
                 "their", "his", "her")
@@ -30,7 +35,9 @@ _NEVER = re.compile(r"(?!x)x")
 
 
 class InstructionError(ValueError):
-    """The instruction contradicts itself or the hand (two hands, a finger the hand lacks, ...)."""
+    """The instruction cannot be honoured as written: it contradicts itself or the hand (two hands,
+    a finger the hand lacks, a part both asked for and excluded), names a part the object does not
+    have, misspells a hand, or nothing in it but the hand is understood."""
 
 
 @dataclass(frozen=True)
@@ -39,11 +46,18 @@ class ParsedInstruction:
 
     Attributes:
         hand: the hand named (registry name), or None.
-        part: the object part named (canonical name; the first one when several are named), or None.
+        part: the object part asked for (canonical name; the first one when several are), or None.
+            Never one of `excluded_parts`.
         contacts: finger -> part, for the fingers the instruction places on a part (canonical
-            finger order); fingers are the hand's spec names (or "palm").
-        parts_mentioned: every part named, canonical names, in text order, without repeats.
+            finger order); fingers are the hand's spec names (or "palm"). No finger is placed on an
+            excluded part.
+        parts_mentioned: every part asked for, canonical names, in text order, without repeats
+            (excluded parts are not in it).
         level: "high" with contacts, else "mid" with a part, else "low".
+        excluded_parts: parts the instruction says to keep off ("not the blade", "avoid the spout",
+            "don't touch the handle"), canonical names, in text order.
+        notes: what was read but cannot be acted on, for the user to see (e.g. a part to avoid
+            that the object does not have).
     """
 
     hand: str | None
@@ -51,6 +65,8 @@ class ParsedInstruction:
     contacts: dict[str, str]
     parts_mentioned: tuple[str, ...]
     level: str
+    excluded_parts: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -187,24 +203,29 @@ def _finger_groups(mentions: Sequence[_Mention]) -> list[tuple[int, int]]:
     return groups
 
 
-def _group_part(text: str, mentions: Sequence[_Mention], first: int, stop: int, parts: set[str]) -> str | None:
+def _group_part(text: str, mentions: Sequence[_Mention], first: int, stop: int, parts: set[str],
+                excluded: set[int]) -> str | None:
     """The part a finger group is placed on: the next part if a forward cue links them, else the
-    previous part if a backward cue does, else the only part named, else None."""
+    previous part if a backward cue does, else the only part asked for, else None (None too when
+    the linked part is excluded: "never let the thumb touch the rim")."""
     after = mentions[stop] if stop < len(mentions) else None
     before = mentions[first - 1] if first > 0 else None
     if after is not None and _linked(text, mentions[stop - 1].end, after.start, _FORWARD_CUES):
-        return after.value
-    if before is not None and _linked(text, before.end, mentions[first].start, _BACKWARD_CUES):
-        return before.value
-    return next(iter(parts)) if len(parts) == 1 else None
+        linked = after
+    elif before is not None and _linked(text, before.end, mentions[first].start, _BACKWARD_CUES):
+        linked = before
+    else:
+        return next(iter(parts)) if len(parts) == 1 else None
+    return None if linked.start in excluded else linked.value
 
 
-def _placements(text: str, mentions: Sequence[_Mention]) -> list[tuple[_Mention, str]]:
-    """(finger mention, part) for every finger mention that can be tied to a part."""
-    parts = {m.value for m in mentions if m.kind == "part"}
+def _placements(text: str, mentions: Sequence[_Mention], excluded: set[int]) -> list[tuple[_Mention, str]]:
+    """(finger mention, part) for every finger mention that can be tied to a part the instruction
+    asks for (`excluded`: starts of the part mentions it excludes; a finger tied to one is not placed)."""
+    parts = {m.value for m in mentions if m.kind == "part" and m.start not in excluded}
     placed = []
     for first, stop in _finger_groups(mentions):
-        part = _group_part(text, mentions, first, stop, parts)
+        part = _group_part(text, mentions, first, stop, parts, excluded)
         if part is not None:
             placed += [(mention, part) for mention in mentions[first:stop]]
     return placed
@@ -244,15 +265,192 @@ def _object_lexicons(part_names: Sequence[str], category: str | None) -> tuple[_
             _Lexicon.build("part", parts, plural=True, not_before=_DETERMINERS))
 
 
+def _foreign_lexicon() -> _Lexicon:
+    """Part nouns of the whole library (`vocabulary.library_part_phrases`), matched where the
+    object's own lexicons have not: what they find is a part the object does not have."""
+    phrases = {normalize(p): normalize(p) for p in vocab.library_part_phrases()}
+    return _Lexicon.build("foreign", phrases, plural=True, not_before=_DETERMINERS)
+
+
+# ----------------------------------------------------------------------------- beyond the templates
+
+
+def _word_spans(text: str) -> list[tuple[int, int, str]]:
+    return [(m.start(), m.end(), m[0]) for m in re.finditer(r"\S+", text)]
+
+
+def _split_fused_hands(text: str, words: Mapping[str, str]) -> str:
+    """ "allegrohand" -> "allegro hand" (also for a misspelt stem, which the typo check then names)."""
+    return " ".join(vocab.split_fused_hand(w, words) or w for w in text.split())
+
+
+def _check_hand_spelling(text: str, hand: str | None, words: Mapping[str, str]) -> None:
+    """Refuse a word that looks like a misspelt hand other than the one named ("alegro")."""
+    for word in text.split():
+        guess = vocab.hand_typo(word, words)
+        if guess is not None and guess != hand:
+            raise InstructionError(f"unknown hand '{word}' in the instruction: did you mean {guess}? "
+                                   f"(fix the spelling or pass --hand)")
+
+
+_BARE_FINGERS = {"index": "index finger", "middle": "middle finger", "ring": "ring finger",
+                 "little": "little finger", "pointer": "pointer finger"}
+_LIST_SEPARATORS = frozenset({",", "and", "or", "the", "your", "its"})
+
+
+def _spell_out_bare_fingers(text: str, phrases: Sequence[str]) -> str:
+    """ "thumb and index" -> "thumb and index finger": a bare finger name (index, middle, ring,
+    little, pointer) becomes a finger when it is listed with another finger ("with the thumb and the
+    middle") or directly placed ("index on the rim"); otherwise it stays a word ("the middle")."""
+    full = sorted(phrases, key=lambda p: (-len(p), p))
+    element = re.compile(rf"(?<![a-z0-9])(?:(?P<full>{'|'.join(_phrase_pattern(p, True) for p in full)})"
+                         rf"|(?P<bare>{'|'.join(_BARE_FINGERS)}))(?![a-z0-9])")
+    found = list(element.finditer(text))
+    runs: list[list[re.Match]] = []
+    for match in found:
+        gap = text[runs[-1][-1].end(): match.start()].split() if runs else None
+        if gap and len(gap) <= 3 and set(gap) <= _LIST_SEPARATORS and set(gap) & {",", "and", "or"}:
+            runs[-1].append(match)
+        else:
+            runs.append([match])
+    spelled = []
+    for run in runs:
+        bare = [m for m in run if m["bare"]]
+        listed = len(run) > 1 and (len(bare) < len(run) or len({m[0] for m in bare}) > 1)
+        for match in bare:
+            placed = re.match(r"\s+(?:on|onto|at|against|touches|touching|rests|contacts)(?![a-z0-9])",
+                              text[match.end():])
+            if listed or placed:
+                spelled.append(match)
+    for match in reversed(spelled):
+        text = text[: match.start()] + _BARE_FINGERS[match[0]] + text[match.end():]
+    return text
+
+
+_POSITION = re.compile(rf"(?<![a-z0-9])({'|'.join(vocab.POSITION_PARTS)})s?(?![a-z0-9])")
+_OF = re.compile(r"\s+of\s+(?:(?:the|its|this|that|your)\s+)?")
+
+
+def _mention_at(mentions: Sequence[_Mention], start: int) -> _Mention | None:
+    return next((m for m in mentions if m.start == start), None)
+
+
+def _mention_ending(mentions: Sequence[_Mention], text: str, end: int) -> _Mention | None:
+    """The mention that ends right before `end`, skipping spaces (and a possessive "s")."""
+    head = re.sub(r"(?:\s+s)?\s*$", "", text[:end])
+    return next((m for m in mentions if m.end == len(head)), None)
+
+
+def _is_part_reference(text: str, match: re.Match, taken: Sequence[_Mention]) -> bool:
+    """Does this position word stand for a part of the object ("the top of the bottle", "at the
+    bottom", "the bottle's top") rather than qualify another word ("the top rim", "the tip of the
+    thumb", "thumb tip", "in the end")?"""
+    following = re.match(r"\s+", text[match.end():])
+    nxt = _mention_at(taken, match.end() + (following.end() if following else 0))
+    if nxt is not None and nxt.kind in ("part", "finger", "foreign"):
+        return False
+    of = _OF.match(text[match.end():])
+    if of:
+        target = _mention_at(taken, match.end() + of.end())
+        if target is not None:
+            return target.kind == "category"
+        return bool(re.match(r"(?:it|object|item)(?![a-z0-9])", text[match.end() + of.end():]))
+    previous = _mention_ending(taken, text, match.start())
+    if previous is not None:
+        return previous.kind == "category"
+    before = text[: match.start()].split()
+    if match[1] == "end" and before[-2:] == ["in", "the"]:
+        return False
+    return bool(before) and before[-1] in ("the", "its", "their")
+
+
+def _positions(text: str, masked: str, taken: Sequence[_Mention], part_names: Sequence[str]) -> list[_Mention]:
+    """Position words that stand for a part, as part mentions of the first part `POSITION_PARTS`
+    lists for them that the object has (kind "position", value None when it has none)."""
+    found = []
+    for match in _POSITION.finditer(masked):
+        if _is_part_reference(text, match, taken):
+            part = next((p for p in vocab.POSITION_PARTS[match[1]] if p in part_names), None)
+            found.append(_Mention(match.start(), match.end(), match[1], part, "part" if part else "position"))
+    return found
+
+
+_NEGATION = re.compile(rf"(?<![a-z0-9])(?:{'|'.join(re.escape(c) for c in vocab.NEGATION_CUES)})(?![a-z0-9])")
+_CUE_REACH = 6  # words a cue may be from the first part it excludes ("don't let it touch the rim")
+_CUE_STOPS = frozenset({",", ";", ":", ".", "!", "?", "(", ")", "and", "or", "but", "then", "so", "instead"})
+
+
+def _negated(text: str, mentions: Sequence[_Mention]) -> set[int]:
+    """Starts of the mentions (text order) that a negation cue excludes: the first mention within
+    `_CUE_REACH` words of the cue, and the ones listed after it ("not the handle or the rim"; a
+    comma-only gap counts when an "and"/"or" closes the list: "avoid the handle, rim and base")."""
+    excluded: set[int] = set()
+    for cue in _NEGATION.finditer(text):
+        index = next((i for i, m in enumerate(mentions) if m.start >= cue.end()), None)
+        if index is None:
+            continue
+        gap = text[cue.end(): mentions[index].start].split()
+        if len(gap) > _CUE_REACH or _CUE_STOPS.intersection(gap):
+            continue
+        chain, tentative = [index], []
+        for j in range(index + 1, len(mentions)):
+            gap = set(text[mentions[j - 1].end: mentions[j].start].split())
+            if not gap <= vocab.LIST_GAP_WORDS or (mentions[j].kind == "finger") != (mentions[index].kind == "finger"):
+                break
+            if gap & vocab.LIST_JOINERS:
+                chain += [*tentative, j]
+                tentative = []
+            elif "," in gap:
+                tentative.append(j)
+            else:
+                break
+        excluded.update(mentions[i].start for i in chain)
+    return excluded
+
+
+def _object_noun(category: str | None) -> str:
+    return category.replace("_", " ") if category and category != "imported" else "object"
+
+
+def _refuse_missing_parts(part_like: Sequence[_Mention], excluded: set[int], part_names: Sequence[str],
+                          category: str | None) -> list[str]:
+    """Raise for a part asked for that the object lacks; return notes for lacking parts to avoid."""
+    noun, notes = _object_noun(category), []
+    listing = f"its parts are: {', '.join(part_names)}" if part_names else "it has no named parts"
+    for mention in part_like:
+        if mention.kind == "part":
+            continue
+        what = f"part '{mention.phrase}'" if mention.kind == "foreign" else f"part at its {mention.phrase}"
+        if mention.start in excluded or not part_names:
+            notes.append(f"the {noun} has no {what}; nothing to "
+                         + ("avoid" if mention.start in excluded else "target, the model reads it as text only"))
+        else:
+            raise InstructionError(f"the {noun} has no {what}; {listing}")
+    return notes
+
+
+def _understood_beyond_hand(text: str, mentions: Sequence[_Mention]) -> bool:
+    """Is anything but a hand understood: a finger, part or position, an object noun, a grasp verb?"""
+    if any(m.kind != "hand" for m in mentions):
+        return True
+    words = set(text.split())
+    return bool(words & (vocab.GRASP_VERBS | vocab.OBJECT_WORDS | vocab.category_words()))
+
+
 def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequence[str],
-                      category: str | None) -> ParsedInstruction:
+                      category: str | None, explicit_hand: str | None = None,
+                      allow_unrecognised: bool = False) -> ParsedInstruction:
     """Parse a grasp instruction ("use the Allegro hand to grasp the mug by its handle with thumb and
-    index finger") into hand, part and per-finger contacts.
+    index finger") into hand, part, per-finger contacts and excluded parts.
 
     Matching is whole-word and ignores case, punctuation, hyphens, plurals and unknown words; where
     phrases overlap the longest wins ("loop handle" over "handle"). Fingers and the object's own
     category phrases are read first and hide their words from the parts ("cup with a handle" names a
-    mug, not its handle; "left jaw" is a pad, not a wrench's jaw).
+    mug, not its handle; "left jaw" is a pad, not a wrench's jaw). Bare finger names count when
+    listed with a finger or placed ("thumb and index", "index on the rim"); a negation cue ("not",
+    "avoid", "don't touch", "without", ...) excludes the parts it is followed by; a position word
+    (top, middle, bottom, end, tip) standing for a part becomes the part `vocabulary.POSITION_PARTS`
+    names for it on this object ("the top of the bottle" -> cap).
 
     Args:
         text: the instruction.
@@ -260,25 +458,55 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
         part_names: the object's part names.
         category: the object's category (category-specific part synonyms, e.g. "loop" for a mug's
             handle), or None.
+        explicit_hand: the hand the user chose outside the text (``--hand``), if any: a word that
+            looks like a misspelt hand is then not an error, and fingers are checked against it
+            when the text names no hand.
+        allow_unrecognised: answer an instruction of which nothing but a hand is understood (e.g.
+            in another language) with a note instead of an error.
 
     Returns:
         The parsed instruction.
 
     Raises:
-        InstructionError: two different hands are named, a finger the named hand does not have is
-            named, or one finger is placed on two parts.
+        InstructionError: two different hands are named; a word looks like a misspelt hand (without
+            `explicit_hand`); a finger the hand does not have is named; one finger is placed on two
+            parts; a part (or position) the object does not have is asked for (the message lists
+            its parts); a part is both asked for and excluded; or nothing beyond a hand is
+            understood (without `allow_unrecognised`).
     """
-    text = normalize(text)
-    hand = _named_hand(text, _hand_lexicon(list(hands)))
+    words = vocab.hand_words(hands, normalize)
+    text = _split_fused_hands(normalize(text), words)
+    hand_lexicon = _hand_lexicon(list(hands))
+    hand = _named_hand(text, hand_lexicon)
+    if explicit_hand is None:
+        _check_hand_spelling(text, hand, words)
     finger_table = _finger_table(hands)
-    text = _share_finger_nouns(text, list(finger_table))
+    text = _spell_out_bare_fingers(_share_finger_nouns(text, list(finger_table)), list(finger_table))
     fingers = list(_Lexicon.build("finger", finger_table, plural=True).find(text))
-    resolved = {mention.start: _resolve_finger(mention, hand, hands) for mention in fingers}  # raises first
+    resolved = {m.start: _resolve_finger(m, hand or explicit_hand, hands) for m in fingers}  # raises first
     category_lexicon, part_lexicon = _object_lexicons(part_names, category)
-    parts = list(part_lexicon.find(_mask(text, [*fingers, *category_lexicon.find(text)])))
-    mentions = sorted([*fingers, *parts], key=lambda m: m.start)
-    contacts = _contacts(_placements(text, mentions), resolved)
-    parts_mentioned = tuple(dict.fromkeys(m.value for m in parts))
-    part = parts_mentioned[0] if parts_mentioned else None
+    categories = list(category_lexicon.find(text))
+    parts = list(part_lexicon.find(_mask(text, [*fingers, *categories])))
+    taken = [*fingers, *categories, *parts, *hand_lexicon.find(text)]
+    positions = _positions(text, _mask(text, taken), taken, part_names)
+    foreign = list(_foreign_lexicon().find(_mask(text, [*taken, *positions])))
+    part_like = sorted([*parts, *positions, *foreign], key=lambda m: m.start)
+    negated = _negated(text, sorted([*fingers, *part_like], key=lambda m: m.start))
+    notes = _refuse_missing_parts(part_like, negated, part_names, category)
+    if not allow_unrecognised and not _understood_beyond_hand(text, [*taken, *part_like]):
+        raise InstructionError(
+            ("only the hand was understood" if hand else "nothing was understood")
+            + " in this instruction (no object, part, finger or grasp verb); instructions are read in English, "
+              "e.g. 'grasp the mug by its handle with the Allegro hand'")
+    own = [m for m in part_like if m.kind == "part"]
+    asked = list(dict.fromkeys(m.value for m in own if m.start not in negated))
+    excluded_parts = tuple(dict.fromkeys(m.value for m in own if m.start in negated))
+    both = [p for p in asked if p in excluded_parts]
+    if both:
+        raise InstructionError(f"the instruction both asks for the {both[0]} and excludes it")
+    placeable = [m for m in fingers if m.start not in negated]  # "not the index finger" places no finger
+    mentions = sorted([*placeable, *own], key=lambda m: m.start)
+    contacts = _contacts(_placements(text, mentions, negated), resolved)
+    part = asked[0] if asked else None
     level = "high" if contacts else "mid" if part else "low"
-    return ParsedInstruction(hand, part, contacts, parts_mentioned, level)
+    return ParsedInstruction(hand, part, contacts, tuple(asked), level, excluded_parts, tuple(notes))

@@ -86,7 +86,7 @@ def test_the_longest_phrase_wins():
 
 
 def test_parts_mentioned_lists_each_part_once_in_text_order():
-    parsed = parse("Grasp the mug by its lip and body, not by the handles or the rim.")
+    parsed = parse("Grasp the mug by its lip and body, then by the handles or the rim.")
     assert parsed.parts_mentioned == ("rim", "body", "handle")
     assert parsed.part == "rim"  # the first one named
 
@@ -112,8 +112,10 @@ def test_the_objects_own_name_hides_its_part_words():
 
 
 def test_without_a_category_only_generic_synonyms_apply():
-    parsed = parse_instruction("Grab it by the loop or the lip.", hands=HANDS, part_names=PARTS["mug"], category=None)
+    parsed = parse_instruction("Grab it by the lip.", hands=HANDS, part_names=PARTS["mug"], category=None)
     assert parsed.parts_mentioned == ("rim",)
+    with pytest.raises(InstructionError, match="the object has no part 'loop'; its parts are: body, rim, base, handle"):
+        parse_instruction("Grab it by the loop or the lip.", hands=HANDS, part_names=PARTS["mug"], category=None)
 
 
 # ----------------------------------------------------------------------------- fingers (high level)

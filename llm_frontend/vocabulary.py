@@ -1,0 +1,149 @@
+"""Word lists the instruction parser needs beyond the shared lexicon (`graspopt.annotate`), as data.
+
+* `hand_words` / `hand_typo`: the distinctive words of every hand phrase, and a typo check that
+  finds words one or two edits away from them ("alegro" -> allegro), leaving ordinary English alone.
+* `library_part_phrases`: every part noun of every object category in the library, with its
+  synonyms and a few part nouns no category has, so that a part the object lacks ("the mug's
+  spout") is recognised and refused instead of ignored.
+* `POSITION_PARTS`: which part names a position word (top, middle, bottom, end, tip) may stand for,
+  in order of preference; a table per part name, not per category.
+* `NEGATION_CUES`, `GRASP_VERBS`, `OBJECT_WORDS`: words that mark exclusions and what counts as
+  understood.
+
+No torch import.
+"""
+
+from __future__ import annotations
+
+import re
+from functools import lru_cache
+from typing import Iterable, Mapping
+
+from graspopt.annotate import CATEGORY_SYNONYMS, PART_SYNONYMS, PART_SYNONYMS_BY_CATEGORY, hand_phrases
+
+# Words of hand phrases that do not identify a hand ("the Allegro robot hand").
+_GENERIC_HAND_WORDS = frozenset({"the", "a", "an", "hand", "gripper", "robot", "dexterous", "emika"})
+HAND_NOUNS = ("hand", "gripper")
+# English words within the typo distance of a hand word that must never be read as a typo.
+_NOT_TYPOS = frozenset({"shadows", "shadowy", "shadowed", "frank", "franks", "barrette", "barrettes", "jacob",
+                        "pandas", "panada", "allegri", "allegra", "kinovas"})
+_MIN_TYPO_LENGTH = 5  # shorter words are too often English words one letter off ("jack" for jaco)
+
+# Part nouns that no library category has, but that name a part of some object; recognised so that
+# they are refused with the object's parts listed rather than skipped.
+EXTRA_PART_NOUNS = ("spout", "mouth", "opening", "hilt", "pommel", "cork", "stopper", "label", "strap", "hinge",
+                    "leg", "legs", "wheel", "pull tab", "tab", "wick", "plug", "lever")
+# Library part words that are also ordinary English in instructions ("a firm grip", "from the side",
+# "switch hands", "palm facing"); they name a part only on objects that have that part.
+_COMMON_WORDS = frozenset({"side", "back", "face", "edge", "switch", "button", "cover", "foot", "grip"})
+
+# Position word -> the part names it may stand for, most likely first; the first the object has wins.
+POSITION_PARTS: dict[str, tuple[str, ...]] = {
+    "top": ("cap", "lid", "rim", "head", "neck"),
+    "bottom": ("base", "tail"),
+    "middle": ("body", "shaft", "stem"),
+    "centre": ("body", "shaft", "stem"),
+    "center": ("body", "shaft", "stem"),
+    "end": ("tail", "tip"),
+    "tip": ("tip", "nozzle", "blade", "head"),
+}
+
+# Words that start an exclusion ("not the blade", "avoid the spout", "don't touch the handle"); text
+# normalised ("don't" -> "don t"). Multi-word cues are matched as phrases.
+NEGATION_CUES = ("not", "never", "avoid", "avoids", "avoiding", "without", "except", "excluding", "nor", "no",
+                 "dont", "doesnt", "cannot", "don t", "doesn t", "didn t", "shouldn t", "mustn t", "can t", "won t",
+                 "away from", "instead of", "rather than", "other than", "apart from", "keep off", "stay off",
+                 "clear of")
+# Words that may sit between the parts of one excluded list ("not the handle or the rim").
+LIST_GAP_WORDS = frozenset({"the", "its", "a", "an", "it", "their", "this", "that", "of", "by", "on", "at", "to",
+                            "from", "near", "around", "or", "and", "nor", "either", "neither", "any", ","})
+LIST_JOINERS = frozenset({"or", "and", "nor"})
+
+# Content words that show an instruction was understood beyond a hand name (with any object,
+# part, finger or position word).
+GRASP_VERBS = frozenset("""grasp grasps grasped grasping grab grabs grabbed grabbing grip grips gripped gripping
+    hold holds held holding pick picks picked picking lift lifts lifted lifting take takes took taking seize seizes
+    seized seizing clasp clasps clasped clasping get gets getting catch catches clutch clutches carry carries
+    raise raises pinch pinches pinching squeeze squeezes wrap wraps use uses using place put touch touches
+    touching contact contacts move moves pull push fetch bring bringing hug cradle""".split())
+OBJECT_WORDS = frozenset({"object", "item", "thing", "it", "one"})
+
+
+def edit_distance(a: str, b: str) -> int:
+    """Optimal-string-alignment distance: insertions, deletions, substitutions and adjacent swaps."""
+    previous2, previous = None, list(range(len(b) + 1))
+    for i, ca in enumerate(a, 1):
+        current = [i] + [0] * len(b)
+        for j, cb in enumerate(b, 1):
+            current[j] = min(previous[j] + 1, current[j - 1] + 1, previous[j - 1] + (ca != cb))
+            if previous2 is not None and i > 1 and j > 1 and ca == b[j - 2] and a[i - 2] == cb:
+                current[j] = min(current[j], previous2[j - 2] + 1)
+        previous2, previous = previous, current
+    return previous[-1]
+
+
+def hand_words(hand_names: Iterable[str], normalize) -> dict[str, str]:
+    """Distinctive word -> hand for every hand phrase (`normalize`d): allegro, franka, barretthand, ..."""
+    words: dict[str, str] = {}
+    for name in hand_names:
+        for phrase in hand_phrases(name):
+            for word in normalize(phrase).split():
+                if word not in _GENERIC_HAND_WORDS and not word.isdigit():
+                    words.setdefault(word, name)
+    return words
+
+
+def split_fused_hand(word: str, words: Mapping[str, str]) -> str | None:
+    """ "allegrohand" -> "allegro hand" when the stem is a hand word or near one; else None."""
+    for noun in HAND_NOUNS:
+        stem = word[: -len(noun)]
+        if word.endswith(noun) and len(stem) >= 3 and (stem in words or hand_typo(stem, words)):
+            return f"{stem} {noun}"
+    return None
+
+
+def hand_typo(word: str, words: Mapping[str, str]) -> str | None:
+    """The hand that `word` is a likely misspelling of, or None.
+
+    A word is a typo when it is not itself a hand word, has at least `_MIN_TYPO_LENGTH` letters, is
+    not a plural of a hand word or a listed English word, and is within 1 edit of a hand word of up
+    to 7 letters (2 edits for longer ones: "barethand").
+    """
+    if word in words or len(word) < _MIN_TYPO_LENGTH or not word.isalpha() or word in _NOT_TYPOS:
+        return None
+    best = None
+    for known, hand in words.items():
+        if word in (known + "s", known + "es"):
+            return None
+        limit = 1 if len(known) <= 7 else 2
+        distance = edit_distance(word, known)
+        if distance <= limit and (best is None or distance < best[0]):
+            best = (distance, hand)
+    return best[1] if best else None
+
+
+@lru_cache(maxsize=1)
+def library_part_phrases() -> frozenset[str]:
+    """Every part noun known anywhere (unnormalised, "_" as space): each library category's parts
+    with their synonyms, generic synonyms and `EXTRA_PART_NOUNS`, minus `_COMMON_WORDS` and the
+    position words (those are read through `POSITION_PARTS`)."""
+    from graspopt.annotate import part_phrases
+    from graspopt.objects import category_info
+
+    phrases = set(EXTRA_PART_NOUNS)
+    for entry in category_info():
+        for part in entry["parts"]:
+            phrases.update(part_phrases(part, entry["parts"], entry["name"]))
+    for part, synonyms in PART_SYNONYMS.items():
+        phrases.update((part, *synonyms))
+    for synonyms in PART_SYNONYMS_BY_CATEGORY.values():
+        phrases.update(synonyms)
+    phrases = {re.sub(r"_", " ", p) for p in phrases}
+    return frozenset(phrases - _COMMON_WORDS - set(POSITION_PARTS))
+
+
+@lru_cache(maxsize=1)
+def category_words() -> frozenset[str]:
+    """Every word of every category noun ("mug", "coffee", "wine", "glass", ...)."""
+    return frozenset(word for phrases in CATEGORY_SYNONYMS.values() for phrase in phrases
+                     for word in re.split(r"[\s_-]+", phrase.lower()) if len(word) > 2 and word not in {"with", "without"})
