@@ -84,6 +84,10 @@ def propose(bundle, cloud, request: GenerateRequest, object_ref, parsed=None) ->
     from llm_frontend import tokenizer as tok
 
     _check_request(request)
+    excluded = set(parsed.excluded_parts) if parsed else set()
+    targeted = {parsed.part, *parsed.contacts.values()} if parsed else set()
+    if excluded & targeted:  # the parser never gives this; refuse rather than target an excluded part
+        raise GenerateError(f"the instruction both targets and excludes {', '.join(sorted(excluded & targeted))}")
     allowed_hands = choose_hand(bundle, request, parsed.hand if parsed else None)
     prompt = tok.encode_prompt(request.instruction, bundle.tokenizer, bundle.ids, cloud.radius_m)
     constraint = tok.grasp_constraint(bundle.tokenizer, bundle.ids, bundle.codec, allowed_hands,
@@ -104,7 +108,8 @@ def propose(bundle, cloud, request: GenerateRequest, object_ref, parsed=None) ->
         record = bundle.codec.decode(
             hand, bins, spec, object_ref, contacts=contacts, source="llm_frontend", instruction=request.instruction,
             record_id=f"llm-{hand}-{request.seed}-{index:02d}",
-            provenance={"instructed_part": parsed.part if parsed else None, "seed": request.seed, "sample": index,
+            provenance={"instructed_part": parsed.part if parsed else None, "excluded_parts": sorted(excluded),
+                        "seed": request.seed, "sample": index,
                         "temperature": request.temperature, "bins": bins.tolist(),
                         "answer": bundle.tokenizer.decode(generated, skip_special_tokens=False),
                         "model": bundle.info.get("path", ""), "decode_s": seconds})
@@ -196,6 +201,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--refine", action="store_true", help="project each proposal with the Drake post-solver and verify it")
     parser.add_argument("--verify", action="store_true", help="verify proposals (without --refine: as they are)")
     parser.add_argument("--protocol", default="lift")
+    parser.add_argument("--allow-unrecognised", action="store_true",
+                        help="answer an instruction of which the parser understands nothing but the hand (e.g. not "
+                             "in English); the model still reads the raw text")
     parser.add_argument("--out", type=Path, help="write the grasps as JSONL here (default: print a table only)")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
@@ -218,7 +226,10 @@ def main(argv: list[str] | None = None) -> int:
         bundle.info["path"] = str(args.model)
         obj, cloud, ref, part_names, category = load_target(args.object, args.points, bundle.num_points, args.seed, args.scale)
         specs = {h: hands.load_hand_spec(h) for h in bundle.hands}
-        parsed = parse_instruction(args.instruction, hands=specs, part_names=part_names, category=category)
+        parsed = parse_instruction(args.instruction, hands=specs, part_names=part_names, category=category,
+                                   explicit_hand=args.hand, allow_unrecognised=args.allow_unrecognised)
+        for note in parsed.notes:
+            print(f"warning: {note}", file=sys.stderr)
         if parsed.part and parsed.part not in part_names:
             raise GenerateError(f"the instruction names part '{parsed.part}', which this object does not have; "
                                 f"its parts: {', '.join(part_names)}")
@@ -230,6 +241,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.out:
         write_records(args.out, results)
+    for data in results:  # refinement keeps contact targets but cannot avoid a part: say when a grasp touches one
+        touched = sorted({c.get("part") for c in data.get("contact_details", [])} & set(parsed.excluded_parts))
+        if touched:
+            print(f"warning: {data['id']} touches the excluded {', '.join(touched)}", file=sys.stderr)
     for data in results:
         metrics = data.get("metrics", {})
         passed = metrics.get("verification", {}).get("passed")

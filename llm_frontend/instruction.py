@@ -127,13 +127,16 @@ class _Lexicon:
 
 
 def _hand_lexicon(hand_names: Sequence[str]) -> _Lexicon:
-    """Every hand phrase without its determiner, and again without a trailing "hand"/"gripper"."""
+    """Every hand phrase without its determiner, again without a trailing "hand"/"gripper", and each
+    distinctive word of them alone ("Kinova")."""
     values = {}
     for name in hand_names:
         for phrase in map(normalize, hand_phrases(name)):
             bare = re.sub(r"^(?:the|a|an) ", "", phrase)
             values[bare] = name
             values.setdefault(re.sub(rf" (?:{'|'.join(_HAND_NOUNS)})$", "", bare), name)
+    for word, name in vocab.hand_words(hand_names, normalize).items():
+        values.setdefault(word, name)
     return _Lexicon.build("hand", values)
 
 
@@ -265,11 +268,18 @@ def _object_lexicons(part_names: Sequence[str], category: str | None) -> tuple[_
             _Lexicon.build("part", parts, plural=True, not_before=_DETERMINERS))
 
 
-def _foreign_lexicon() -> _Lexicon:
-    """Part nouns of the whole library (`vocabulary.library_part_phrases`), matched where the
-    object's own lexicons have not: what they find is a part the object does not have."""
+_PART_CONTEXT = re.compile(r"(?<![a-z0-9])(?:by|at|on)\s+(?:the|its|their)\s+$")
+
+
+def _foreign_parts(masked: str) -> list[_Mention]:
+    """Part nouns of the whole library (`vocabulary.library_part_phrases`) in the text the object's
+    own lexicons left (`masked`): parts the object does not have. Common words among them
+    (`vocabulary.COMMON_PART_WORDS`) only count right after "by/at/on the/its"."""
     phrases = {normalize(p): normalize(p) for p in vocab.library_part_phrases()}
-    return _Lexicon.build("foreign", phrases, plural=True, not_before=_DETERMINERS)
+    found = list(_Lexicon.build("foreign", phrases, plural=True, not_before=_DETERMINERS).find(masked))
+    common = _Lexicon.build("foreign", {w: w for w in vocab.COMMON_PART_WORDS}, plural=True, not_before=_DETERMINERS)
+    found += [m for m in common.find(_mask(masked, found)) if _PART_CONTEXT.search(masked[: m.start])]
+    return found
 
 
 # ----------------------------------------------------------------------------- beyond the templates
@@ -288,8 +298,10 @@ def _check_hand_spelling(text: str, hand: str | None, words: Mapping[str, str]) 
     """Refuse a word that looks like a misspelt hand other than the one named ("alegro")."""
     for word in text.split():
         guess = vocab.hand_typo(word, words)
-        if guess is not None and guess != hand:
-            raise InstructionError(f"unknown hand '{word}' in the instruction: did you mean {guess}? "
+        if guess is not None and guess[1] != hand:
+            known, name = guess
+            meant = name if known == name else f"{known} (the {name} hand)"
+            raise InstructionError(f"unknown hand '{word}' in the instruction: did you mean {meant}? "
                                    f"(fix the spelling or pass --hand)")
 
 
@@ -380,10 +392,30 @@ _CUE_REACH = 6  # words a cue may be from the first part it excludes ("don't let
 _CUE_STOPS = frozenset({",", ";", ":", ".", "!", "?", "(", ")", "and", "or", "but", "then", "so", "instead"})
 
 
+def _listed(text: str, mentions: Sequence[_Mention], index: int) -> list[int]:
+    """Indices of the mentions listed with mentions[index] (same kind: fingers or parts) after it:
+    "the handle or the rim"; a comma-only gap counts when an "and"/"or" closes the list
+    ("the handle, rim and base")."""
+    chain, tentative = [index], []
+    for j in range(index + 1, len(mentions)):
+        gap = set(text[mentions[j - 1].end: mentions[j].start].split())
+        if not gap <= vocab.LIST_GAP_WORDS or (mentions[j].kind == "finger") != (mentions[index].kind == "finger"):
+            break
+        if gap & vocab.LIST_JOINERS:
+            chain += [*tentative, j]
+            tentative = []
+        elif "," in gap:
+            tentative.append(j)
+        else:
+            break
+    return chain
+
+
 def _negated(text: str, mentions: Sequence[_Mention]) -> set[int]:
     """Starts of the mentions (text order) that a negation cue excludes: the first mention within
-    `_CUE_REACH` words of the cue, and the ones listed after it ("not the handle or the rim"; a
-    comma-only gap counts when an "and"/"or" closes the list: "avoid the handle, rim and base")."""
+    `_CUE_REACH` words of the cue and the ones listed with it ("not the handle or the rim"); when
+    those are fingers, also the parts they are put on in the same clause ("never put the thumb on
+    the rim" excludes the thumb and the rim)."""
     excluded: set[int] = set()
     for cue in _NEGATION.finditer(text):
         index = next((i for i, m in enumerate(mentions) if m.start >= cue.end()), None)
@@ -392,18 +424,12 @@ def _negated(text: str, mentions: Sequence[_Mention]) -> set[int]:
         gap = text[cue.end(): mentions[index].start].split()
         if len(gap) > _CUE_REACH or _CUE_STOPS.intersection(gap):
             continue
-        chain, tentative = [index], []
-        for j in range(index + 1, len(mentions)):
-            gap = set(text[mentions[j - 1].end: mentions[j].start].split())
-            if not gap <= vocab.LIST_GAP_WORDS or (mentions[j].kind == "finger") != (mentions[index].kind == "finger"):
-                break
-            if gap & vocab.LIST_JOINERS:
-                chain += [*tentative, j]
-                tentative = []
-            elif "," in gap:
-                tentative.append(j)
-            else:
-                break
+        chain = _listed(text, mentions, index)
+        after = chain[-1] + 1
+        if mentions[index].kind == "finger" and after < len(mentions):
+            gap = text[mentions[chain[-1]].end: mentions[after].start].split()
+            if not _CUE_STOPS.intersection(gap) and _FORWARD_CUES.intersection(gap):
+                chain += _listed(text, mentions, after)
         excluded.update(mentions[i].start for i in chain)
     return excluded
 
@@ -489,9 +515,10 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     parts = list(part_lexicon.find(_mask(text, [*fingers, *categories])))
     taken = [*fingers, *categories, *parts, *hand_lexicon.find(text)]
     positions = _positions(text, _mask(text, taken), taken, part_names)
-    foreign = list(_foreign_lexicon().find(_mask(text, [*taken, *positions])))
+    foreign = _foreign_parts(_mask(text, [*taken, *positions]))
     part_like = sorted([*parts, *positions, *foreign], key=lambda m: m.start)
-    negated = _negated(text, sorted([*fingers, *part_like], key=lambda m: m.start))
+    # Cues inside category nouns ("cup without a handle") negate nothing.
+    negated = _negated(_mask(text, categories), sorted([*fingers, *part_like], key=lambda m: m.start))
     notes = _refuse_missing_parts(part_like, negated, part_names, category)
     if not allow_unrecognised and not _understood_beyond_hand(text, [*taken, *part_like]):
         raise InstructionError(

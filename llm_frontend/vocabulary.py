@@ -34,8 +34,9 @@ _MIN_TYPO_LENGTH = 5  # shorter words are too often English words one letter off
 EXTRA_PART_NOUNS = ("spout", "mouth", "opening", "hilt", "pommel", "cork", "stopper", "label", "strap", "hinge",
                     "leg", "legs", "wheel", "pull tab", "tab", "wick", "plug", "lever")
 # Library part words that are also ordinary English in instructions ("a firm grip", "from the side",
-# "switch hands", "palm facing"); they name a part only on objects that have that part.
-_COMMON_WORDS = frozenset({"side", "back", "face", "edge", "switch", "button", "cover", "foot", "grip"})
+# "switch hands", "palm facing"): on objects without that part they count as a part (to refuse)
+# only right after "by/at/on the/its" ("by its grip").
+COMMON_PART_WORDS = frozenset({"side", "back", "face", "edge", "switch", "button", "cover", "foot", "grip"})
 
 # Position word -> the part names it may stand for, most likely first; the first the object has wins.
 POSITION_PARTS: dict[str, tuple[str, ...]] = {
@@ -102,8 +103,8 @@ def split_fused_hand(word: str, words: Mapping[str, str]) -> str | None:
     return None
 
 
-def hand_typo(word: str, words: Mapping[str, str]) -> str | None:
-    """The hand that `word` is a likely misspelling of, or None.
+def hand_typo(word: str, words: Mapping[str, str]) -> tuple[str, str] | None:
+    """(hand word, hand) that `word` is a likely misspelling of ("kinnova" -> ("kinova", "jaco")), or None.
 
     A word is a typo when it is not itself a hand word, has at least `_MIN_TYPO_LENGTH` letters, is
     not a plural of a hand word or a listed English word, and is within 1 edit of a hand word of up
@@ -118,14 +119,14 @@ def hand_typo(word: str, words: Mapping[str, str]) -> str | None:
         limit = 1 if len(known) <= 7 else 2
         distance = edit_distance(word, known)
         if distance <= limit and (best is None or distance < best[0]):
-            best = (distance, hand)
-    return best[1] if best else None
+            best = (distance, known, hand)
+    return best[1:] if best else None
 
 
 @lru_cache(maxsize=1)
 def library_part_phrases() -> frozenset[str]:
     """Every part noun known anywhere (unnormalised, "_" as space): each library category's parts
-    with their synonyms, generic synonyms and `EXTRA_PART_NOUNS`, minus `_COMMON_WORDS` and the
+    with their synonyms, generic synonyms and `EXTRA_PART_NOUNS`, minus `COMMON_PART_WORDS` and the
     position words (those are read through `POSITION_PARTS`)."""
     from graspopt.annotate import part_phrases
     from graspopt.objects import category_info
@@ -139,7 +140,7 @@ def library_part_phrases() -> frozenset[str]:
     for synonyms in PART_SYNONYMS_BY_CATEGORY.values():
         phrases.update(synonyms)
     phrases = {re.sub(r"_", " ", p) for p in phrases}
-    return frozenset(phrases - _COMMON_WORDS - set(POSITION_PARTS))
+    return frozenset(phrases - COMMON_PART_WORDS - set(POSITION_PARTS))
 
 
 @lru_cache(maxsize=1)

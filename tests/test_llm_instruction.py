@@ -5,6 +5,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
+import yaml
 
 from graspopt import hands as hand_registry
 from graspopt import objects
@@ -13,6 +14,7 @@ from graspopt.dataset import load_conversations, load_records, read_objects
 from llm_frontend.instruction import InstructionError, ParsedInstruction, parse_instruction
 
 DATASET = Path(__file__).parents[1] / "data" / "multigraspset_mini"
+PARAPHRASES = yaml.safe_load((Path(__file__).parent / "fixtures" / "paraphrases.yaml").read_text())
 HANDS = {name: hand_registry.load_hand_spec(name) for name in hand_registry.list_hands()}
 PARTS = {entry["name"]: tuple(entry["parts"]) for entry in objects.category_info()}
 
@@ -212,6 +214,105 @@ def test_fingers_without_any_part_give_no_contacts():
     assert (parsed.contacts, parsed.level) == ({}, "low")
 
 
+# ----------------------------------------------------------------------------- beyond the templates
+
+
+def test_the_paraphrase_set_is_large_and_apart_from_the_templates():
+    from graspopt import conversation
+
+    source = Path(conversation.__file__).read_text().lower()
+    assert len(PARAPHRASES) >= 40
+    assert not [case["text"] for case in PARAPHRASES if case["text"].lower() in source]
+
+
+@pytest.mark.parametrize("case", PARAPHRASES, ids=[case["text"][:60] for case in PARAPHRASES])
+def test_hand_written_paraphrases_are_read_as_meant(case):
+    def run():
+        return parse_instruction(case["text"], hands=HANDS, part_names=PARTS[case["object"]], category=case["object"],
+                                 explicit_hand=case.get("explicit_hand"))
+
+    if "error" in case:
+        with pytest.raises(InstructionError) as excinfo:
+            run()
+        assert case["error"] in str(excinfo.value)
+        return
+    parsed = run()
+    assert (parsed.hand, parsed.part, parsed.contacts, list(parsed.excluded_parts)) == (
+        case.get("hand"), case.get("part"), case.get("contacts", {}), case.get("excluded", []))
+    if "note" in case:
+        assert any(case["note"] in note for note in parsed.notes), parsed.notes
+
+
+def test_a_misspelt_hand_is_an_error_unless_the_hand_is_given_explicitly():
+    with pytest.raises(InstructionError, match="unknown hand 'alegro' in the instruction: did you mean allegro?"):
+        parse("Use the Alegro hand to grab the mug by its handle.")
+    parsed = parse_instruction("Use the Alegro hand to grab the mug by its handle.", hands=HANDS,
+                               part_names=PARTS["mug"], category="mug", explicit_hand="allegro")
+    assert (parsed.hand, parsed.part) == (None, "handle")
+
+
+def test_a_misspelling_of_the_hand_that_is_also_named_correctly_is_harmless():
+    assert parse("Allegro hand (the alegro): grasp the mug.").hand == "allegro"
+
+
+@pytest.mark.parametrize("word", ["shallow", "shadows", "frank", "jacob", "barrel", "barrette", "panel", "pander",
+                                  "allergy", "follow", "handle", "pandas", "gallery", "canada", "legal"])
+def test_ordinary_english_words_are_not_hand_typos(word):
+    assert parse(f"Grasp the mug by the {word} rim." if word != "handle" else "Grasp the mug by the handle.").hand is None
+
+
+def test_the_explicit_hand_checks_the_fingers_when_the_text_names_none():
+    with pytest.raises(InstructionError, match="little finger.*allegro"):
+        parse_instruction("Thumb and little finger on the rim.", hands=HANDS, part_names=PARTS["mug"], category="mug",
+                          explicit_hand="allegro")
+
+
+def test_a_part_the_object_lacks_is_refused_listing_its_parts():
+    with pytest.raises(InstructionError, match=r"^the mug has no part 'spout'; its parts are: body, rim, base, handle$"):
+        parse("grasp the mug by its spout")
+
+
+def test_every_part_of_the_library_is_recognised_on_every_object():
+    """A part noun of any category is either the object's own part or refused on it, never skipped."""
+    for category, parts in PARTS.items():
+        for other in {p for names in PARTS.values() for p in names} - {category}:  # "the bowl by its bowl"
+            text = f"Grasp the {category.replace('_', ' ')} by its {other.replace('_', ' ')}."
+            try:
+                parsed = parse(text, category)
+            except InstructionError as error:
+                assert other not in parts and "has no part" in str(error), text
+            else:
+                assert parsed.part is not None, text
+
+
+def test_a_point_cloud_without_parts_notes_the_part_instead_of_refusing():
+    parsed = parse_instruction("Grasp it by the handle.", hands=HANDS, part_names=(), category=None)
+    assert parsed.part is None and any("has no part 'handle'" in note for note in parsed.notes)
+
+
+def test_another_language_is_refused_unless_allowed():
+    text = "Utilise la main Allegro pour saisir la tasse par l'anse"
+    with pytest.raises(InstructionError, match="only the hand was understood.*read in English"):
+        parse(text)
+    parsed = parse_instruction(text, hands=HANDS, part_names=PARTS["mug"], category="mug", allow_unrecognised=True)
+    assert (parsed.hand, parsed.part, parsed.level) == ("allegro", None, "low")
+
+
+def test_a_short_english_instruction_is_understood():
+    for text in ("grab it", "Pick up the mug.", "Use the Shadow hand.", "Lift the coffee mug with the Barrett hand."):
+        parse(text)
+
+
+def test_excluded_parts_are_never_the_target_nor_a_contact():
+    parsed = parse("Allegro: thumb and index finger on the handle, don't let the middle finger touch the rim.")
+    assert parsed.contacts == {"thumb": "handle", "index": "handle"}
+    assert parsed.excluded_parts == ("rim",) and parsed.part == "handle"  # a finger kept off a part keeps all off
+    parsed = parse("Allegro: never put the thumb on the rim; use the body.")
+    assert "thumb" not in parsed.contacts and parsed.part == "body"
+    parsed = parse("Not by the handle: Shadow hand, thumb and index finger.")
+    assert (parsed.part, parsed.contacts, parsed.excluded_parts) == (None, {}, ("handle",))
+
+
 # ----------------------------------------------------------------------------- round trip on training data
 
 
@@ -258,3 +359,38 @@ def test_training_instructions_round_trip(single_round_sample, level):
     failures = [_instruction(row) for row, record, info in rows if not _agrees(row, record, info)]
     rate = 1 - len(failures) / len(rows)
     assert rate >= 0.98, f"{level}: {rate:.1%} agree; failures: {failures[:5]}"
+
+
+# ----------------------------------------------------------------------------- through generate
+
+
+@pytest.mark.slow  # loads the shipped model per case (seconds each when the machine is idle)
+@pytest.mark.parametrize("arguments, code, message", [
+    (["--instruction", "Use the Alegro hand to pick up the mug."], 2, "error: unknown hand 'alegro' in the instruction: "
+                                                                      "did you mean allegro?"),
+    (["--instruction", "Use the Alegro hand to pick up the mug.", "--hand", "allegro"], 0, ""),
+    (["--instruction", "Utilise la main Allegro pour saisir la tasse par l'anse", "--allow-unrecognised"], 0, ""),
+])
+def test_generate_refuses_what_the_parser_did_not_understand(tmp_path, capsys, arguments, code, message):
+    from llm_frontend import generate
+
+    assert generate.main(["--object", "mug-s0-188d427e", "--quiet", "--out", str(tmp_path / "g.jsonl"),
+                          *arguments]) == code
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert (tmp_path / "g.jsonl").exists() == (code == 0)
+
+
+@pytest.mark.slow
+def test_generate_does_not_target_an_excluded_part(tmp_path, capsys):
+    from graspopt.record import read_records
+    from llm_frontend import generate
+
+    out = tmp_path / "g.jsonl"
+    assert generate.main(["--object", "mug-s0-188d427e", "--quiet", "--out", str(out), "--instruction",
+                          "Allegro hand: thumb and index on the body, but not on the handle or the spout."]) == 0
+    assert "warning: the mug has no part 'spout'; nothing to avoid" in capsys.readouterr().err
+    ((_, record),), errors = read_records(out)
+    assert not errors and record.hand == "allegro"
+    assert record.contacts == {"thumb": "body", "index": "body"}
+    assert record.provenance["instructed_part"] == "body" and record.provenance["excluded_parts"] == ["handle"]
