@@ -136,6 +136,8 @@ def check_bundle_files(directory: str | Path, hashes: bool = True) -> dict:
     if recorded is not None and not (isinstance(recorded, dict) and all(isinstance(v, str) for v in recorded.values())):
         raise BundleError(f"{directory / 'bundle.json'} is corrupt: '{HASHES_KEY}' is not a map of file -> hash")
     for name, expected in (recorded or {}).items():
+        if Path(name).is_absolute() or ".." in Path(name).parts:
+            raise BundleError(f"{directory / 'bundle.json'} lists a file outside the bundle: {name!r}")
         path = directory / name
         if not path.is_file():
             raise BundleError(f"{path} is missing (bundle.json lists it)")
@@ -211,8 +213,11 @@ def save_bundle(directory: str | Path, model, tokenizer, codec: GraspCodec, num_
     return directory
 
 
-def load_bundle(directory: str | Path) -> Bundle:
+def load_bundle(directory: str | Path, check_hashes: bool = True) -> Bundle:
     """Read a bundle folder offline; the model comes back in eval mode on CPU.
+
+    `check_hashes` False skips the SHA-256 comparison (for multi-gigabyte language models loaded
+    often); the JSON and safetensors-header checks always run.
 
     Raises:
         BundleError: the folder or one of its parts is missing, corrupt (`check_bundle_files`) or
@@ -223,7 +228,7 @@ def load_bundle(directory: str | Path) -> Bundle:
     from llm_frontend.model import GraspLLM
 
     directory = Path(directory)
-    info = check_bundle_files(directory)
+    info = check_bundle_files(directory, hashes=check_hashes)
     try:
         num_points = int(info["num_points"])
     except (KeyError, TypeError, ValueError) as error:

@@ -455,6 +455,16 @@ def _refuse_missing_parts(part_like: Sequence[_Mention], excluded: set[int], par
     return notes
 
 
+def _asked_and_excluded(parts: Sequence[_Mention], negated: set[int]) -> tuple[list[str], tuple[str, ...]]:
+    """(parts asked for, parts excluded), canonical names in text order; refuses a part that is both."""
+    asked = list(dict.fromkeys(m.value for m in parts if m.start not in negated))
+    excluded = tuple(dict.fromkeys(m.value for m in parts if m.start in negated))
+    both = [p for p in asked if p in excluded]
+    if both:
+        raise InstructionError(f"the instruction both asks for the {both[0]} and excludes it")
+    return asked, excluded
+
+
 def _understood_beyond_hand(text: str, mentions: Sequence[_Mention]) -> bool:
     """Is anything but a hand understood: a finger, part or position, an object noun, a grasp verb?"""
     if any(m.kind != "hand" for m in mentions):
@@ -520,17 +530,14 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     # Cues inside category nouns ("cup without a handle") negate nothing.
     negated = _negated(_mask(text, categories), sorted([*fingers, *part_like], key=lambda m: m.start))
     notes = _refuse_missing_parts(part_like, negated, part_names, category)
-    if not allow_unrecognised and not _understood_beyond_hand(text, [*taken, *part_like]):
-        raise InstructionError(
-            ("only the hand was understood" if hand else "nothing was understood")
-            + " in this instruction (no object, part, finger or grasp verb); instructions are read in English, "
-              "e.g. 'grasp the mug by its handle with the Allegro hand'")
+    if not _understood_beyond_hand(text, [*taken, *part_like]):
+        problem = ("only the hand was understood" if hand else "nothing was understood") + " in this instruction"
+        if not allow_unrecognised:
+            raise InstructionError(f"{problem} (no object, part, finger or grasp verb); instructions are read in "
+                                   "English, e.g. 'grasp the mug by its handle with the Allegro hand'")
+        notes.append(f"{problem}; answering it anyway")
     own = [m for m in part_like if m.kind == "part"]
-    asked = list(dict.fromkeys(m.value for m in own if m.start not in negated))
-    excluded_parts = tuple(dict.fromkeys(m.value for m in own if m.start in negated))
-    both = [p for p in asked if p in excluded_parts]
-    if both:
-        raise InstructionError(f"the instruction both asks for the {both[0]} and excludes it")
+    asked, excluded_parts = _asked_and_excluded(own, negated)
     placeable = [m for m in fingers if m.start not in negated]  # "not the index finger" places no finger
     mentions = sorted([*placeable, *own], key=lambda m: m.start)
     contacts = _contacts(_placements(text, mentions, negated), resolved)

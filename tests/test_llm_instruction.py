@@ -296,6 +296,7 @@ def test_another_language_is_refused_unless_allowed():
         parse(text)
     parsed = parse_instruction(text, hands=HANDS, part_names=PARTS["mug"], category="mug", allow_unrecognised=True)
     assert (parsed.hand, parsed.part, parsed.level) == ("allegro", None, "low")
+    assert parsed.notes == ("only the hand was understood in this instruction; answering it anyway",)
 
 
 def test_a_short_english_instruction_is_understood():
@@ -369,7 +370,8 @@ def test_training_instructions_round_trip(single_round_sample, level):
     (["--instruction", "Use the Alegro hand to pick up the mug."], 2, "error: unknown hand 'alegro' in the instruction: "
                                                                       "did you mean allegro?"),
     (["--instruction", "Use the Alegro hand to pick up the mug.", "--hand", "allegro"], 0, ""),
-    (["--instruction", "Utilise la main Allegro pour saisir la tasse par l'anse", "--allow-unrecognised"], 0, ""),
+    (["--instruction", "Utilise la main Allegro pour saisir la tasse par l'anse", "--allow-unrecognised"], 0,
+     "warning: only the hand was understood"),
 ])
 def test_generate_refuses_what_the_parser_did_not_understand(tmp_path, capsys, arguments, code, message):
     from llm_frontend import generate
