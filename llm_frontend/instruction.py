@@ -359,17 +359,17 @@ def _is_part_reference(text: str, match: re.Match, taken: Sequence[_Mention]) ->
     thumb", "thumb tip", "in the end")?"""
     following = re.match(r"\s+", text[match.end():])
     nxt = _mention_at(taken, match.end() + (following.end() if following else 0))
-    if nxt is not None and nxt.kind in ("part", "finger", "foreign"):
-        return False
+    previous = _mention_ending(taken, text, match.start())
+    if (nxt is not None and nxt.kind in ("part", "finger")) or (previous is not None and previous.kind != "category"):
+        return False  # "the top rim", "the handle end", "thumb tip"
     of = _OF.match(text[match.end():])
     if of:
         target = _mention_at(taken, match.end() + of.end())
         if target is not None:
             return target.kind == "category"
         return bool(re.match(r"(?:it|object|item)(?![a-z0-9])", text[match.end() + of.end():]))
-    previous = _mention_ending(taken, text, match.start())
     if previous is not None:
-        return previous.kind == "category"
+        return True  # "the bottle's top"
     before = text[: match.start()].split()
     if match[1] == "end" and before[-2:] == ["in", "the"]:
         return False
