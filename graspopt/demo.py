@@ -25,23 +25,18 @@ DEFAULT_INSTRUCTION = "Use the Barrett hand to grasp the mug by its body."
 
 def language_step(out: Path, object_id: str, instruction: str, num: int, seed: int) -> int:
     """Run the front end on the shipped model (if the checkout has it); returns the exit code."""
-    from graspopt import hands, objects, viz
-    from graspopt.record import atomic_write_text, read_records
     from llm_frontend import generate
 
     if not (generate.SHIPPED_MODEL / "bundle.json").is_file():
         print(f"language step skipped: no trained model at {generate.SHIPPED_MODEL}")
         return 0
     print(f"language step: {instruction!r}")
+    path = out / "language.html"
     code = generate.main(["--model", str(generate.SHIPPED_MODEL), "--object", object_id, "--instruction", instruction,
                           "--num", str(num), "--seed", str(seed), "--refine", "--out", str(out / "language.jsonl"),
-                          "--quiet"])
+                          "--html", str(path), "--quiet"])
     if code != 0:
         return code
-    records = [record for _, record in read_records(out / "language.jsonl")[0]]
-    obj = objects.load_object(object_id)
-    poses = [(r.X_OH(), hands.load_hand_spec(r.hand).joint_vector(r.joints)) for r in records]
-    path = atomic_write_text(out / "language.html", viz.scene_html(records[0].hand, obj, poses))
     print(f"language step: view {path}")
     return 0
 
@@ -78,13 +73,13 @@ def main(argv: list[str] | None = None) -> int:
     records = [record for _, record in read_records(args.out / "grasps.jsonl")[0]]
     for name in hand_names:
         spec = hands.load_hand_spec(name)
-        poses = [(r.X_OH(), spec.joint_vector(r.joints)) for r in records if r.hand == name]
-        if not poses:
+        chosen = [r for r in records if r.hand == name]
+        if not chosen:
             print(f"{name}: no verified grasps; see {args.out / 'summary.json'}")
             continue
-        path = atomic_write_text(args.out / f"{name}.html", viz.scene_html(spec, obj, poses))
+        path = atomic_write_text(args.out / f"{name}.html", viz.records_html(spec, obj, chosen))
         passed = sum(r.metrics["verification"]["passed"] for r in records if r.hand == name)
-        print(f"{name}: {len(poses)} grasps ({passed} verified by '{records[0].metrics['verification']['protocol']}'), view {path}")
+        print(f"{name}: {len(chosen)} grasps ({passed} verified by '{records[0].metrics['verification']['protocol']}'), view {path}")
     summary = json.loads((args.out / "summary.json").read_text())
     total = sum(row["kept"] for row in summary["rows"])
     print(f"synthesis: {total} verified grasps in {time.perf_counter() - started:.0f} s; records in {args.out / 'grasps.jsonl'}")

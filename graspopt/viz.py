@@ -3,8 +3,12 @@
     python -m graspopt.viz --hand allegro --object mug --out scene.html
     python -m graspopt.viz --grasp grasps.jsonl --out grasps.html     # one frame per grasp
 
-The object is coloured by part (`graspopt.scene.PART_COLOURS`); several grasps become an animation
-(one grasp per second) inside the same file (Drake's `Meshcat.StaticHtml`).
+Every view is framed by `graspopt.views`: the camera looks at the object's centre from a
+distance set by the size of object and hand, grid and axes are off, the object is coloured by part
+(`graspopt.scene.PART_COLOURS`) with a legend, contact points are marked and coloured by finger,
+and a caption names hand, object, instruction and verification result. Several grasps become an
+animation (grasp i at t = i s) inside the same file (Drake's `Meshcat.StaticHtml`) with a control
+to step through them, each with its caption. Append ``#clean`` to the URL to hide the overlay.
 """
 
 from __future__ import annotations
@@ -12,13 +16,17 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
-from pydrake.geometry import Meshcat, MeshcatParams
+from pydrake.geometry import Meshcat, MeshcatParams, Rgba, Sphere
 from pydrake.math import RigidTransform
 
+from graspopt import views
 from graspopt.record import atomic_write_text
 from graspopt.scene import SceneConfig, build_scene
+
+CONTACTS_PATH = "/contacts"
 
 
 def _meshcat() -> Meshcat:
@@ -27,25 +35,107 @@ def _meshcat() -> Meshcat:
     return Meshcat(params)
 
 
-def scene_html(hand, obj, poses: list[tuple[RigidTransform, np.ndarray]], meshcat: Meshcat | None = None) -> str:
-    """HTML of the hand at each (X_OH, q) on ``obj``; one pose is a still, several an animation."""
+def _hand_points(scene, plant_context) -> np.ndarray:
+    """Origins of the hand's bodies in O (W == O in optimization scenes), (B, 3), m."""
+    plant = scene.plant
+    return np.array([plant.EvalBodyPoseInWorld(plant_context, plant.get_body(b)).translation()
+                     for b in plant.GetBodyIndices(scene.hand_model)])
+
+
+def frame_meshcat(meshcat: Meshcat, frame: views.CameraFrame) -> None:
+    """Point MeshCat's camera at ``frame`` (O == W), hide grid and axes, plain background."""
+    meshcat.SetCameraPose(np.asarray(frame.camera_O, float), np.asarray(frame.target_O, float))
+    meshcat.SetProperty("/Grid", "visible", False)
+    meshcat.SetProperty("/Axes", "visible", False)
+    meshcat.SetProperty("/Background", "top_color", list(views.BACKGROUND_RGB))
+    meshcat.SetProperty("/Background", "bottom_color", list(views.BACKGROUND_RGB))
+
+
+def _add_markers(meshcat: Meshcat, index: int, markers: Sequence[views.ContactMarker]) -> str:
+    """Spheres at grasp ``index``'s contact points under /contacts/g<index>; returns that path."""
+    group = f"{CONTACTS_PATH}/g{index}"
+    for k, marker in enumerate(markers):
+        path = f"{group}/m{k}"
+        meshcat.SetObject(path, Sphere(views.CONTACT_RADIUS_M), Rgba(*marker.rgba))
+        meshcat.SetTransform(path, RigidTransform(np.asarray(marker.point_O, float)))
+    meshcat.SetProperty(group, "visible", index == 0)
+    return group
+
+
+def scene_html(hand, obj, poses: list[tuple[RigidTransform, np.ndarray]], meshcat: Meshcat | None = None,
+               captions: Sequence[views.Caption] | None = None,
+               markers: Sequence[Sequence[views.ContactMarker]] | None = None) -> str:
+    """Framed, captioned HTML of the hand at each (X_OH, q) on ``obj``; one pose is a still,
+    several an animation with a step control.
+
+    Args:
+        hand: a hand spec or name.
+        obj: the `ObjectInstance` (its frame O is the world).
+        poses: (X_OH, full joint vector q in the spec's order) per grasp.
+        captions: one per pose (default: hand and object, "not verified").
+        markers: contact markers per pose (default: none).
+    """
+    if not poses:
+        raise ValueError("a view needs at least one pose")
     meshcat = meshcat or _meshcat()
     scene = build_scene(hand, obj, SceneConfig(mode="optimization"), meshcat=meshcat)
+    spec = scene.hand
+    captions = list(captions) if captions is not None else [views.Caption(spec.name, obj.object_id)] * len(poses)
+    markers = list(markers) if markers is not None else [[] for _ in poses]
+    if len(captions) != len(poses) or len(markers) != len(poses):
+        raise ValueError(f"{len(poses)} poses need as many captions and marker lists")
     context = scene.diagram.CreateDefaultContext()
     plant_context = scene.plant.GetMyMutableContextFromRoot(context)
     visualizer = next(
         system for system in scene.diagram.GetSystems() if type(system).__name__.startswith("MeshcatVisualizer")
     )
-    if len(poses) > 1:
-        visualizer.StartRecording(set_transforms_while_recording=False)
-    for index, (X_OH, q) in enumerate(poses):
+
+    def set_pose(index: int) -> None:
+        X_OH, q = poses[index]
         context.SetTime(float(index))
         scene.plant.SetPositions(plant_context, scene.plant_positions(X_OH, q, base=scene.plant.GetPositions(plant_context)))
+
+    frames = []  # per grasp: the camera framing the object, that grasp's hand and its contacts
+    for index in range(len(poses)):
+        set_pose(index)
+        points = np.vstack([_hand_points(scene, plant_context), np.array([m.point_O for m in markers[index]]).reshape(-1, 3)])
+        frames.append(views.frame_camera(obj.vertices_O, points))
+    frame_meshcat(meshcat, frames[0])
+    groups = [_add_markers(meshcat, index, markers[index]) for index in range(len(poses))]
+    if len(poses) > 1:
+        animation = visualizer.StartRecording(set_transforms_while_recording=False)
+    for index in range(len(poses)):
+        set_pose(index)
         scene.diagram.ForcedPublish(context)
+        if len(poses) > 1:
+            frame = animation.frame(float(index))
+            for k, group in enumerate(groups):
+                animation.SetProperty(frame, group, "visible", k == index)
     if len(poses) > 1:
         visualizer.StopRecording()
+        animation.set_autoplay(False)
         visualizer.PublishRecording()
-    return meshcat.StaticHtml()
+        set_pose(0)  # the still the page opens on: the first grasp
+        scene.diagram.ForcedPublish(context)
+    used = sorted({m.finger for grasp in markers for m in grasp})
+    legend = views.part_legend(obj.part_names) + views.finger_legend(tuple(spec.fingers), used)
+    overlay = views.overlay_html(captions, legend, [[p for p in g.split("/") if p] for g in groups],
+                                 distances_m=[f.distance_m for f in frames])
+    title = captions[0].lines()[0] + (f" (+{len(poses) - 1} more)" if len(poses) > 1 else "")
+    return views.inject_overlay(meshcat.StaticHtml(), overlay, title=title)
+
+
+def records_html(hand, obj, records: Sequence, annotations: Sequence[str | None] | None = None) -> str:
+    """Framed HTML of grasp records of one hand on ``obj``: caption and contact markers from each record."""
+    from graspopt import hands
+
+    spec = hands.load_hand_spec(hand) if isinstance(hand, str) else hand
+    records = list(records)
+    annotations = list(annotations) if annotations is not None else [None] * len(records)
+    poses = [(r.X_OH(), spec.joint_vector(r.joints)) for r in records]
+    captions = [views.caption_for(r, obj.object_id, a) for r, a in zip(records, annotations)]
+    markers = [views.contact_markers(r, tuple(spec.fingers)) for r in records]
+    return scene_html(spec, obj, poses, captions=captions, markers=markers)
 
 
 def default_pose(spec, obj) -> tuple[RigidTransform, np.ndarray]:
@@ -90,12 +180,16 @@ def main(argv: list[str] | None = None) -> int:
         spec = hands.load_hand_spec(hand, extra_dirs=args.hand_dir)
         obj = objects.load_object(ref, seed=args.seed) if args.object or not records else records[0].object.load()
         chosen = [r for r in records if r.hand == spec.name]
-        poses = [(r.X_OH(), spec.joint_vector(r.joints)) for r in chosen] or [default_pose(spec, obj)]
     except (ValueError, FileNotFoundError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    atomic_write_text(args.out, scene_html(spec, obj, poses))
-    print(f"wrote {args.out} ({len(poses)} pose{'s' if len(poses) > 1 else ''} of {spec.name} on {obj.object_id})")
+    if chosen:
+        page = records_html(spec, obj, chosen)
+    else:
+        page = scene_html(spec, obj, [default_pose(spec, obj)])
+    count = max(len(chosen), 1)
+    atomic_write_text(args.out, page)
+    print(f"wrote {args.out} ({count} pose{'s' if count > 1 else ''} of {spec.name} on {obj.object_id})")
     return 0
 
 

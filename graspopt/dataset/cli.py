@@ -1,4 +1,4 @@
-"""Command line of the dataset: build, stats (+ re-verification), export."""
+"""Command line of the dataset: build, stats (+ re-verification), export, browse (static site)."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ EXAMPLES = """examples:
   python -m graspopt.dataset build --grasps out/mini/grasps.jsonl --out data/multigraspset_mini --seed 0
   python -m graspopt.dataset stats --dataset data/multigraspset_mini --reverify 20 --seed 0
   python -m graspopt.dataset export --format dexgraspnet --dataset data/multigraspset_mini --hand allegro --out allegro.npy
+  python -m graspopt.dataset browse --dataset data/multigraspset_mini --out site/
 """
 
 
@@ -44,6 +45,10 @@ def _parser() -> argparse.ArgumentParser:
     export.add_argument("--hand", required=True)
     export.add_argument("--split", choices=("train", "val", "test"), help="only this split (default: all)")
     export.add_argument("--out", type=Path, required=True, help="output .npy")
+    browse = commands.add_parser("browse", help="write a static site to look at the dataset (index + a page per object)")
+    browse.add_argument("--dataset", type=Path, required=True)
+    browse.add_argument("--out", type=Path, required=True, help="site folder (replaced as a whole)")
+    browse.add_argument("--name", help="title of the index (default: the dataset folder's name)")
     return parser
 
 
@@ -129,13 +134,22 @@ def _export(args) -> int:
     return 0
 
 
+def _browse(args) -> int:
+    from graspopt.dataset.browse import build_site
+
+    report = build_site(args.dataset, args.out, name=args.name)
+    print(f"wrote {report.files} files ({report.bytes / 1e6:.1f} MB) to {args.out}: {report.objects} object pages, "
+          f"{report.grasps} grasps, in {report.seconds:.0f} s; open {args.out / 'index.html'}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     from graspopt.dataset.tables import DatasetError
 
     try:
-        return {"build": _build, "stats": _stats, "export": _export}[args.command](args)
+        return {"build": _build, "stats": _stats, "export": _export, "browse": _browse}[args.command](args)
     except (DatasetError, FileNotFoundError, ValueError) as error:
         message = str(error).splitlines()[0] if str(error) else type(error).__name__
         print(f"error: {message}", file=sys.stderr)
