@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -55,24 +56,35 @@ def _url(target: str | Path) -> str:
     return Path(path).resolve().as_uri() + (f"#{fragment}" if fragment else "")
 
 
-def _run(args: list[str], budget_ms: int, timeout_s: float) -> subprocess.CompletedProcess:
+def _run(args: list[str], budget_ms: int, timeout_s: float, attempts: int = 2) -> subprocess.CompletedProcess:
+    """Run headless Chromium on ``args``; a run that hangs (seen rarely on a loaded machine) is
+    killed after ``timeout_s`` and retried, up to ``attempts`` runs in all."""
     chromium = find_chromium()
     if chromium is None:
         raise BrowserError("Chromium not found (apt-get install chromium, or set CHROMIUM=/path)")
-    with tempfile.TemporaryDirectory(prefix="graspopt-chromium-") as profile:
-        command = [chromium, *FLAGS, f"--user-data-dir={profile}", f"--virtual-time-budget={budget_ms}",
-                   "--run-all-compositor-stages-before-draw", *args]
-        try:
-            result = subprocess.run(command, capture_output=True, text=True, timeout=timeout_s)
-        except subprocess.TimeoutExpired as error:
-            raise BrowserError(f"Chromium timed out after {timeout_s:.0f} s: {' '.join(args)}") from error
+    for attempt in range(attempts):
+        with tempfile.TemporaryDirectory(prefix="graspopt-chromium-") as profile:
+            command = [chromium, *FLAGS, f"--user-data-dir={profile}", f"--virtual-time-budget={budget_ms}",
+                       "--run-all-compositor-stages-before-draw", *args]
+            process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                       start_new_session=True)  # its own group: a hang is killed whole
+            try:
+                stdout, stderr = process.communicate(timeout=timeout_s)
+                result = subprocess.CompletedProcess(command, process.returncode, stdout, stderr)
+                break
+            except subprocess.TimeoutExpired as error:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.communicate()
+                if attempt + 1 == attempts:
+                    raise BrowserError(f"Chromium timed out {attempts} times after {timeout_s:.0f} s: "
+                                       f"{' '.join(args)}") from error
     if result.returncode != 0:
         raise BrowserError(f"Chromium exited {result.returncode}: {result.stderr.strip()[-500:]}")
     return result
 
 
 def screenshot(target: str | Path, out_png: str | Path, window: tuple[int, int] = WINDOW,
-               budget_ms: int = 8000, timeout_s: float = 120.0) -> Path:
+               budget_ms: int = 8000, timeout_s: float = 60.0) -> Path:
     """Render ``target`` (a file path, optionally with '#fragment', or a URL) at ``window`` pixels
     and write the screenshot PNG to ``out_png``."""
     out_png = Path(out_png).resolve()
@@ -84,7 +96,7 @@ def screenshot(target: str | Path, out_png: str | Path, window: tuple[int, int] 
     return out_png
 
 
-def rendered_dom(target: str | Path, budget_ms: int = 8000, timeout_s: float = 120.0) -> str:
+def rendered_dom(target: str | Path, budget_ms: int = 8000, timeout_s: float = 60.0) -> str:
     """The page's DOM after its scripts ran (``--dump-dom``), as HTML text."""
     return _run(["--window-size=1280,900", "--dump-dom", _url(target)], budget_ms, timeout_s).stdout
 

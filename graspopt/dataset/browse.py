@@ -251,10 +251,12 @@ def index_page(name: str, objects_info: dict[str, dict], counts: dict[str, dict[
     return _page(f"{name} - browser", body)
 
 
-def build_site(dataset_dir: str | Path, out_dir: str | Path, name: str | None = None) -> BrowseReport:
+def build_site(dataset_dir: str | Path, out_dir: str | Path, name: str | None = None,
+               object_ids: Sequence[str] | None = None) -> BrowseReport:
     """Write the static site of ``dataset_dir`` to ``out_dir`` (replaced as a whole, atomically).
 
     ``out_dir`` must be absent, empty or an earlier site (it holds the marker file ``.graspopt-site``).
+    ``object_ids``: only these objects (default: every object with a grasp).
     """
     from graspopt import objects as object_library
     from graspopt.fileio import atomic_directory
@@ -265,9 +267,15 @@ def build_site(dataset_dir: str | Path, out_dir: str | Path, name: str | None = 
         raise DatasetError(f"{out_dir} exists and is not a site folder written by browse; choose another --out")
     objects_info = read_objects(dataset_dir)
     rows = load_grasp_rows(dataset_dir)
+    if object_ids is not None:
+        unknown = sorted(set(object_ids) - {row["object_id"] for row in rows})
+        if unknown:
+            raise DatasetError(f"no grasps of {', '.join(unknown)} in {dataset_dir}")
+        rows = [row for row in rows if row["object_id"] in set(object_ids)]
     if not rows:
         raise DatasetError(f"{dataset_dir} has no grasps")
-    conversations = load_conversations(dataset_dir)
+    kept_objects = {row["object_id"] for row in rows}
+    conversations = [c for c in load_conversations(dataset_dir) if c["object_id"] in kept_objects]
     by_grasp: dict[str, list[dict]] = defaultdict(list)
     for conversation in conversations:
         if conversation.get("level") and len(conversation["grasp_ids"]) == 1:

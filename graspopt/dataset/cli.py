@@ -49,6 +49,8 @@ def _parser() -> argparse.ArgumentParser:
     browse.add_argument("--dataset", type=Path, required=True)
     browse.add_argument("--out", type=Path, required=True, help="site folder (replaced as a whole)")
     browse.add_argument("--name", help="title of the index (default: the dataset folder's name)")
+    browse.add_argument("--object", action="append", dest="objects", metavar="ID",
+                        help="only this object (repeatable; default: every object)")
     return parser
 
 
@@ -137,7 +139,7 @@ def _export(args) -> int:
 def _browse(args) -> int:
     from graspopt.dataset.browse import build_site
 
-    report = build_site(args.dataset, args.out, name=args.name)
+    report = build_site(args.dataset, args.out, name=args.name, object_ids=args.objects)
     print(f"wrote {report.files} files ({report.bytes / 1e6:.1f} MB) to {args.out}: {report.objects} object pages, "
           f"{report.grasps} grasps, in {report.seconds:.0f} s; open {args.out / 'index.html'}")
     return 0

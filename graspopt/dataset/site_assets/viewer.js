@@ -101,6 +101,7 @@
     gl.uniformMatrix4fv(loc.model, false, model); gl.uniform3fv(loc.colour, colour || m.colour);
     gl.bindVertexArray(m.vao); gl.drawElements(gl.TRIANGLES, m.count, gl.UNSIGNED_INT, 0);
   }
+  var EMPTY = location.hash.indexOf("empty") >= 0;  // background only (the browser test compares against it)
   function render(grasp, view, width, height) {
     glCanvas.width = width; glCanvas.height = height; gl.viewport(0, 0, width, height);
     gl.clearColor(1, 1, 1, 1); gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT); gl.enable(gl.DEPTH_TEST);
@@ -108,6 +109,7 @@
     var viewProj = multiply(perspective(data.fov, width / height, distance / 50, distance * 10),
       lookAt(view.eye, view.target, [0, 0, 1]));
     gl.useProgram(program); gl.uniformMatrix4fv(loc.viewProj, false, viewProj); gl.uniform3fv(loc.eye, view.eye);
+    if (EMPTY) { return; }
     objectMeshes.forEach(function (m) { draw(m, IDENTITY); });
     var poses = grasp.poses.map(poseMatrix);
     handMesh(grasp.hand).forEach(function (m) { draw(m, poses[m.link]); });
