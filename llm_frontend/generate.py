@@ -177,6 +177,16 @@ def load_target(object_arg: str | None, points_arg: str | None, num_points: int,
     return obj, cloud_from_object(obj, num_points, seed), ref, tuple(obj.part_names), obj.category
 
 
+def write_view(path: Path, obj, results: Sequence[dict]) -> Path:
+    """The framed MeshCat page (`graspopt.viz.records_html`) of the results' first hand, best first."""
+    from graspopt import viz
+    from graspopt.record import atomic_write_text, record_from_dict
+
+    records = [record_from_dict(data) for data in results]
+    chosen = [r for r in records if r.hand == records[0].hand]
+    return atomic_write_text(path, viz.records_html(chosen[0].hand, obj, chosen))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m llm_frontend.generate", description=__doc__.split("\n\n")[0],
@@ -197,6 +207,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--verify", action="store_true", help="verify proposals (without --refine: as they are)")
     parser.add_argument("--protocol", default="lift")
     parser.add_argument("--out", type=Path, help="write the grasps as JSONL here (default: print a table only)")
+    parser.add_argument("--html", type=Path, help="also write a framed MeshCat view of the grasps (needs --object)")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
@@ -212,6 +223,8 @@ def main(argv: list[str] | None = None) -> int:
     request = GenerateRequest(args.instruction, args.hand, args.num, temperature, args.seed)
     try:
         _check_request(request)
+        if args.points and args.html:
+            raise GenerateError("--html needs the object's mesh: pass --object MESH instead of --points")
         if args.points and (args.refine or args.verify):
             raise GenerateError("--refine and --verify need the object's mesh: pass --object MESH instead of --points")
         bundle = load_bundle(args.model)
@@ -230,6 +243,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.out:
         write_records(args.out, results)
+    if args.html:
+        write_view(args.html, obj, results)
     for data in results:
         metrics = data.get("metrics", {})
         passed = metrics.get("verification", {}).get("passed")
