@@ -206,3 +206,11 @@ def test_browse_builds_the_mini_dataset_site_in_under_a_minute_of_cpu(tmp_path):
     cpu_s = time.process_time() - started
     assert report.objects == 100 and report.grasps == 5010
     assert cpu_s < 60, f"{cpu_s:.0f} CPU s"
+
+
+def test_generate_html_needs_a_mesh_not_a_point_cloud(tmp_path, capsys):
+    from llm_frontend import generate
+
+    code = generate.main(["--points", str(tmp_path / "cloud.npy"), "--instruction", "grasp the mug",
+                          "--html", str(tmp_path / "view.html")])
+    assert code == 2 and "--html needs the object's mesh" in capsys.readouterr().err
