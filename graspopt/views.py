@@ -186,7 +186,7 @@ class Caption:
         if self.contacts:
             lines.append("Contacts: " + ", ".join(f"{f} on {p}" for f, p in sorted(self.contacts.items())))
         if self.verification is None:
-            lines.append("Verification: not verified")
+            lines.append("Verification: not verified" + (f" - {self.reason}" if self.reason else ""))
         else:
             result = f"Verification ({self.protocol or 'lift'}): {self.verification}"
             lines.append(result + (f" - {self.reason}" if self.reason else ""))
@@ -208,14 +208,20 @@ class Caption:
 
 
 def caption_for(record, object_id: str | None = None, annotation: str | None = None) -> Caption:
-    """The caption of a `GraspRecord` (its metrics' ``verification`` block gives result and reason)."""
-    verification = (record.metrics or {}).get("verification") or {}
+    """The caption of a `GraspRecord` (its metrics' ``verification`` block gives result and reason;
+    an unverified record whose ``refine`` block failed says why)."""
+    metrics = record.metrics or {}
+    verification = metrics.get("verification") or {}
     passed = verification.get("passed")
+    reason = str(verification.get("reason") or "")
+    refine = metrics.get("refine") or {}
+    if passed is None and refine and not refine.get("success", True):
+        reason = f"refinement failed: {refine.get('reason') or 'no reason given'}"
     return Caption(
         hand=record.hand, object_id=object_id or record.object.ref, instruction=record.instruction,
         protocol=verification.get("protocol"),
         verification=None if passed is None else ("passed" if passed else "failed"),
-        reason=str(verification.get("reason") or ""), record_id=record.record_id,
+        reason=reason, record_id=record.record_id,
         contacts=dict(record.contacts or {}), annotation=annotation)
 
 

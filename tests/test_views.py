@@ -55,6 +55,8 @@ def test_the_caption_names_hand_object_instruction_and_the_verification_result_a
     failed = record.with_updates(metrics={"verification": {"protocol": "lift", "passed": False, "reason": "slipped 3 cm"}})
     assert "Verification (lift): failed - slipped 3 cm" in views.caption_for(failed).lines()
     assert "Verification: not verified" in views.caption_for(record.with_updates(metrics={})).lines()
+    unrefined = record.with_updates(metrics={"refine": {"success": False, "reason": "no force closure"}})
+    assert "Verification: not verified - refinement failed: no force closure" in views.caption_for(unrefined).lines()
 
 
 def test_contact_markers_are_coloured_by_finger_and_the_palm_apart():
