@@ -77,7 +77,7 @@ def _shape_mesh(shape) -> "Any":
         return sphere
     if isinstance(shape, (Mesh, Convex)):
         mesh = trimesh.load(shape.filename(), force="mesh")
-        mesh.apply_scale(shape.scale())
+        mesh.apply_scale(shape.scale3() if hasattr(shape, "scale3") else shape.scale())
         return mesh.convex_hull if isinstance(shape, Convex) else mesh
     raise DatasetError(f"cannot draw a {type(shape).__name__} hand geometry")
 
@@ -170,8 +170,8 @@ def _page(title: str, body: str, scripts: Sequence[str] = (), depth: int = 0) ->
             f"<link rel='stylesheet' href='{prefix}assets/site.css'></head><body>{body}{tags}</body></html>\n")
 
 
-def _grasp_entry(row: dict, hand: HandModel, obj, conversations: Sequence[dict]) -> tuple[dict, str]:
-    """(the grasp's data for the viewer, its card's HTML)."""
+def _grasp_entry(index: int, row: dict, hand: HandModel, obj, conversations: Sequence[dict]) -> tuple[dict, str]:
+    """(the grasp's data for the viewer, its card's HTML); ``index`` is its place on the page."""
     record = row_to_record(row)
     poses, origins = hand.link_poses(record)
     markers = views.contact_markers(record, tuple(hand.spec.fingers))
@@ -183,8 +183,8 @@ def _grasp_entry(row: dict, hand: HandModel, obj, conversations: Sequence[dict])
             "target": _round(frame.target_O), "eye": _round(frame.camera_O)}
     verification = caption.verification or "not verified"
     contacts = ", ".join(f"{html.escape(f)} on {html.escape(p)}" for f, p in sorted(record.contacts.items())) or "none"
-    card = (f"<div class='gp-card' id='{html.escape(record.record_id)}' data-grasp='{{index}}'>"
-            f"<canvas class='gp-thumb' width='240' height='180' data-grasp='{{index}}'></canvas>"
+    card = (f"<div class='gp-card' id='{html.escape(record.record_id)}' data-grasp='{index}'>"
+            f"<canvas class='gp-thumb' width='240' height='180' data-grasp='{index}'></canvas>"
             f"<div class='gp-card-text'><div class='gp-title'>{html.escape(record.record_id)}</div>"
             f"<div>{html.escape(record.hand)} &middot; <span class='gp-{'pass' if verification == 'passed' else 'fail'}'>"
             f"{html.escape(verification)}</span></div>"
@@ -199,9 +199,10 @@ def object_page(obj, entry: dict, rows: Sequence[dict], hand_models: dict[str, H
     """The HTML page of one object: main view, legend, and one card per grasp (hands sorted)."""
     grasps, cards = [], []
     for index, row in enumerate(rows):
-        data, card = _grasp_entry(row, hand_models[row["hand"]], obj, conversations_by_grasp.get(row["record_id"], ()))
+        data, card = _grasp_entry(index, row, hand_models[row["hand"]], obj,
+                                  conversations_by_grasp.get(row["record_id"], ()))
         grasps.append(data)
-        cards.append(card.replace("{index}", str(index)))
+        cards.append(card)
     hands_here = sorted({row["hand"] for row in rows})
     fingers = {h: hand_models[h].spec.fingers for h in hands_here}
     legend = views.part_legend(obj.part_names)
