@@ -4,8 +4,8 @@ Pure Python (no Drake, no browser), so the MeshCat pages (`graspopt.viz`), the d
 (`graspopt.dataset.browse`) and the notebooks frame a grasp the same way:
 
 - the camera looks at the centre of the object's bounding box (O's origin for library objects),
-  from `CAMERA_DIRECTION_O`, far enough that a sphere around the object and the hand fills the
-  vertical field of view (`frame_camera`);
+  from `CAMERA_DIRECTION_O`, at the nearest distance at which the object, the hand's links and
+  the contacts are all inside the view (`frame_camera`);
 - the object is coloured by part (`graspopt.scene.PART_COLOURS`, legend from `part_legend`);
 - contact points (the record's ``contact_details``) are marked and coloured by finger
   (`finger_colour`, `contact_markers`);
@@ -42,6 +42,7 @@ FINGER_COLOURS = (
 )
 PALM_COLOUR = (0.12, 0.12, 0.12, 1.0)
 CONTACT_RADIUS_M = 0.006
+MAX_CAPTION_LINE = 160  # characters shown of a caption line; the rest in its tooltip
 
 
 def part_colour(index: int) -> tuple[float, float, float, float]:
@@ -130,33 +131,45 @@ def object_centre(vertices_O: np.ndarray) -> np.ndarray:
     return (vertices_O.min(axis=0) + vertices_O.max(axis=0)) / 2
 
 
-def frame_camera(vertices_O: np.ndarray, extra_points_O: np.ndarray | None = None, margin_m: float = 0.02,
+def frame_camera(vertices_O: np.ndarray, extra_points_O: np.ndarray | None = None, margin_m: float = 0.04,
                  fov_deg: float = MESHCAT_FOV_DEG, direction_O: Sequence[float] = CAMERA_DIRECTION_O,
-                 fill: float = 1.0) -> CameraFrame:
-    """Camera looking at the object's centre, framing the object and ``extra_points_O``.
+                 padding: float = 1.08) -> CameraFrame:
+    """Camera looking at the object's centre, at the nearest distance that shows the object and
+    ``extra_points_O`` (each with a ball of ``margin_m`` around it).
 
     Args:
         vertices_O: (N, 3) object vertices in O, m.
         extra_points_O: (M, 3) points that must be in view too (hand link origins, contacts), m.
-        margin_m: added to the radius for geometry around the extra points (link volumes), m.
-        fov_deg: the camera's vertical field of view, degrees.
+        margin_m: radius of the ball around each extra point that must be in view (link volumes), m.
+        fov_deg: the camera's vertical field of view, degrees; the horizontal one is taken to be
+            no smaller (a landscape or square view).
         direction_O: direction from target to camera (normalised here).
-        fill: fraction of the field of view the sphere's diameter spans (1: touches the edges).
+        padding: the distance is multiplied by this (1: the outermost point touches an edge).
 
     Returns:
-        The frame; the distance is ``radius / sin(fill * fov / 2)``, so the sphere spans ``fill``
-        of the view's height.
+        The frame. With d the viewing direction, h = fov / 2 and, per point p relative to the
+        target, depth p.d and lateral offset l = max(|p.u|, |p.v|) (u, v perpendicular to d), the
+        distance is padding * max(p.d + (l + margin / cos h) / tan h): every point is inside the
+        view's cone. ``radius_m`` is the largest distance of a point (plus margin) from the target.
     """
     target = object_centre(vertices_O)
-    points = np.asarray(vertices_O, float)
-    radius = float(np.max(np.linalg.norm(points - target, axis=1)))
+    points = np.asarray(vertices_O, float).reshape(-1, 3) - target
+    margins = np.zeros(len(points))
     if extra_points_O is not None and len(extra_points_O):
-        extra = np.asarray(extra_points_O, float).reshape(-1, 3)
-        radius = max(radius, float(np.max(np.linalg.norm(extra - target, axis=1))) + margin_m)
-    radius = max(radius, 1e-3)
+        extra = np.asarray(extra_points_O, float).reshape(-1, 3) - target
+        points = np.vstack([points, extra])
+        margins = np.concatenate([margins, np.full(len(extra), float(margin_m))])
     direction = np.asarray(direction_O, float)
     direction = direction / np.linalg.norm(direction)
-    distance = radius / math.sin(math.radians(fill * fov_deg) / 2)
+    helper = np.array([0.0, 0.0, 1.0]) if abs(direction[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    u = np.cross(helper, direction)
+    u /= np.linalg.norm(u)
+    v = np.cross(direction, u)
+    half = math.radians(fov_deg) / 2
+    lateral = np.maximum(np.abs(points @ u), np.abs(points @ v))
+    distance = padding * float(np.max(points @ direction + (lateral + margins / math.cos(half)) / math.tan(half)))
+    radius = max(float(np.max(np.linalg.norm(points, axis=1) + margins)), 1e-3)
+    distance = max(distance, radius * 1.05)  # never inside the scene
     return CameraFrame(target, target + distance * direction, radius)
 
 
@@ -197,6 +210,9 @@ class Caption:
         out = []
         for index, line in enumerate(self.lines()):
             text = html.escape(line)
+            if len(line) > MAX_CAPTION_LINE:  # e.g. a solver's report as a failure reason
+                text = (f"<span title='{html.escape(line, quote=True)}'>"
+                        f"{html.escape(line[:MAX_CAPTION_LINE - 1])}&hellip;</span>")
             if index == 0:
                 out.append(f"<div class='gp-title'>{text}</div>")
             elif line.startswith("Verification"):

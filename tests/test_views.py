@@ -35,15 +35,21 @@ def _barrett_on_mug(count: int):
 
 # --- framing, captions, colours (no browser) ---------------------------------------------------
 
-def test_the_camera_looks_at_the_object_centre_from_a_distance_that_fits_object_and_hand():
+def test_the_camera_looks_at_the_object_centre_from_the_nearest_distance_that_shows_object_and_hand():
     obj = objects.load_object("mug")
+    vertices = obj.vertices_O + [0.01, 0.0, 0.0]
     hand_points = np.array([[0.0, 0.0, 0.25], [0.1, 0.0, 0.0]])
-    frame = views.frame_camera(obj.vertices_O + [0.01, 0.0, 0.0], hand_points, margin_m=0.02, fov_deg=60, fill=1.0)
+    frame = views.frame_camera(vertices, hand_points, margin_m=0.02, fov_deg=60, padding=1.0)
     assert np.allclose(frame.target_O, [0.01, 0.0, 0.0], atol=1e-9)  # bounding-box centre
-    assert frame.radius_m == pytest.approx(np.linalg.norm(hand_points[0] - frame.target_O) + 0.02)
-    assert frame.distance_m == pytest.approx(frame.radius_m / np.sin(np.radians(30)))
+    # every point is inside the 60 degree cone; the outermost one on its edge
+    axis = (frame.target_O - frame.camera_O) / frame.distance_m
+    points = np.vstack([vertices, hand_points])
+    rays = points - frame.camera_O
+    angles = np.degrees(np.arccos(np.clip(rays @ axis / np.linalg.norm(rays, axis=1), -1, 1)))
+    assert angles.max() < 30 + 1e-6 and angles.max() > 20
     smaller = views.frame_camera(obj.vertices_O, fov_deg=60)
     assert smaller.distance_m < frame.distance_m  # distance follows size
+    assert views.frame_camera(obj.vertices_O * 2, fov_deg=60).distance_m == pytest.approx(2 * smaller.distance_m)
 
 
 def test_the_caption_names_hand_object_instruction_and_the_verification_result_and_reason():
