@@ -61,7 +61,8 @@ def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: in
             contact_details).
         config: the limits.
         num_fingers: the hand's finger count.
-        part: if set, every finger contact must lie on this part.
+        part: if set, every finger (and the palm, if it touches) must touch this part more than
+            any other (`graspopt.metrics.finger_part_map`).
         contacts: if set, finger -> part contacts the grasp must make.
     """
     if measured["penetration_cm"] > config.max_penetration_cm:
@@ -75,8 +76,8 @@ def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: in
     if measured["fc_residual"] > config.max_fc_residual:
         return Rejection("not_force_closure", f"force-closure residual {measured['fc_residual']:.3f} > "
                                               f"{config.max_fc_residual:g}")
-    if part:
-        off = sorted({a["part"] for a in measured["contact_details"] if a["finger"] != "palm" and a["part"] != part})
+    if part:  # as the dataset's mid-level annotation reads a grasp: each finger by the part it touches most
+        off = sorted({touched for touched in measured["contacts"].values() if touched != part})
         if off:
             return Rejection("off_part", f"fingers touch {', '.join(off)}, not only the {part}")
     if contacts:
