@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -23,18 +24,24 @@ DEFAULT_OBJECT = "mug"
 DEFAULT_INSTRUCTION = "Use the Barrett hand to grasp the mug by its body."
 
 
-def language_step(out: Path, object_id: str, instruction: str, num: int, seed: int) -> int:
-    """Run the front end on the shipped model (if the checkout has it); returns the exit code."""
-    from llm_frontend import generate
+SHIPPED_MODEL = Path(__file__).resolve().parents[1] / "models" / "graspllm" / "tiny-mini"
 
-    if not (generate.SHIPPED_MODEL / "bundle.json").is_file():
-        print(f"language step skipped: no trained model at {generate.SHIPPED_MODEL}")
+
+def language_step(out: Path, object_id: str, instruction: str, num: int, seed: int) -> int:
+    """Run the front end on the shipped model (if the checkout has it); returns its exit code.
+
+    It runs as its own process (``python -m llm_frontend.generate``): the Drake core never
+    imports the front end or torch.
+    """
+    if not (SHIPPED_MODEL / "bundle.json").is_file():
+        print(f"language step skipped: no trained model at {SHIPPED_MODEL}")
         return 0
-    print(f"language step: {instruction!r}")
+    print(f"language step: {instruction!r}", flush=True)
     path = out / "language.html"
-    code = generate.main(["--model", str(generate.SHIPPED_MODEL), "--object", object_id, "--instruction", instruction,
-                          "--num", str(num), "--seed", str(seed), "--refine", "--out", str(out / "language.jsonl"),
-                          "--html", str(path), "--quiet"])
+    command = [sys.executable, "-m", "llm_frontend.generate", "--model", str(SHIPPED_MODEL), "--object", object_id,
+               "--instruction", instruction, "--num", str(num), "--seed", str(seed), "--refine",
+               "--out", str(out / "language.jsonl"), "--html", str(path), "--quiet"]
+    code = subprocess.run(command, check=False).returncode
     if code != 0:
         return code
     print(f"language step: view {path}")

@@ -22,3 +22,42 @@ def test_verify_runs_with_the_grasp_program_modules_unavailable(tmp_path):
     completed = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert completed.returncode == 0, completed.stderr[-2000:]
     assert len(out.read_text().splitlines()) == 4
+
+
+def _imported_modules(path: Path) -> set[str]:
+    """Every module a source file imports (at any depth: top level or inside functions)."""
+    import ast
+
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module)
+            names.update(f"{node.module}.{alias.name}" for alias in node.names)
+    return names
+
+
+def _violations(files, forbidden: tuple[str, ...]) -> dict[str, list[str]]:
+    found = {}
+    for path in files:
+        bad = sorted(n for n in _imported_modules(path) if any(n == f or n.startswith(f + ".") for f in forbidden))
+        if bad:
+            found[str(path.relative_to(ROOT))] = bad
+    return found
+
+
+def test_the_drake_core_never_imports_the_front_end_or_torch():
+    files = sorted((ROOT / "graspopt").rglob("*.py"))
+    assert len(files) > 20
+    assert _violations(files, ("llm_frontend", "torch", "transformers")) == {}
+
+
+YARDSTICK = ("verification", "metrics", "force_closure", "evaluate", "verify", "primitives", "acceptance")
+PROGRAM = ("graspopt.synthesis", "graspopt.synthesize", "graspopt.refine", "graspopt.workbench")
+
+
+def test_the_yardstick_never_imports_the_program_it_grades():
+    files = [ROOT / "graspopt" / f"{name}.py" for name in YARDSTICK]
+    assert all(path.is_file() for path in files)
+    assert _violations(files, PROGRAM) == {}
