@@ -13,7 +13,8 @@ from typing import Callable
 
 from tqdm import tqdm
 
-from graspopt.record import read_records, record_to_dict
+from graspopt.cli import UserError
+from graspopt.record import read_records, record_to_dict, write_records
 
 # worker(task) -> (line number, output record dict or None, error message or None), where
 # task = (line number, record dict, *extra).
@@ -26,8 +27,13 @@ def map_records(path: Path, worker: Worker, extra: tuple, workers: int = 1, desc
 
     Raises:
         RecordError: the file does not exist.
+        UserError: the file holds no grasp record (empty, or every line is bad); the bad lines
+            are reported first (`report_skipped`).
     """
     records, errors = read_records(path)
+    if not records:
+        report_skipped(path, errors)
+        raise UserError(no_records_message(path, errors))
     tasks = [(line, record_to_dict(record), *extra) for line, record in records]
     if workers > 1:
         with multiprocessing.get_context("spawn").Pool(workers) as pool:
@@ -47,3 +53,22 @@ def map_records(path: Path, worker: Worker, extra: tuple, workers: int = 1, desc
 def report_skipped(path: Path, errors: list[tuple[int, str]]) -> None:
     for line, message in errors:
         print(f"{path}:{line}: skipped: {message}", file=sys.stderr)
+
+
+def no_records_message(path: Path, errors: list[tuple[int, str]]) -> str:
+    """The one-line reason a file gave nothing to work on."""
+    if not errors:
+        return f"no grasp records in {path} (the file is empty)"
+    return f"no valid grasp records in {path}: all {len(errors)} lines were skipped"
+
+
+def write_results(out: Path, results: list[dict], errors: list[tuple[int, str]], path: Path) -> Path:
+    """Report the skipped lines of ``path`` and write ``results`` to ``out`` (atomically).
+
+    Raises:
+        UserError: no record could be processed; nothing is written (exit code 2, not an empty file).
+    """
+    report_skipped(path, errors)
+    if not results:
+        raise UserError(no_records_message(path, errors))
+    return write_records(out, results)

@@ -18,6 +18,8 @@ import sys
 import time
 from pathlib import Path
 
+from graspopt.cli import UserError, check_output_path, positive_int, run_main
+
 DEFAULT_HANDS = ("panda", "barrett")
 DEFAULT_OBJECT = "mug"
 DEFAULT_INSTRUCTION = "Use the Barrett hand to grasp the mug by its body."
@@ -41,28 +43,33 @@ def language_step(out: Path, object_id: str, instruction: str, num: int, seed: i
     return 0
 
 
+@run_main
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m graspopt.demo",
         description="Synthesize and verify a few grasps of a mug for two hands; write records and HTML views.",
         epilog="example: python -m graspopt.demo --out demo_output --num 3",
     )
-    parser.add_argument("--out", type=Path, default=Path("demo_output"))
-    parser.add_argument("--hands", default=",".join(DEFAULT_HANDS))
-    parser.add_argument("--object", default=DEFAULT_OBJECT)
-    parser.add_argument("--num", type=int, default=3, help="verified grasps per hand")
+    parser.add_argument("--out", type=Path, default=Path("demo_output"), help="output folder")
+    parser.add_argument("--hands", default=",".join(DEFAULT_HANDS), help="comma list of hands")
+    parser.add_argument("--object", default=DEFAULT_OBJECT, help="library id or category")
+    parser.add_argument("--num", type=positive_int, default=3, help="verified grasps per hand")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--workers", type=positive_int, default=1, help="local worker processes")
     parser.add_argument("--instruction", default=DEFAULT_INSTRUCTION, help="the language step's request")
     parser.add_argument("--no-language", action="store_true", help="skip the language step")
     args = parser.parse_args(argv)
+    check_output_path(args.out, "dir")
 
     from graspopt import hands, objects, synthesize, viz
     from graspopt.record import atomic_write_text, read_records
 
     started = time.perf_counter()
     hand_names = [h.strip() for h in args.hands.split(",")]
-    obj = objects.load_object(args.object, seed=args.seed)
+    try:
+        obj = objects.load_object(args.object, seed=args.seed)
+    except ValueError as error:
+        raise UserError(str(error)) from None
     print(f"object {obj.object_id}: parts {', '.join(obj.part_names)}, mass {obj.mass_kg:.3f} kg")
     code = synthesize.main([
         "--hand", ",".join(hand_names), "--object", obj.object_id, "--num", str(args.num),

@@ -22,6 +22,7 @@ import numpy as np
 
 from graspopt import force_closure, metrics
 from graspopt.acceptance import FRICTION
+from graspopt.cli import UserError, run_main
 from graspopt.scene import SceneConfig, SceneQuery, build_scene
 
 CONTACT_THRESHOLD_M = 0.002
@@ -161,17 +162,62 @@ def summarize(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
+UNVERIFIED_NOTE = "-: no verification in these records; run graspopt.verify"
+
+
+def _cell(value: float, width: int, spec: str, suffix: str = "") -> str:
+    """``value`` formatted to ``width`` (``suffix`` included), or "-" when it is missing (nan)."""
+    if value is None or not np.isfinite(value):
+        return f"{'-':>{width}}"
+    return f"{format(value, spec)}{suffix}".rjust(width)
+
+
 def format_table(rows: list[dict[str, Any]]) -> str:
+    """The per-hand table of `summarize` rows; a metric no record carries shows "-", with a note
+    when success is missing (records that were never verified)."""
     header = f"{'hand':<10} {'grasps':>6} {'Suc':>6} {'Pen mean cm':>12} {'Pen max cm':>11} {'contacts':>9} {'eps med':>8}"
     lines = [header, "-" * len(header)]
     for row in rows:
-        lines.append(
-            f"{row['hand']:<10} {row['grasps']:>6d} {row['suc'] * 100:>5.1f}% {row['pen_mean_cm']:>12.3f} "
-            f"{row['pen_max_cm']:>11.3f} {row['contacts_mean']:>9.2f} {row['epsilon_median']:>8.4f}"
-        )
+        lines.append(" ".join([
+            f"{row['hand']:<10}", f"{row['grasps']:>6d}", _cell(row["suc"] * 100, 6, ".1f", "%"),
+            _cell(row["pen_mean_cm"], 12, ".3f"), _cell(row["pen_max_cm"], 11, ".3f"),
+            _cell(row["contacts_mean"], 9, ".2f"), _cell(row["epsilon_median"], 8, ".4f")]))
+    if any(not np.isfinite(row["suc"]) for row in rows):
+        lines.append(UNVERIFIED_NOTE)
     return "\n".join(lines)
 
 
+def read_results(path: Path) -> list[dict[str, Any]]:
+    """The records of a results JSONL; bad lines are reported on stderr with their line number.
+
+    Raises:
+        UserError: the file is missing, empty, or has no usable line.
+    """
+    from graspopt.batch import no_records_message
+
+    if not path.is_file():
+        raise UserError(f"results file not found: {path}")
+    results, errors = [], []
+    for line_number, line in enumerate(path.read_text().splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            data = json.loads(line)
+        except json.JSONDecodeError as error:
+            errors.append((line_number, f"invalid JSON ({error.msg})"))
+            continue
+        if not isinstance(data, dict) or not isinstance(data.get("hand"), str):
+            errors.append((line_number, "not a grasp record (no 'hand')"))
+        else:
+            results.append(data)
+    for line_number, message in errors:
+        print(f"{path}:{line_number}: skipped: {message}", file=sys.stderr)
+    if not results:
+        raise UserError(no_records_message(path, errors))
+    return results
+
+
+@run_main
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m graspopt.evaluate",
@@ -181,18 +227,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("results", type=Path, help="JSONL written by `python -m graspopt.verify`")
     parser.add_argument("--json", action="store_true", help="print the rows as JSON")
     args = parser.parse_args(argv)
-    if not args.results.is_file():
-        print(f"error: results file not found: {args.results}", file=sys.stderr)
-        return 2
-    results, bad = [], []
-    for line_number, line in enumerate(args.results.read_text().splitlines(), start=1):
-        if line.strip():
-            try:
-                results.append(json.loads(line))
-            except json.JSONDecodeError as error:
-                bad.append(line_number)
-                print(f"{args.results}:{line_number}: skipped: invalid JSON ({error.msg})", file=sys.stderr)
-    rows = summarize(results)
+    rows = summarize(read_results(args.results))
+    if args.json:  # a metric no record carries is null (JSON has no NaN)
+        rows = [{k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in row.items()} for row in rows]
     print(json.dumps(rows, indent=2) if args.json else format_table(rows))
     return 0
 

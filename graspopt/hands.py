@@ -25,6 +25,8 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, DiscreteContact
 from pydrake.multibody.tree import ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
 
+from graspopt.cli import UserError, existing_dir, run_main
+
 HAND_PATH_ENV = "GRASPOPT_HAND_PATH"
 SPEC_FILE = "spec.yaml"
 _POSE_TOL = 1e-6  # rad or m; open/closed poses must satisfy couplings and limits to this tolerance
@@ -596,20 +598,20 @@ def registry_json(extra_dirs=()) -> list[dict]:
     return out
 
 
+@run_main
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m graspopt.hands",
         description="List the registered hands (built-in, $GRASPOPT_HAND_PATH and --hand-dir folders).",
         epilog="example: python -m graspopt.hands --json --hand-dir tests/fixtures/hands")
     parser.add_argument("--json", action="store_true", help="print the registry as JSON")
-    parser.add_argument("--hand-dir", action="append", default=[], metavar="DIR",
+    parser.add_argument("--hand-dir", action="append", default=[], metavar="DIR", type=existing_dir,
                         help="extra folder whose sub-folders with a spec.yaml are hands (repeatable)")
     args = parser.parse_args(argv)
     try:
-        registry = registry_json(args.hand_dir)
+        registry = registry_json([str(d) for d in args.hand_dir])
     except HandError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
+        raise UserError(str(e)) from None
     if args.json:
         print(json.dumps(registry, indent=2))
         return 0

@@ -23,8 +23,9 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from graspopt import acceptance, evaluate
 from graspopt.acceptance import AcceptanceConfig
-from graspopt.batch import map_records, report_skipped
-from graspopt.record import RecordError, record_from_dict, record_to_dict, stored_pose, validate_record, write_records
+from graspopt.batch import map_records, write_results
+from graspopt.cli import check_output_path, existing_dir, positive_int, run_main
+from graspopt.record import RecordError, record_from_dict, record_to_dict, stored_pose, validate_record
 from graspopt.synthesis import GraspProgram, HandPose, ProgramConfig, ProgramFailure
 
 LOG = logging.getLogger("graspopt.refine")
@@ -333,34 +334,37 @@ def format_accounting(counts: dict[str, int]) -> str:
     return "\n".join(lines)
 
 
+@run_main
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m graspopt.refine",
         description="Project grasp proposals to the nearest penetration-free, force-closure grasp (Drake NLP).",
         epilog="example: python -m graspopt.refine proposals.jsonl --out refined.jsonl --verify",
     )
-    parser.add_argument("grasps", type=Path)
-    parser.add_argument("--out", type=Path, required=True)
+    from graspopt.verification import protocol_names
+
+    parser.add_argument("grasps", type=Path, help="input JSONL of grasp records (proposals)")
+    parser.add_argument("--out", type=Path, required=True, help="output JSONL (written atomically)")
     parser.add_argument("--verify", action="store_true", help="also verify each refined grasp in simulation")
     parser.add_argument("--verify-unrefined", action="store_true",
                         help="with --verify: also grade proposals whose refinement failed, as they are, under "
                              "metrics.verification_unrefined (never counted as refined)")
-    parser.add_argument("--protocol", default="lift")
-    parser.add_argument("--workers", type=int, default=1)
-    parser.add_argument("--hand-dir", action="append", default=[])
-    parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--protocol", default="lift", choices=protocol_names(), help="verification protocol")
+    parser.add_argument("--workers", type=positive_int, default=1, help="local worker processes")
+    parser.add_argument("--hand-dir", action="append", default=[], type=existing_dir, help="extra folder of hand models")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
+    check_output_path(args.out, "file")
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     protocol = args.protocol if args.verify else None
     try:
-        results, errors = map_records(args.grasps, refine_one, (protocol, tuple(args.hand_dir), args.verify_unrefined),
-                                      args.workers,
+        results, errors = map_records(args.grasps, refine_one,
+                                      (protocol, tuple(map(str, args.hand_dir)), args.verify_unrefined), args.workers,
                                       "refine", progress=not args.quiet)
     except RecordError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    report_skipped(args.grasps, errors)
-    write_records(args.out, results)
+    write_results(args.out, results, errors, args.grasps)
     print(f"skipped {len(errors)} bad lines; wrote {args.out}")
     print(format_accounting(accounting(results)))
     if args.verify:

@@ -31,6 +31,7 @@ import numpy as np
 from tqdm import tqdm
 
 from graspopt import acceptance
+from graspopt.cli import check_output_path, check_typed_values, existing_dir, positive_int, read_config, run_main
 from graspopt.record import GraspRecord, atomic_write_text, record_to_dict, stored_pose, write_records
 from graspopt.runstate import RunIdentity, RunStateError, claim_folder, legacy_identity, run_lock
 from graspopt.synthesis import HandPose, ProgramConfig, ProgramFailure, approach_pose, grip_direction
@@ -486,7 +487,10 @@ def per_hand_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+@run_main
 def main(argv: list[str] | None = None) -> int:
+    from graspopt.verification import protocol_names
+
     parser = argparse.ArgumentParser(
         prog="python -m graspopt.synthesize",
         description="Synthesize verified grasps (Drake NLP + force-closure QP + simulated lift). Resumable: "
@@ -499,18 +503,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", type=Path, help="YAML file whose keys are these options (CLI flags override)")
     parser.add_argument("--hand", default="all", help="hand name, comma list, or 'all'")
     parser.add_argument("--object", default="mug", help="library id, category, comma list, or mesh path")
-    parser.add_argument("--num", type=int, default=5, help="verified grasps per (hand, object)")
+    parser.add_argument("--num", type=positive_int, default=5, help="verified grasps per (hand, object)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, help="output folder (resumable)")
     parser.add_argument("--part", help="only grasps whose contacts lie on this part")
     parser.add_argument("--contacts", help="required contacts, e.g. thumb:handle,index:handle")
-    parser.add_argument("--attempts-per-batch", type=int, default=SynthesisConfig.attempts_per_batch)
-    parser.add_argument("--max-batches", type=int, default=SynthesisConfig.max_batches)
-    parser.add_argument("--protocol", default="lift")
-    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--attempts-per-batch", type=positive_int, default=SynthesisConfig.attempts_per_batch)
+    parser.add_argument("--max-batches", type=positive_int, default=SynthesisConfig.max_batches)
+    parser.add_argument("--protocol", default="lift", choices=protocol_names(), help="verification protocol")
+    parser.add_argument("--workers", type=positive_int, default=1, help="local worker processes")
     parser.add_argument("--backend", choices=("local", "ray"), default="local")
     parser.add_argument("--address", help="Ray cluster address (with --backend ray)")
-    parser.add_argument("--hand-dir", action="append", default=[])
+    parser.add_argument("--hand-dir", action="append", default=[], type=existing_dir, help="extra folder of hand models")
     parser.add_argument("--collect", action="store_true",
                         help="synthesize nothing; write grasps.jsonl and summary.json from the shards already in --out")
     parser.add_argument("--quiet", action="store_true")
@@ -518,16 +522,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     objects_spec = args.object
     if args.config is not None:
-        import yaml
-
         if not args.config.is_file():
             print(f"error: config file not found: {args.config}", file=sys.stderr)
             return 2
-        values = yaml.safe_load(args.config.read_text()) or {}
+        values = read_config(args.config)
         unknown = set(values) - {action.dest for action in parser._actions} - {"per_hand"}
         if unknown:
             print(f"error: {args.config}: unknown keys {sorted(unknown)}", file=sys.stderr)
             return 2
+        check_typed_values(parser, values, str(args.config))
         objects_spec = values.pop("object", objects_spec)
         parser.set_defaults(**{k: (Path(v) if k == "out" else v) for k, v in values.items()})
         args = parser.parse_args(argv)
@@ -536,6 +539,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.out is None:
         print("error: --out is required (or `out:` in --config)", file=sys.stderr)
         return 2
+    check_output_path(args.out, "dir")
+    args.hand_dir = [str(d) for d in args.hand_dir]
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     from graspopt import hands
 

@@ -15,8 +15,9 @@ import sys
 from pathlib import Path
 
 from graspopt import evaluate
-from graspopt.batch import map_records, report_skipped
-from graspopt.record import RecordError, record_from_dict, record_to_dict, validate_record, write_records
+from graspopt.batch import map_records, write_results
+from graspopt.cli import check_output_path, existing_dir, positive_int, run_main
+from graspopt.record import RecordError, record_from_dict, record_to_dict, validate_record
 from graspopt.verification import PREGRASP_SUFFIX, protocol_names
 
 LOG = logging.getLogger("graspopt.verify")
@@ -41,6 +42,7 @@ def verify_one(task: tuple[int, dict, str, tuple[str, ...]]) -> tuple[int, dict 
         return line_number, None, str(error)
 
 
+@run_main
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m graspopt.verify",
@@ -54,25 +56,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--from-pregrasp", action="store_true",
                         help="execute each grasp as a robot would: fingers open, wrist backed off along the "
                              "approach, move in, close (same as --protocol NAME+pregrasp)")
-    parser.add_argument("--workers", type=int, default=1, help="local worker processes")
-    parser.add_argument("--hand-dir", action="append", default=[], help="extra folder of hand models")
+    parser.add_argument("--workers", type=positive_int, default=1, help="local worker processes")
+    parser.add_argument("--hand-dir", action="append", default=[], type=existing_dir, help="extra folder of hand models")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
+    check_output_path(args.out, "file")
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     if args.from_pregrasp and not args.protocol.endswith(PREGRASP_SUFFIX):
         args.protocol += PREGRASP_SUFFIX
 
     try:
-        results, errors = map_records(args.grasps, verify_one, (args.protocol, tuple(args.hand_dir)),
+        results, errors = map_records(args.grasps, verify_one, (args.protocol, tuple(map(str, args.hand_dir))),
                                       args.workers, "verify", progress=not args.quiet)
     except RecordError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    report_skipped(args.grasps, errors)
-    write_records(args.out, results)
+    write_results(args.out, results, errors, args.grasps)
     print(evaluate.format_table(evaluate.summarize(results)))
     print(f"wrote {len(results)} results to {args.out}; skipped {len(errors)} bad lines")
-    return 0 if results or not errors else 1
+    return 0
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ from pydrake.geometry import Meshcat, MeshcatParams, Rgba, Sphere
 from pydrake.math import RigidTransform
 
 from graspopt import views
+from graspopt.cli import check_output_path, existing_dir, run_main
 from graspopt.record import atomic_write_text
 from graspopt.scene import SceneConfig, build_scene
 
@@ -148,6 +149,7 @@ def default_pose(spec, obj) -> tuple[RigidTransform, np.ndarray]:
     return X_OH, spec.open_pose.copy()
 
 
+@run_main
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m graspopt.viz",
@@ -159,9 +161,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="object seed when --object is a category")
     parser.add_argument("--grasp", type=Path, help="JSONL of grasp records to show (same hand and object)")
     parser.add_argument("--out", type=Path, required=True, help="output .html")
-    parser.add_argument("--hand-dir", action="append", default=[])
+    parser.add_argument("--hand-dir", action="append", default=[], type=existing_dir, help="extra folder of hand models")
     args = parser.parse_args(argv)
+    check_output_path(args.out, "file")
     from graspopt import hands, objects
+    from graspopt.batch import no_records_message
     from graspopt.record import RecordError, read_records
 
     try:
@@ -172,12 +176,12 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{args.grasp}:{line}: skipped: {message}", file=sys.stderr)
             records = [record for _, record in loaded]
             if not records:
-                raise RecordError(f"no valid grasp records in {args.grasp}")
+                raise RecordError(no_records_message(args.grasp, errors))
         hand = args.hand or records[0].hand if (args.hand or records) else None
         ref = args.object or (records[0].object.ref if records else None)
         if hand is None or ref is None:
             raise ValueError("give --hand and --object, or --grasp with records")
-        spec = hands.load_hand_spec(hand, extra_dirs=args.hand_dir)
+        spec = hands.load_hand_spec(hand, extra_dirs=[str(d) for d in args.hand_dir])
         obj = objects.load_object(ref, seed=args.seed) if args.object or not records else records[0].object.load()
         chosen = [r for r in records if r.hand == spec.name]
     except (ValueError, FileNotFoundError) as error:

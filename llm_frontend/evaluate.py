@@ -33,6 +33,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from graspopt.acceptance import MAX_PENETRATION_CM
+from graspopt.cli import UserError, check_output_path, existing_dir, positive_int, run_main
 
 LOG = logging.getLogger("llm_frontend.evaluate")
 LEVELS = ("low", "mid", "high")
@@ -180,19 +181,27 @@ def table(results: list[dict], stage: str, group_by: str) -> str:
     return "\n".join(lines)
 
 
+@run_main
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m llm_frontend.evaluate", description=__doc__.split("\n\n")[0],
                                      epilog=__doc__.split("\n\n", 2)[2], formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--model", type=Path, required=True, help="a trained bundle folder")
-    parser.add_argument("--dataset", type=Path, default=Path("data/multigraspset_mini"))
+    parser.add_argument("--model", type=existing_dir, required=True, help="a trained bundle folder")
+    parser.add_argument("--dataset", type=existing_dir, default=Path("data/multigraspset_mini"),
+                        help="Multi-GraspSet folder")
     parser.add_argument("--split", default="test", choices=("train", "val", "test"))
-    parser.add_argument("--per-cell", type=int, default=10, help="conversations per (hand, level)")
+    parser.add_argument("--per-cell", type=positive_int, default=10, help="conversations per (hand, level)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--hand", action="append", help="only this hand (repeatable; default: all)")
     parser.add_argument("--refine", action="store_true", help="also score the proposals after the Drake post-solver")
     parser.add_argument("--out", type=Path, help="write per-conversation results as JSON here")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
+    if args.out is not None:
+        check_output_path(args.out, "file")
+    for folder in ("grasps", "conversations"):  # before the model loads
+        if not (args.dataset / folder).is_dir():
+            raise UserError(f"--dataset {args.dataset}: not a Multi-GraspSet folder (no {folder}/); build one "
+                            "with `python -m graspopt.dataset build`")
     logging.basicConfig(level=logging.WARNING)
     from graspopt.dataset import DatasetError
     from graspopt.fileio import atomic_write

@@ -25,6 +25,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from graspopt.cli import check_output_path, non_negative_float, positive_float, positive_int, run_main
+
 LOG = logging.getLogger("llm_frontend.generate")
 SHIPPED_MODEL = Path(__file__).resolve().parents[1] / "models" / "graspllm" / "tiny-mini"
 
@@ -192,7 +194,50 @@ def write_view(path: Path, obj, results: Sequence[dict]) -> Path:
     return atomic_write_text(path, viz.records_html(chosen[0].hand, obj, chosen))
 
 
+MAX_GENERATE_BYTES = 4 * 2**30  # refuse one decoding batch estimated above this (bytes)
+
+
+def generation_memory_bytes(model_dir: Path, instruction: str, num: int, max_text_tokens: int = 24) -> int | None:
+    """Estimated peak bytes of decoding ``num`` samples in one batch, from the bundle's JSON files
+    only (no weights are loaded); None when they cannot be read (`load_bundle` then says why).
+
+    float32 throughout: per sample the KV cache (2 x layers x kv heads x head dim x sequence), the
+    prompt embeddings and one layer's prefill activations, and the next-token logits. The sequence
+    is the point tokens + about 3 tokens per instruction word + 16 template tokens, then at most
+    ``max_text_tokens`` free text, a hand token, the longest hand's bins and eos.
+    """
+    import json
+
+    try:
+        lm = json.loads((model_dir / "model" / "lm" / "config.json").read_text())
+        groups = int(json.loads((model_dir / "model" / "graspllm.json").read_text())["encoder"]["num_groups"])
+        bins = max(len(b["names"]) for b in json.loads((model_dir / "codec.json").read_text())["bounds"])
+        layers, hidden, vocabulary = int(lm["num_hidden_layers"]), int(lm["hidden_size"]), int(lm["vocab_size"])
+        heads = int(lm.get("num_key_value_heads") or lm["num_attention_heads"])
+        head_dim = int(lm.get("head_dim") or hidden // int(lm["num_attention_heads"]))
+        intermediate = int(lm.get("intermediate_size", 4 * hidden))
+    except (OSError, ValueError, KeyError, TypeError, ZeroDivisionError):
+        return None
+    prompt = groups + 3 * len(instruction.split()) + 16
+    sequence = prompt + max_text_tokens + 1 + bins + 1
+    per_sample = 4 * (2 * layers * heads * head_dim * sequence + prompt * (hidden * 4 + intermediate * 3)
+                      + 3 * vocabulary)
+    return per_sample * num
+
+
+def check_memory(model_dir: Path, instruction: str, num: int, limit: int = MAX_GENERATE_BYTES) -> None:
+    """Refuse (GenerateError) a request whose `generation_memory_bytes` estimate exceeds ``limit``."""
+    estimate = generation_memory_bytes(model_dir, instruction, num)
+    if estimate is not None and estimate > limit:
+        per_run = max(1, limit * num // estimate)
+        raise GenerateError(f"--num {num} needs about {estimate / 1e9:,.1f} GB to decode in one batch (estimate for "
+                            f"{model_dir.name}; limit {limit / 1e9:.1f} GB): ask for at most {per_run} per run")
+
+
+@run_main
 def main(argv: list[str] | None = None) -> int:
+    from graspopt.verification import protocol_names
+
     parser = argparse.ArgumentParser(
         prog="python -m llm_frontend.generate", description=__doc__.split("\n\n")[0],
         epilog=__doc__.split("\n\n")[1], formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -203,14 +248,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--object", help="library id (mug-s0-188d427e), category (mug) or mesh file (.obj/.stl/.ply)")
     parser.add_argument("--points", help="a point cloud file (.npy/.xyz/.txt/.pcd/.ply) instead of --object; "
                                          "no --refine/--verify (they need a mesh)")
-    parser.add_argument("--scale", type=float, help="multiply the mesh or cloud by this to get metres (e.g. 0.001)")
+    parser.add_argument("--scale", type=positive_float, help="multiply the mesh or cloud by this to get metres (e.g. 0.001)")
     parser.add_argument("--hand", help="force this hand (default: the one the instruction names, else the model's choice)")
-    parser.add_argument("--num", type=int, default=1, help="number of proposals (needs --temperature > 0 if > 1)")
-    parser.add_argument("--temperature", type=float, help="sampling temperature (default 0 for one, 0.8 for several)")
+    parser.add_argument("--num", type=positive_int, default=1, help="number of proposals (needs --temperature > 0 if > 1)")
+    parser.add_argument("--temperature", type=non_negative_float, help="sampling temperature (default 0 for one, 0.8 for several)")
     parser.add_argument("--seed", type=int, default=0, help="seeds the point sampling and the decoding")
     parser.add_argument("--refine", action="store_true", help="project each proposal with the Drake post-solver and verify it")
     parser.add_argument("--verify", action="store_true", help="verify proposals (without --refine: as they are)")
-    parser.add_argument("--protocol", default="lift")
+    parser.add_argument("--protocol", default="lift", choices=protocol_names(), help="verification protocol")
     parser.add_argument("--allow-unrecognised", action="store_true",
                         help="answer an instruction of which the parser understands nothing but the hand (e.g. not "
                              "in English); the model still reads the raw text")
@@ -218,6 +263,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--html", type=Path, help="also write a framed MeshCat view of the grasps (needs --object)")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
+    if args.out is not None:
+        check_output_path(args.out, "file")
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     from graspopt import evaluate, hands
     from graspopt.objects import ObjectError
@@ -231,6 +278,7 @@ def main(argv: list[str] | None = None) -> int:
     request = GenerateRequest(args.instruction, args.hand, args.num, temperature, args.seed)
     try:
         _check_request(request)
+        check_memory(args.model, args.instruction, args.num)
         if args.points and args.html:
             raise GenerateError("--html needs the object's mesh: pass --object MESH instead of --points")
         if args.points and (args.refine or args.verify):

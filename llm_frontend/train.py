@@ -29,6 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from graspopt.cli import check_output_path, check_typed_values, positive_int, read_config, run_main
+
 LOG = logging.getLogger("llm_frontend.train")
 STAGE_NAMES = ("align", "instruct")
 
@@ -361,6 +363,7 @@ def train(config: TrainConfig, progress: bool = True) -> dict[str, Any]:
     return metrics
 
 
+@run_main
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m llm_frontend.train", description=__doc__.split("\n\n")[0],
@@ -372,23 +375,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", help="run folder")
     parser.add_argument("--lm", help="'tiny' or a local Hugging Face causal-LM folder")
     parser.add_argument("--seed", type=int)
-    parser.add_argument("--max-steps", type=int, help="cap steps per stage (smoke runs)")
-    parser.add_argument("--threads", type=int, help="torch CPU threads")
+    parser.add_argument("--max-steps", type=positive_int, help="cap steps per stage (smoke runs)")
+    parser.add_argument("--threads", type=positive_int, help="torch CPU threads")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     values: dict[str, Any] = {}
     try:
         if args.config is not None:
-            import yaml
-
-            if not args.config.is_file():
-                raise ValueError(f"config file not found: {args.config}")
-            values = yaml.safe_load(args.config.read_text()) or {}
+            values = read_config(args.config)
+            check_typed_values(parser, values, str(args.config))
         for key in ("dataset", "out", "lm", "seed", "max_steps", "threads"):
             if getattr(args, key) is not None:
                 values[key] = getattr(args, key)
         config = config_from_dict(values)
+        check_output_path(config.out, "dir")
         if config.lm != "tiny" and not Path(config.lm, "config.json").is_file():
             raise ValueError(f"--lm {config.lm}: not 'tiny' and not a Hugging Face model folder (no config.json)")
         if not Path(config.dataset, "grasps").is_dir():

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from graspopt.cli import check_output_path, non_negative_int, run_main
+
 EXAMPLES = """examples:
   python -m graspopt.dataset build --config configs/multigraspset_mini.yaml --out data/multigraspset_mini
   python -m graspopt.dataset build --grasps out/mini/grasps.jsonl --out data/multigraspset_mini --seed 0
@@ -34,7 +36,7 @@ def _parser() -> argparse.ArgumentParser:
     build.add_argument("--name", help="pretty name in the card (default: the folder name)")
     stats = commands.add_parser("stats", help="print the statistics table; optionally re-verify a sample")
     stats.add_argument("--dataset", type=Path, required=True)
-    stats.add_argument("--reverify", type=int, default=0, metavar="N", help="re-verify N sampled grasps")
+    stats.add_argument("--reverify", type=non_negative_int, default=0, metavar="N", help="re-verify N sampled grasps")
     stats.add_argument("--seed", type=int, default=0, help="seed of the re-verification sample")
     stats.add_argument("--penetration", action="store_true",
                        help="re-measure every stored grasp's two-sided penetration (hand in object, object in "
@@ -85,6 +87,7 @@ def _build(args) -> int:
     out = args.out or default_out
     if out is None:
         raise ValueError("--out is required with --grasps")
+    check_output_path(out, "dir")
     source = f"--config {args.config}" if args.config and not args.grasps else f"--grasps {grasps}"
     commands.append(f"python -m graspopt.dataset build {source} --out {out} --seed {args.seed}")
     report = build_dataset(grasps, out, seed=args.seed, name=args.name, build_commands=commands,
@@ -123,6 +126,7 @@ def _export(args) -> int:
     from graspopt.dataset.tables import load_records
     from graspopt.fileio import atomic_write
 
+    check_output_path(args.out, "file")
     records = load_records(args.dataset, hand=args.hand, split=args.split)
     if args.format == "matrix":
         array = to_matrices(records)
@@ -145,6 +149,7 @@ def _browse(args) -> int:
     return 0
 
 
+@run_main
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")

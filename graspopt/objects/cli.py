@@ -7,6 +7,7 @@ import json
 import logging
 import sys
 
+from graspopt.cli import check_output_path, positive_float, run_main
 from graspopt.objects.importer import import_mesh
 from graspopt.objects.instance import ObjectError, export_object
 from graspopt.objects.library import category_info, make_object
@@ -35,12 +36,12 @@ def _parser() -> argparse.ArgumentParser:
                              "--part-file gives all parts")
     parser.add_argument("--seed", type=int, default=0, help="library seed (default 0)")
     parser.add_argument("--out", metavar="DIR", help="output folder for --export / --import")
-    parser.add_argument("--scale", type=float, help="multiply mesh coordinates (0.001 for mm)")
+    parser.add_argument("--scale", type=positive_float, help="multiply mesh coordinates (0.001 for mm)")
     parser.add_argument("--part-file", action="append", default=[], metavar="NAME=PATH",
                         help="one closed mesh per part (repeatable)")
     parser.add_argument("--face-labels", metavar="PATH",
                         help=".npy/.json with one part label per face of PATH")
-    parser.add_argument("--coacd-threshold", type=float, default=0.05,
+    parser.add_argument("--coacd-threshold", type=positive_float, default=0.05,
                         help="COACD concavity threshold (default 0.05; 0.01 finer and slower)")
     parser.add_argument("--cache-dir", help="COACD cache folder (default $GRASPOPT_CACHE/coacd "
                                             "or ~/.cache/graspopt/coacd)")
@@ -48,7 +49,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--allow-disconnected", action="store_true",
                         help="import a mesh whose solids do not touch (refused by default: they would be "
                              "simulated as one rigid body)")
-    parser.add_argument("--density", type=float, default=500.0,
+    parser.add_argument("--density", type=positive_float, default=500.0,
                         help="density of an imported mesh, kg/m^3 (default 500)")
     parser.add_argument("-v", "--verbose", action="store_true", help="log COACD timings")
     return parser
@@ -70,6 +71,7 @@ def _run(args) -> None:
         return
     if not args.out:
         raise ObjectError("--out DIR is required with --export and --import")
+    check_output_path(args.out, "dir")
     if args.export:
         obj = make_object(args.export, args.seed)
     else:
@@ -83,6 +85,7 @@ def _run(args) -> None:
           f"mass {obj.mass_kg:.3f} kg -> {written['meta'].parent}")
 
 
+@run_main
 def main(argv=None) -> int:
     """Entry point; returns the exit code (2 with a one-line message for user errors)."""
     args = _parser().parse_args(argv)
