@@ -22,7 +22,7 @@ import os
 import sys
 import tempfile
 from pathlib import Path
-from typing import Any, Callable, Iterable, Literal, Mapping
+from typing import Any, Callable, Literal, Mapping
 
 
 class UserError(ValueError):
@@ -189,10 +189,3 @@ def check_output_path(path: str | Path, kind: Literal["file", "dir"] = "file", f
     os.close(descriptor)
     os.unlink(probe)
     return path
-
-
-def check_output_paths(paths: Iterable[tuple[str | Path | None, str]], flag: str = "--out") -> None:
-    """`check_output_path` for each (path, kind) whose path is not None."""
-    for path, kind in paths:
-        if path is not None:
-            check_output_path(path, kind, flag)  # type: ignore[arg-type]
