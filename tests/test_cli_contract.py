@@ -230,7 +230,7 @@ def test_evaluate_table_marks_unverified_rows_with_a_footnote():
     pytest.param(["-m", "graspopt.verify", "{allbad}", "--out", "{out}"], id="verify-all-bad"),
     pytest.param(["-m", "graspopt.hands", "--hand-dir", "{bad_hands}"], id="hands-bad-spec"),
     pytest.param(["-m", "llm_frontend.generate", "--instruction", "grasp the mug", "--object", "mug",
-                  "--out", "{a_file}/out.jsonl"], id="generate-out-under-a-file"),
+                  "--out", "{a_file}/out.jsonl"], id="generate-out-under-a-file", marks=pytest.mark.slow),
 ])
 def test_as_a_real_process_no_traceback_reaches_stderr(argv, place):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
