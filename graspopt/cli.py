@@ -30,8 +30,9 @@ class UserError(ValueError):
 
 
 def run_main(main: Callable[..., int]) -> Callable[..., int]:
-    """Decorate a command's ``main(argv)``: a `UserError` becomes ``error: <message>`` on stderr
-    and return code 2; anything else (a bug) propagates with its traceback (exit 1)."""
+    """Decorate a command's ``main(argv)`` so that it returns its exit code: a `UserError`
+    becomes ``error: <message>`` on stderr and 2; argparse's exit (usage error 2, ``--help`` 0)
+    becomes its code; anything else (a bug) propagates with its traceback (exit 1)."""
 
     @functools.wraps(main)
     def wrapper(*args, **kwargs) -> int:
@@ -40,6 +41,10 @@ def run_main(main: Callable[..., int]) -> Callable[..., int]:
         except UserError as error:
             fail(error)
             return 2
+        except SystemExit as exit_:
+            if exit_.code is None or isinstance(exit_.code, int):
+                return exit_.code or 0
+            raise
 
     return wrapper
 
