@@ -54,12 +54,13 @@ def place(tmp_path):
     (tmp_path / "a_dir").mkdir()
     (tmp_path / "empty_dir").mkdir()
     (tmp_path / "empty.yaml").write_text("")
+    (tmp_path / "garbled.yaml").write_text("hand: [panda\n")
     (tmp_path / "negative_num.yaml").write_text(f"hand: barrett\nobject: mug\nnum: -1\nout: {tmp_path / 'out'}\n")
     bad_hand = tmp_path / "hands" / "broken"
     bad_hand.mkdir(parents=True)
     (bad_hand / "spec.yaml").write_text("name: broken\njoints: [\n")
     names = {"empty": "empty.jsonl", "allbad": "allbad.jsonl", "unverified": "unverified.jsonl", "garbage": "garbage.jsonl",
-             "a_file": "a_file", "a_dir": "a_dir", "empty_dir": "empty_dir", "empty_yaml": "empty.yaml",
+             "a_file": "a_file", "a_dir": "a_dir", "empty_dir": "empty_dir", "empty_yaml": "empty.yaml", "garbled_yaml": "garbled.yaml",
              "negative_num_yaml": "negative_num.yaml", "bad_hands": "hands", "out": "out", "missing": "missing"}
     values = {key: str(tmp_path / name) for key, name in names.items()}
     values.update(example=str(EXAMPLE), verified=str(VERIFIED), dataset=str(DATASET), model=str(MODEL),
@@ -129,6 +130,9 @@ BAD_INPUT = [
     ("objects", ["--import", "{meshes}/empty.obj", "--out", "{out}"], "empty", "{out}"),
     ("objects", ["--import", "{meshes}/garbage.glb", "--out", "{out}"], "garbage.glb", "{out}"),
     ("synthesize", ["--config", "{empty_yaml}"], "--out", None),
+    ("synthesize", ["--config", "{garbled_yaml}"], "not valid YAML", None),
+    ("dataset", ["build", "--config", "{garbled_yaml}"], "not valid YAML", None),
+    ("train", ["--config", "{garbled_yaml}"], "not valid YAML", None),
     ("verify", ["{empty}", "--out", "{out}"], "no grasp records", "{out}"),
     ("verify", ["{allbad}", "--out", "{out}"], "no valid grasp records", "{out}"),
     ("refine", ["{empty}", "--out", "{out}"], "no grasp records", "{out}"),

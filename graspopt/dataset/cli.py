@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from graspopt.cli import check_output_path, non_negative_int, run_main
+from graspopt.cli import check_output_path, non_negative_int, read_config, run_main
 
 EXAMPLES = """examples:
   python -m graspopt.dataset build --config configs/multigraspset_mini.yaml --out data/multigraspset_mini
@@ -58,13 +58,9 @@ def _parser() -> argparse.ArgumentParser:
 
 def _grasps_from_config(path: Path) -> tuple[Path, Path, list[str]]:
     """(grasps.jsonl, default dataset folder, every object id the config asks for)."""
-    import yaml
-
     from graspopt.synthesize import object_refs
 
-    if not path.is_file():
-        raise FileNotFoundError(f"config file not found: {path}")
-    values = yaml.safe_load(path.read_text()) or {}
+    values = read_config(path)
     if "out" not in values:
         raise ValueError(f"{path}: no `out:` build folder")
     build_dir = Path(values["out"])
