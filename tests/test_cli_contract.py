@@ -107,14 +107,14 @@ WRITERS = [
 ]
 # An --out that cannot be written, per kind: under /proc, under a regular file, the wrong type.
 UNWRITABLE = {
-    "file": ["{proc}/out.jsonl", "{a_file}/out.jsonl", "{a_dir}"],
-    "dir": ["{proc}/out", "{a_file}/out", "{a_file}"],
+    "file": {"under-proc": "{proc}/out.jsonl", "under-a-file": "{a_file}/out.jsonl", "a-folder": "{a_dir}"},
+    "dir": {"under-proc": "{proc}/out", "under-a-file": "{a_file}/out", "a-file": "{a_file}"},
 }
 
 
 @pytest.mark.parametrize("command, argv, out", [
-    pytest.param(command, argv, out, id=f"{command}-{argv[0].strip('-{}')}-{out.split('/')[-1].strip('{}')}")
-    for command, argv, kind in WRITERS for out in UNWRITABLE[kind]])
+    pytest.param(command, argv, out, id=f"{command}-{argv[0].strip('-{}')}-{name}")
+    for command, argv, kind in WRITERS for name, out in UNWRITABLE[kind].items()])
 def test_an_unwritable_out_is_refused_before_any_work(command, argv, out, place, capsys):
     started = time.perf_counter()
     code, err = run_in_process(command, [a.format(**place) for a in argv] + ["--out", out.format(**place)], capsys)
