@@ -215,9 +215,9 @@ def test_user_errors_exit_2_with_one_line(built, tmp_path, capsys):
 def test_a_negative_reverify_count_is_one_clear_line(built, capsys):
     with pytest.raises(ValueError, match="non-negative integer, got -3"):
         reverify(built["dir"], -3)
-    assert main(["stats", "--dataset", str(built["dir"]), "--reverify", "-3"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err == "error: the number of grasps to re-verify (--reverify) must be a non-negative integer, got -3"
+    assert main(["stats", "--dataset", str(built["dir"]), "--reverify", "-3"]) == 2  # refused while parsing
+    errors = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
+    assert errors == ["python -m graspopt.dataset stats: error: argument --reverify: must be an integer >= 0, got -3"]
 
 
 def test_val_and_test_objects_get_their_own_shards_and_conversations(built, tmp_path):
