@@ -265,6 +265,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.out is not None:
         check_output_path(args.out, "file")
+    if args.html is not None:
+        check_output_path(args.html, "file", flag="--html")
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     from graspopt import evaluate, hands
     from graspopt.objects import ObjectError

@@ -139,6 +139,8 @@ def _export(args) -> int:
 def _browse(args) -> int:
     from graspopt.dataset.browse import build_site
 
+    check_output_path(args.out, "dir")
+
     report = build_site(args.dataset, args.out, name=args.name, object_ids=args.objects)
     print(f"wrote {report.files} files ({report.bytes / 1e6:.1f} MB) to {args.out}: {report.objects} object pages, "
           f"{report.grasps} grasps, in {report.seconds:.0f} s; open {args.out / 'index.html'}")
