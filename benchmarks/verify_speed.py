@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import candidate_grasps, median, table  # noqa: E402
 
 from graspopt import hands, objects  # noqa: E402
-from graspopt.workbench import get_workbench  # noqa: E402
+from graspopt.scenecache import get_scene_cache as get_workbench  # noqa: E402
 
 
 def main() -> int:

@@ -24,12 +24,12 @@ LOG = logging.getLogger("graspopt.verify")
 
 def verify_one(task: tuple[int, dict, str, tuple[str, ...]]) -> tuple[int, dict | None, str | None]:
     """Verify one record (JSON form). Returns (line, output record or None, error or None)."""
-    from graspopt.workbench import get_workbench
+    from graspopt.scenecache import get_scene_cache
 
     line_number, data, protocol, hand_dirs = task
     try:
         record = record_from_dict(data)
-        bench = get_workbench(record.hand, record.object, None, hand_dirs)
+        bench = get_scene_cache(record.hand, record.object, None, hand_dirs)
         validate_record(record, bench.spec, bench.object.part_names)
         q = bench.spec.joint_vector(record.joints)
         X_OH = record.X_OH()

@@ -13,7 +13,7 @@ def test_verify_runs_with_the_grasp_program_modules_unavailable(tmp_path):
     out = tmp_path / "verified.jsonl"
     script = (
         "import sys\n"
-        "for name in ('graspopt.synthesis', 'graspopt.synthesize', 'graspopt.refine'):\n"
+        "for name in ('graspopt.synthesis', 'graspopt.synthesize', 'graspopt.refine', 'graspopt.workbench'):\n"
         "    sys.modules[name] = None  # any import of them raises ImportError\n"
         "from graspopt import verify\n"
         f"code = verify.main([{str(EXAMPLE)!r}, '--out', {str(out)!r}, '--quiet'])\n"
@@ -53,7 +53,7 @@ def test_the_drake_core_never_imports_the_front_end_or_torch():
     assert _violations(files, ("llm_frontend", "torch", "transformers")) == {}
 
 
-YARDSTICK = ("verification", "metrics", "force_closure", "evaluate", "verify", "primitives", "acceptance")
+YARDSTICK = ("verification", "metrics", "force_closure", "evaluate", "verify", "primitives", "acceptance", "scenecache")
 PROGRAM = ("graspopt.synthesis", "graspopt.synthesize", "graspopt.refine", "graspopt.workbench")
 
 

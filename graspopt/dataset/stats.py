@@ -74,7 +74,7 @@ def reverify(dataset_dir: str | Path, num: int, seed: int = 0, progress: bool = 
         {"checked": n, "reproduced": k, "mismatches": [{record_id, hand, object_id, stored, now,
         reason}, ...]}.
     """
-    from graspopt.workbench import get_workbench
+    from graspopt.scenecache import get_scene_cache
 
     if isinstance(num, bool) or not isinstance(num, (int, np.integer)) or num < 0:
         raise ValueError(f"the number of grasps to re-verify (--reverify) must be a non-negative integer, got {num!r}")
@@ -85,7 +85,7 @@ def reverify(dataset_dir: str | Path, num: int, seed: int = 0, progress: bool = 
     for index in picks:
         record = row_to_record(rows[index])
         stored = record.metrics.get("verification", {})
-        bench = get_workbench(record.hand, record.object)
+        bench = get_scene_cache(record.hand, record.object)
         result = bench.verifier(stored.get("protocol", "lift")).verify(record.X_OH(), bench.spec.joint_vector(record.joints))
         if bool(result.passed) != bool(stored.get("passed")):
             mismatches.append({"record_id": record.record_id, "hand": record.hand, "object_id": record.object.ref,
