@@ -192,6 +192,7 @@ class GraspProgram:
         self._finger_of_independent = self._independent_joint_fingers()
         self._closing_axis_H: np.ndarray | None = None
         self._candidate_links = {candidate.link for candidate in self.spec.contact_candidates}
+        self._query_port = self.scene.scene_graph.get_query_output_port()
 
     # --- kinematic helpers -------------------------------------------------------------------
     def _independent_joint_fingers(self) -> list[str | None]:
@@ -207,8 +208,21 @@ class GraspProgram:
         return self.query.hand_object_distances(pose.X_OH, pose.q, max_distance_m)
 
     def min_distance(self, pose: HandPose, max_distance_m: float = 0.5) -> float:
-        """Smallest hand-object signed distance (m), capped at ``max_distance_m``."""
-        return min((pair.distance_m for pair in self.hand_object_distances(pose, max_distance_m)), default=max_distance_m)
+        """Smallest hand-object signed distance (m), capped at ``max_distance_m``.
+
+        The same value as the minimum over `hand_object_distances`, without building a
+        `PairDistance` (two world poses) for each of the hundreds of pairs within range: the
+        sphere-traced approach asks for it dozens of times per start.
+        """
+        self.query.set_pose(pose.X_OH, pose.q)
+        query = self._query_port.Eval(self.query.scene_graph_context)
+        links, parts = self.scene.hand_geometry_links, self.scene.object_geometry_parts
+        best = max_distance_m
+        for result in query.ComputeSignedDistancePairwiseClosestPoints(max_distance_m):
+            a, b = result.id_A, result.id_B
+            if ((a in links and b in parts) or (a in parts and b in links)) and result.distance < best:
+                best = float(result.distance)
+        return best
 
     # --- step 1: approach and close --------------------------------------------------------
     def approach(self, pose: HandPose, max_steps: int = 40) -> HandPose | ProgramFailure:
