@@ -33,6 +33,7 @@ from tqdm import tqdm
 from graspopt import acceptance
 from graspopt.record import GraspRecord, atomic_write_text, record_to_dict, stored_pose, write_records
 from graspopt.runstate import RunIdentity, RunStateError, claim_folder, legacy_identity, run_lock
+from graspopt.starts import AntipodalConfig, antipodal_start, hand_frame
 from graspopt.synthesis import HandPose, ProgramConfig, ProgramFailure, approach_pose, grip_direction
 
 LOG = logging.getLogger("graspopt.synthesize")
@@ -62,6 +63,10 @@ class SynthesisConfig:
             the hand's closing axis up with the part's thinnest direction / uniformly random; the
             one whose closed fingers touch the object most goes on to the NLP.
         max_tilt_rad: free starts approach up to this far from the surface normal.
+        starts: "surface" (default: approach a random surface point of the part along its normal,
+            several rolls) or "antipodal" (`graspopt.starts`: the open hand around an antipodal
+            pair of the mesh, falling back to a surface start when the part has none).
+        antipodal: how antipodal starts are sampled (with ``starts="antipodal"``).
     """
 
     attempts_per_batch: int = 8
@@ -75,6 +80,8 @@ class SynthesisConfig:
     rolls_aligned: int = 4
     rolls_free: int = 2
     max_tilt_rad: float = 1.1
+    starts: str = "surface"
+    antipodal: AntipodalConfig = field(default_factory=AntipodalConfig)
     program: ProgramConfig = field(default_factory=ProgramConfig)
 
     @property
@@ -174,6 +181,28 @@ def _start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[str, HandPo
     return part, closed
 
 
+_HAND_FRAMES: dict[int, tuple[object, object]] = {}
+
+
+def _antipodal_start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[str, HandPose] | None:
+    """(part, closed start) from an antipodal pair whose first point is on the attempt's part
+    (the same part cycle as `_start`), or None when the part has no collision-free pair."""
+    spec, obj, surface, bench = tools
+    config = task.config
+    labels = np.asarray(surface.part_names)[surface.labels]
+    parts = [config.part] if config.part else sorted(set(obj.part_names) & set(labels))
+    part = parts[(task.batch * config.attempts_per_batch + attempt_index) % len(parts)]
+    program = bench.program
+    cached = _HAND_FRAMES.get(id(program))
+    if cached is None or cached[0] is not program:
+        cached = (program, hand_frame(program, bench.kinematics, config.antipodal.hand_samples))
+        _HAND_FRAMES[id(program)] = cached
+    X_OH = antipodal_start(cached[1], surface, labels == part, obj.mesh, rng, config.antipodal)
+    if X_OH is None:
+        return None
+    return part, program.close(HandPose(X_OH, spec.open_pose.copy()))
+
+
 def wanted_contacts(spec, config: SynthesisConfig) -> dict[str, str] | None:
     """finger -> part the grasp must use: ``--contacts``, or every finger on ``--part``."""
     return config.contacts or ({finger: config.part for finger in spec.fingers} if config.part else None)
@@ -190,7 +219,10 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
     """One seeded attempt: start, project, accept, verify. Returns a record dict or None (counted)."""
     spec, obj, _, bench = tools
     config = task.config
-    part, closed = _start(task, rng, attempt_index, tools)
+    started = _antipodal_start(task, rng, attempt_index, tools) if config.starts == "antipodal" else None
+    if config.starts == "antipodal" and started is None:
+        stats["antipodal_fallback"] = stats.get("antipodal_fallback", 0) + 1
+    part, closed = started or _start(task, rng, attempt_index, tools)
     if closed is None or isinstance(closed, ProgramFailure):
         stats["no_surface_on_part" if closed is None else "approach_failed"] += 1
         return None

@@ -1,0 +1,178 @@
+"""Antipodal starts for the grasp program: hand poses built from contact pairs on the mesh.
+
+A start here is the open hand placed so that its closing axis runs through two surface points
+whose normals oppose each other within a friction cone along that axis (an antipodal pair, as
+GPD-style samplers use for parallel grippers), the pair's midpoint at the hand's grasp centre and
+the pair's distance within the hand's aperture. The approach direction is any direction across
+the pair; candidates are pruned in one batched signed-distance query (the open hand's surface
+samples against the real mesh) before anything reaches Drake, and the most antipodal
+collision-free one is closed onto the object.
+
+Only the mesh is used: surface samples, their normals and part labels. Nothing depends on how
+an object was made (library category, dimensions, shape hints), so an imported mesh gets the
+same treatment. For the Panda the closing axis is the finger axis; for the Barrett and Jaco it is
+the thumb-to-fingers axis (an opposed-finger grip); for the Allegro and Shadow it is the
+thumb-to-fingers axis too, and the first point of each pair cycles over the object's parts, so
+starts spread over every part.
+
+Frames: O object, H hand; metres, radians.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+
+from graspopt import metrics
+
+
+@dataclass(frozen=True)
+class AntipodalConfig:
+    """How antipodal starts are sampled and pruned.
+
+    Attributes:
+        cone_half_angle_rad: both normals lie within this angle of the closing axis (inward at
+            the first point, outward at the second); 0.35 rad (20 deg) is well inside the
+            friction cone of mu = 0.6 (31 deg).
+        first_points: first points drawn per attempt (on the attempt's part).
+        max_pairs: pairs kept per attempt (uniformly among the valid ones).
+        approach_directions: approach directions tried per pair, evenly spaced about its axis.
+        aperture_margin_m: pairs are at most the open aperture minus this apart.
+        min_gap_m: open-hand surface samples must stay at least this far outside the mesh
+            (negative allows a small overlap).
+        hand_samples: open-hand surface samples used by the batched collision check.
+    """
+
+    cone_half_angle_rad: float = 0.35
+    first_points: int = 48
+    max_pairs: int = 12
+    approach_directions: int = 8
+    aperture_margin_m: float = 0.006
+    min_gap_m: float = 0.0005
+    hand_samples: int = 256
+
+
+@dataclass(frozen=True)
+class HandFrame:
+    """What antipodal starts need of a hand, in H (m): closing and approach axes (unit,
+    orthogonal), grasp centre, open and closed aperture along the closing axis, and open-hand
+    surface samples (N, 3)."""
+
+    closing_H: np.ndarray
+    approach_H: np.ndarray
+    centre_H: np.ndarray
+    aperture_open_m: float
+    aperture_closed_m: float
+    open_points_H: np.ndarray
+
+
+def hand_frame(program, kinematics, samples: int) -> HandFrame:
+    """The `HandFrame` of a `graspopt.synthesis.GraspProgram`'s hand (its closing axis) and
+    `graspopt.hands.HandKinematics` (fingertips, surface samples at the open pose)."""
+    spec = program.spec
+    approach = np.array(spec.approach_axis_H, dtype=float)
+    approach = approach / np.linalg.norm(approach)
+    closing = np.asarray(program.closing_axis_H(), float)
+    closing = closing - np.dot(closing, approach) * approach
+    closing /= np.linalg.norm(closing)
+    identity = RigidTransform()
+    tips_open = np.array(list(kinematics.fingertip_positions(identity, spec.open_pose).values()))
+    tips_closed = np.array(list(kinematics.fingertip_positions(identity, spec.closed_pose).values()))
+    centre = 0.5 * (tips_open + tips_closed).mean(axis=0)
+    along_open = tips_open @ closing
+    centre = centre + (0.5 * (along_open.max() + along_open.min()) - centre @ closing) * closing
+    along_closed = tips_closed @ closing
+    return HandFrame(
+        closing_H=closing, approach_H=approach, centre_H=centre,
+        aperture_open_m=float(along_open.max() - along_open.min()),
+        aperture_closed_m=float(along_closed.max() - along_closed.min()),
+        open_points_H=np.asarray(kinematics.sample_surface_points(identity, spec.open_pose, samples, seed=0)),
+    )
+
+
+def antipodal_pairs(points_O: np.ndarray, normals_O: np.ndarray, first: np.ndarray, min_distance_m: float,
+                    max_distance_m: float, cone_half_angle_rad: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every antipodal pair (i in ``first``, j any sample): ``min_distance_m <= |p_j - p_i| <=
+    max_distance_m`` and, with d = (p_j - p_i) / |p_j - p_i|, both -n_i . d and n_j . d at least
+    cos(cone half angle) (outward unit normals, O).
+
+    Returns:
+        (i, j, quality): indices into ``points_O`` and min(-n_i . d, n_j . d) in [cos, 1].
+    """
+    first = np.asarray(first, dtype=np.int64)
+    delta = points_O[None, :, :] - points_O[first][:, None, :]  # (F, N, 3)
+    distance = np.linalg.norm(delta, axis=2)
+    inside = (distance >= max(min_distance_m, 1e-6)) & (distance <= max_distance_m)
+    direction = delta / np.where(distance > 0, distance, 1.0)[:, :, None]
+    at_first = -np.einsum("fk,fnk->fn", normals_O[first], direction)
+    at_second = np.einsum("nk,fnk->fn", normals_O, direction)
+    cosine = math.cos(cone_half_angle_rad)
+    valid = inside & (at_first >= cosine) & (at_second >= cosine)
+    rows, cols = np.nonzero(valid)
+    return first[rows], cols, np.minimum(at_first, at_second)[rows, cols]
+
+
+def pair_poses(frame: HandFrame, p_i: np.ndarray, p_j: np.ndarray, approach_directions: int,
+               phase_rad: float) -> list[RigidTransform]:
+    """X_OH candidates for one pair: the closing axis along p_j - p_i (both ways), the grasp
+    centre at the pair's midpoint, the approach at ``approach_directions`` evenly spaced angles
+    (offset by ``phase_rad``) about the axis."""
+    axis = (p_j - p_i) / np.linalg.norm(p_j - p_i)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(axis, helper)
+    u /= np.linalg.norm(u)
+    v = np.cross(axis, u)
+    middle = 0.5 * (p_i + p_j)
+    frame_H = np.column_stack([frame.closing_H, frame.approach_H, np.cross(frame.closing_H, frame.approach_H)])
+    poses = []
+    for k in range(approach_directions):
+        angle = phase_rad + 2.0 * math.pi * k / approach_directions
+        approach_O = math.cos(angle) * u + math.sin(angle) * v
+        for sign in (1.0, -1.0):
+            closing_O = sign * axis
+            frame_O = np.column_stack([closing_O, approach_O, np.cross(closing_O, approach_O)])
+            R_OH = frame_O @ frame_H.T
+            poses.append(RigidTransform(RotationMatrix(R_OH), middle - R_OH @ frame.centre_H))
+    return poses
+
+
+def clearances(frame: HandFrame, poses: list[RigidTransform], mesh) -> np.ndarray:
+    """Smallest signed distance (m, positive outside) of the open hand's samples to the mesh at
+    each pose; one batched query for all poses."""
+    if not poses:
+        return np.zeros(0)
+    points = np.vstack([X.rotation().matrix() @ frame.open_points_H.T + X.translation()[:, None] for X in poses]
+                       ).reshape(len(poses), 3, -1).transpose(0, 2, 1).reshape(-1, 3)
+    signed = metrics.signed_distance_to_mesh(points, mesh)
+    return signed.reshape(len(poses), -1).min(axis=1)
+
+
+def antipodal_start(frame: HandFrame, surface, part_mask: np.ndarray, mesh, rng: np.random.Generator,
+                    config: AntipodalConfig = AntipodalConfig()) -> RigidTransform | None:
+    """A collision-free open-hand pose X_OH around an antipodal pair whose first point is on
+    ``part_mask`` (bool over the surface samples), or None if there is none.
+
+    Among up to ``max_pairs`` random valid pairs and their approach directions, the
+    collision-free pose of the most antipodal pair wins (ties: the first drawn).
+    """
+    candidates = np.flatnonzero(part_mask)
+    if len(candidates) == 0:
+        return None
+    first = rng.choice(candidates, size=min(config.first_points, len(candidates)), replace=False)
+    i, j, quality = antipodal_pairs(surface.points_O, surface.normals_O, first,
+                                    frame.aperture_closed_m, frame.aperture_open_m - config.aperture_margin_m,
+                                    config.cone_half_angle_rad)
+    if len(i) == 0:
+        return None
+    keep = rng.permutation(len(i))[: config.max_pairs]
+    keep = keep[np.argsort(-quality[keep], kind="stable")]
+    phase = float(rng.uniform(0.0, 2.0 * math.pi))
+    poses = [X for index in keep for X in pair_poses(frame, surface.points_O[i[index]], surface.points_O[j[index]],
+                                                      config.approach_directions, phase)]
+    free = np.flatnonzero(clearances(frame, poses, mesh) >= config.min_gap_m)
+    if len(free) == 0:
+        return None
+    return poses[int(free[0])]  # poses are in pair-quality order
