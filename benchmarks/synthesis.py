@@ -1,20 +1,32 @@
-"""Synthesis benchmark: per hand over library categories, how many attempts give verified grasps, at what cost.
+"""Synthesis benchmark: per hand over library objects, how many attempts give verified grasps, at what cost.
 
-    python benchmarks/synthesis.py [--categories 10] [--num 3] [--workers 2] [--out benchmarks/out/synthesis]
+    python benchmarks/synthesis.py [--categories 10 | --objects mug,can,box] [--num 3] [--workers 2]
+        [--starts surface|antipodal] [--dexgraspbench 10] [--profile] [--out benchmarks/out/synthesis]
 
-For each hand and each of the first N categories (instance seed 0) it runs `graspopt.synthesize`
-(resumable: a second run reuses the shards) and reports attempts, verified grasps, yield, the median
-over objects of CPU seconds per verified grasp (all attempts' CPU time, verification included),
-the largest penetration of a kept grasp, the median Ferrari-Canny epsilon, and how many of the
-objects' parts were touched by a kept grasp.
+For each hand and each object (library category, instance seed 0) it runs `graspopt.synthesize`
+(resumable: a second run with the same options reuses the shards; the default --out names the
+options) and reports attempts, verified grasps, yield with its 95 % Wilson interval, CPU seconds
+per verified grasp (all attempts' CPU time, verification included: total over objects, and the
+median over objects), the largest penetration of a kept grasp, the fraction and median of kept
+grasps with Ferrari-Canny epsilon > 0, and how many of the objects' parts a kept grasp touched.
+
+``--dexgraspbench N`` re-verifies up to N kept grasps per hand with the `dexgraspbench` protocol.
+``--profile`` runs in this process under cProfile with a CPU-time clock (time.process_time) and
+prints where the CPU time goes, per stage of the attempt (the profiler's overhead inflates the
+Python-heavy stages; the shares are what to read).
 """
 
 from __future__ import annotations
 
 import argparse
+import cProfile
 import json
+import math
 import os
+import pstats
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -24,42 +36,156 @@ from common import median, table  # noqa: E402
 from graspopt import hands, objects  # noqa: E402
 from graspopt.synthesize import SynthesisConfig, synthesize  # noqa: E402
 
+# (label, file suffix, function name, caller function name or None): cumulative CPU time of that
+# function (when called from that caller) under the profiler.
+STAGES = (
+    ("attempt (all stages)", "graspopt/synthesize.py", "_attempt", None),
+    ("start: surface starts (sampling, rolls)", "graspopt/synthesize.py", "_start", None),
+    ("start: antipodal pairs + batched clearance", "graspopt/starts.py", "antipodal_start", None),
+    ("start: approach (sphere trace)", "graspopt/synthesis.py", "approach", None),
+    ("start: close fingers", "graspopt/synthesis.py", "close", None),
+    ("start: score (contacts + force-closure QP)", "graspopt/synthesize.py", "score", None),
+    ("contact targets", "graspopt/synthesis.py", "contact_targets", None),
+    ("NLP solve (SNOPT projection)", "graspopt/synthesis.py", "project", None),
+    ("measure (all)", "graspopt/evaluate.py", "measure", None),
+    ("measure: penetration check", "graspopt/metrics.py", "penetration_depth_cm", "measure"),
+    ("measure: force-closure QP + epsilon", "graspopt/force_closure.py", "evaluate_force_closure", "measure"),
+    ("measure: contact annotation", "graspopt/evaluate.py", "contacts", "measure"),
+    ("simulation (verification, all)", "graspopt/verification.py", "verify", None),
+)
+
+
+def git_commit() -> str:
+    """The worktree's commit (with +dirty when it has uncommitted changes), or 'unknown'."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                                text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, check=True).stdout.strip()
+        return commit + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def wilson(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a proportion, as fractions."""
+    if trials == 0:
+        return float("nan"), float("nan")
+    p = successes / trials
+    centre = (p + z * z / (2 * trials)) / (1 + z * z / trials)
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def stage_table(profile: pstats.Stats) -> str:
+    """CPU seconds and share of the attempts' time per stage, from a process-time profile."""
+    entries = profile.stats  # (file, line, name) -> (cc, nc, tt, ct, callers)
+
+    def cumulative(suffix: str, name: str, caller: str | None) -> tuple[float, int]:
+        total, calls = 0.0, 0
+        for (file, _, function), (_, nc, _, ct, callers) in entries.items():
+            if function != name or not file.endswith(suffix):
+                continue
+            if caller is None:
+                total, calls = total + ct, calls + nc
+            else:
+                for (_, _, caller_name), (_, c_nc, _, c_ct) in callers.items():
+                    if caller_name == caller:
+                        total, calls = total + c_ct, calls + c_nc
+        return total, calls
+
+    attempts_total = cumulative(*STAGES[0][1:])[0] or float("nan")
+    rows = []
+    for label, suffix, name, caller in STAGES:
+        seconds, calls = cumulative(suffix, name, caller)
+        rows.append([label, calls, seconds, f"{100 * seconds / attempts_total:.1f}%"])
+    return table(["stage", "calls", "CPU s", "share of attempts"], rows)
+
+
+def dexgraspbench_pass(grasps: list[dict], limit: int) -> tuple[int, int]:
+    """(passed, tried) of the first ``limit`` kept grasps under the dexgraspbench protocol."""
+    from graspopt.record import record_from_dict
+    from graspopt.workbench import get_workbench
+
+    passed = 0
+    tried = grasps[:limit]
+    for data in tried:
+        record = record_from_dict(data)
+        bench = get_workbench(record.hand, record.object.ref)
+        passed += bool(bench.verifier("dexgraspbench").verify(record.X_OH(), bench.spec.joint_vector(record.joints)).passed)
+    return passed, len(tried)
+
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--categories", type=int, default=10)
+    parser.add_argument("--categories", type=int, default=10, help="the first N library categories")
+    parser.add_argument("--objects", help="comma list of library categories (overrides --categories)")
     parser.add_argument("--num", type=int, default=3, help="verified grasps wanted per (hand, object)")
     parser.add_argument("--attempts-per-batch", type=int, default=8)
     parser.add_argument("--max-batches", type=int, default=2)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--hands", default="all")
-    parser.add_argument("--out", type=Path, default=Path("benchmarks/out/synthesis"))
+    parser.add_argument("--starts", choices=("surface", "antipodal"), default=SynthesisConfig.starts)
+    parser.add_argument("--dexgraspbench", type=int, default=0, metavar="N",
+                        help="re-verify up to N kept grasps per hand with the dexgraspbench protocol")
+    parser.add_argument("--profile", action="store_true", help="profile CPU time per stage (runs with 1 worker)")
+    parser.add_argument("--out", type=Path, help="output folder (default: benchmarks/out/synthesis-<starts>)")
     args = parser.parse_args()
     hand_names = hands.list_hands() if args.hands == "all" else args.hands.split(",")
-    categories = objects.list_categories()[: args.categories]
+    unknown = sorted(set(hand_names) - set(hands.list_hands()))
+    categories = args.objects.split(",") if args.objects else objects.list_categories()[: args.categories]
+    unknown_categories = sorted(set(categories) - set(objects.list_categories()))
+    if unknown or unknown_categories:
+        print(f"error: unknown hands {unknown} or categories {unknown_categories}", file=sys.stderr)
+        return 2
+    out = args.out or Path(f"benchmarks/out/synthesis-{args.starts}")
     refs = [objects.make_object(category, 0).object_id for category in categories]
-    config = SynthesisConfig(attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches)
-    summary = synthesize(hand_names, refs, args.num, 0, args.out, config, workers=args.workers)
-    grasps = [json.loads(line) for line in (args.out / "grasps.jsonl").read_text().splitlines() if line]
+    config = SynthesisConfig(attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches,
+                             starts=args.starts)
+    profiler = cProfile.Profile(time.process_time) if args.profile else None
+    if profiler:
+        profiler.enable()
+    summary = synthesize(hand_names, refs, args.num, 0, out, config, workers=1 if profiler else args.workers,
+                         progress=False)
+    if profiler:
+        profiler.disable()
+    grasps = [json.loads(line) for line in (out / "grasps.jsonl").read_text().splitlines() if line]
     rows = []
     for hand in hand_names:
         stats = [row for row in summary["rows"] if row["hand"] == hand]
         attempts = sum(row["attempts"] for row in stats)
         verified = sum(row["verified"] for row in stats)
+        cpu = sum(row["cpu_s"] for row in stats)
         per_grasp = [row["cpu_s"] / row["verified"] for row in stats if row["verified"]]
         kept = [g for g in grasps if g["hand"] == hand]
         parts_touched = {(g["object"]["id"], part) for g in kept for part in g.get("contacts", {}).values()}
         parts_total = sum(len(objects.load_object(ref).part_names) for ref in refs)
-        rows.append([
-            hand, len(refs), attempts, verified, f"{100 * verified / max(1, attempts):.1f}%",
-            median(per_grasp), max((g["metrics"]["penetration_cm"] for g in kept), default=float("nan")),
-            median([g["metrics"]["epsilon"] for g in kept]), f"{len(parts_touched)}/{parts_total}",
-        ])
-    print(f"# synthesis: categories {', '.join(categories)}; seed 0; {args.attempts_per_batch} attempts x "
-          f"<= {args.max_batches} batches per (hand, object); {args.workers} workers; {os.cpu_count()} cores, "
-          f"load average {os.getloadavg()[0]:.1f}")
-    print(table(["hand", "objects", "attempts", "verified", "yield", "median CPU s / verified grasp",
-                 "max pen cm", "median epsilon", "parts touched"], rows))
+        low, high = wilson(verified, attempts)
+        epsilon = [g["metrics"]["epsilon"] for g in kept]
+        row = [
+            hand, len(refs), attempts, verified, f"{100 * verified / max(1, attempts):.1f}% [{100 * low:.0f}-{100 * high:.0f}]",
+            cpu / verified if verified else float("nan"), median(per_grasp),
+            f"{sum(e > 0 for e in epsilon)}/{len(epsilon)}", median(epsilon),
+            max((g["metrics"]["penetration_cm"] for g in kept), default=float("nan")),
+            f"{len(parts_touched)}/{parts_total}",
+        ]
+        if args.dexgraspbench:
+            passed, tried = dexgraspbench_pass(kept, args.dexgraspbench)
+            row.append(f"{passed}/{tried}")
+        rows.append(row)
+    print(f"# synthesis @ {git_commit()}: starts {args.starts}; categories {', '.join(categories)}; seed 0; "
+          f"{args.attempts_per_batch} attempts x <= {args.max_batches} batches per (hand, object), {args.num} wanted; "
+          f"{1 if profiler else args.workers} workers; {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
+    header = ["hand", "objects", "attempts", "verified", "yield [95% CI]", "CPU s / verified (total)",
+              "median CPU s / verified (objects)", "kept eps > 0", "median epsilon", "max pen cm", "parts touched"]
+    if args.dexgraspbench:
+        header.append("dexgraspbench pass")
+    print(table(header, rows))
+    if profiler:
+        print()
+        print("## CPU time per stage (cProfile, process_time clock)")
+        print(stage_table(pstats.Stats(profiler)))
     return 0
 
 
