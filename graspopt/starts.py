@@ -44,6 +44,8 @@ class AntipodalConfig:
         min_gap_m: open-hand surface samples must stay at least this far outside the mesh
             (negative allows a small overlap).
         hand_samples: open-hand surface samples used by the batched collision check.
+        advance: after placing the open hand, sphere-trace it along its approach axis until it
+            nearly touches (the palm comes to the object, as in a power grasp) before closing.
     """
 
     cone_half_angle_rad: float = 0.35
@@ -53,6 +55,7 @@ class AntipodalConfig:
     aperture_margin_m: float = 0.006
     min_gap_m: float = 0.0005
     hand_samples: int = 256
+    advance: bool = False
 
 
 @dataclass(frozen=True)

@@ -200,7 +200,11 @@ def _antipodal_start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[s
     X_OH = antipodal_start(cached[1], surface, labels == part, obj.mesh, rng, config.antipodal)
     if X_OH is None:
         return None
-    return part, program.close(HandPose(X_OH, spec.open_pose.copy()))
+    placed = HandPose(X_OH, spec.open_pose.copy())
+    if config.antipodal.advance:
+        advanced = program.approach(placed)
+        placed = placed if isinstance(advanced, ProgramFailure) else advanced
+    return part, program.close(placed)
 
 
 def wanted_contacts(spec, config: SynthesisConfig) -> dict[str, str] | None:

@@ -1,0 +1,104 @@
+"""Antipodal starts (`graspopt.starts`): pairs from the mesh alone, poses around them, batched pruning."""
+
+import math
+
+import numpy as np
+import pytest
+import trimesh
+from pydrake.math import RigidTransform
+
+import graspopt  # noqa: F401
+from graspopt import objects, starts
+from graspopt.record import read_records
+from graspopt.synthesize import SynthesisConfig, synthesize
+
+
+def box_samples(extents, count=2000, seed=0):
+    mesh = trimesh.creation.box(extents=extents)
+    points, faces = trimesh.sample.sample_surface(mesh, count, seed=seed)
+    return np.asarray(points), np.asarray(mesh.face_normals[faces])
+
+
+@pytest.fixture(scope="module")
+def imported_box(tmp_path_factory):
+    """A 3 x 10 x 8 cm box imported from a mesh file, as a user's mesh: no category, no shape hints."""
+    path = tmp_path_factory.mktemp("box") / "slab.obj"
+    trimesh.creation.box(extents=(0.03, 0.10, 0.08)).export(path)
+    return objects.load_object(path)
+
+
+def test_pairs_within_the_aperture_run_across_the_thin_side_of_a_slab():
+    points, normals = box_samples((0.03, 0.20, 0.20))
+    i, j, quality = starts.antipodal_pairs(points, normals, np.arange(0, 2000, 7), 0.0, 0.08, 0.35)
+    assert len(i) > 20
+    direction = points[j] - points[i]
+    distance = np.linalg.norm(direction, axis=1)
+    assert (distance <= 0.08).all()
+    # Only opposite x faces are within 8 cm of each other with opposed normals.
+    np.testing.assert_allclose(np.abs(normals[i][:, 0]), 1.0)
+    np.testing.assert_allclose(normals[i], -normals[j])
+    assert (quality >= math.cos(0.35) - 1e-12).all()
+
+
+def test_no_pairs_when_the_object_is_wider_than_the_aperture_everywhere():
+    points, normals = box_samples((0.12, 0.12, 0.12))
+    i, _, _ = starts.antipodal_pairs(points, normals, np.arange(0, 2000, 5), 0.0, 0.08, 0.35)
+    assert len(i) == 0
+
+
+def test_pair_poses_put_the_closing_axis_on_the_pair_and_the_grasp_centre_at_its_midpoint():
+    frame = starts.HandFrame(closing_H=np.array([0.0, 1.0, 0.0]), approach_H=np.array([0.0, 0.0, 1.0]),
+                             centre_H=np.array([0.0, 0.0, 0.1]), aperture_open_m=0.08, aperture_closed_m=0.0,
+                             open_points_H=np.zeros((1, 3)))
+    p_i, p_j = np.array([0.01, 0.0, 0.02]), np.array([0.01, 0.05, 0.02])
+    poses = starts.pair_poses(frame, p_i, p_j, approach_directions=4, phase_rad=0.3)
+    assert len(poses) == 8
+    for X in poses:
+        R = X.rotation().matrix()
+        np.testing.assert_allclose(abs(R @ frame.closing_H @ np.array([0.0, 1.0, 0.0])), 1.0, atol=1e-12)
+        np.testing.assert_allclose(R @ frame.approach_H @ np.array([0.0, 1.0, 0.0]), 0.0, atol=1e-12)
+        np.testing.assert_allclose(X @ frame.centre_H, 0.5 * (p_i + p_j), atol=1e-12)
+
+
+def test_clearance_is_the_smallest_signed_distance_of_the_posed_samples():
+    box = trimesh.creation.box(extents=(0.1, 0.1, 0.1))
+    frame = starts.HandFrame(np.array([1.0, 0, 0]), np.array([0, 0, 1.0]), np.zeros(3), 0.1, 0.0,
+                             open_points_H=np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.01]]))
+    poses = [RigidTransform([0.0, 0.0, 0.1]), RigidTransform([0.0, 0.0, 0.04])]
+    np.testing.assert_allclose(starts.clearances(frame, poses, box), [0.05, -0.01], atol=1e-12)
+
+
+def test_panda_start_on_an_imported_box_is_collision_free_and_closes_across_its_thin_side(imported_box):
+    from graspopt.hands import HandKinematics, load_hand_spec
+    from graspopt.synthesis import GraspProgram
+
+    spec = load_hand_spec("panda")
+    program = GraspProgram(spec, imported_box)
+    frame = starts.hand_frame(program, HandKinematics(spec), 256)
+    assert 0.075 < frame.aperture_open_m < 0.085  # the Panda opens 8 cm
+    surface = objects.sample_surface(imported_box, 2048, seed=0)
+    X = starts.antipodal_start(frame, surface, np.ones(len(surface.points_O), bool), imported_box.mesh,
+                               np.random.default_rng(0))
+    assert X is not None
+    closing_O = X.rotation().matrix() @ frame.closing_H
+    assert abs(closing_O[0]) > math.cos(0.35)  # across the 3 cm side, the only one within the aperture
+    assert starts.clearances(frame, [X], imported_box.mesh)[0] >= starts.AntipodalConfig().min_gap_m
+
+
+@pytest.mark.slow
+def test_antipodal_starts_give_the_panda_verified_grasps_the_same_for_the_same_seed(tmp_path):
+    config = SynthesisConfig(attempts_per_batch=3, max_batches=1, starts="antipodal")
+    ref = objects.make_object("can", 0).object_id
+    first = synthesize(["panda"], [ref], 3, 0, tmp_path / "a", config, progress=False)
+    second = synthesize(["panda"], [ref], 3, 0, tmp_path / "b", config, progress=False)
+    kept = [r for _, r in read_records(tmp_path / "a" / "grasps.jsonl")[0]]
+    again = [r for _, r in read_records(tmp_path / "b" / "grasps.jsonl")[0]]
+    assert first["rows"][0]["verified"] >= 1
+    assert [(r.position_m.tolist(), r.quaternion_wxyz.tolist(), r.joints) for r in kept] == \
+           [(r.position_m.tolist(), r.quaternion_wxyz.tolist(), r.joints) for r in again]
+    assert all(r.metrics["verification"]["passed"] and r.metrics["penetration_cm"] <= 0.1 for r in kept)
+    assert second["config"]["starts"] == "antipodal"
+
+
+def test_surface_starts_stay_the_default():
+    assert SynthesisConfig().starts == "surface"
