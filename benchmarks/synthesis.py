@@ -56,8 +56,10 @@ STAGES = (
 
 
 def git_commit() -> str:
-    """The worktree's commit (with +dirty when it has uncommitted changes), or 'unknown'."""
-    root = Path(__file__).resolve().parent.parent
+    """The commit of the graspopt that runs (with +dirty when it has uncommitted changes), or 'unknown'."""
+    import graspopt
+
+    root = Path(graspopt.__file__).resolve().parent.parent
     try:
         commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
                                 text=True, check=True).stdout.strip()
@@ -127,6 +129,9 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--hands", default="all")
     parser.add_argument("--starts", choices=("surface", "antipodal"), default=SynthesisConfig.starts)
+    parser.add_argument("--advance", action="store_true", help="antipodal starts: sphere-trace the hand in first")
+    parser.add_argument("--ranked-starts", type=int, default=1, metavar="K",
+                        help="antipodal starts: close K and keep the best by the start score")
     parser.add_argument("--dexgraspbench", type=int, default=0, metavar="N",
                         help="re-verify up to N kept grasps per hand with the dexgraspbench protocol")
     parser.add_argument("--profile", action="store_true", help="profile CPU time per stage (runs with 1 worker)")
@@ -139,10 +144,15 @@ def main() -> int:
     if unknown or unknown_categories:
         print(f"error: unknown hands {unknown} or categories {unknown_categories}", file=sys.stderr)
         return 2
-    out = args.out or Path(f"benchmarks/out/synthesis-{args.starts}")
+    variant = args.starts + ("-advance" if args.advance else "") + (f"-ranked{args.ranked_starts}" if args.ranked_starts > 1 else "")
+    out = args.out or Path(f"benchmarks/out/synthesis-{variant}")
     refs = [objects.make_object(category, 0).object_id for category in categories]
-    config = SynthesisConfig(attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches,
-                             starts=args.starts)
+    options = {}
+    if variant != "surface":  # a baseline run also works on a commit without `starts`
+        from graspopt.starts import AntipodalConfig
+
+        options = {"starts": args.starts, "antipodal": AntipodalConfig(advance=args.advance, ranked_starts=args.ranked_starts)}
+    config = SynthesisConfig(attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches, **options)
     profiler = cProfile.Profile(time.process_time) if args.profile else None
     if profiler:
         profiler.enable()
@@ -174,7 +184,7 @@ def main() -> int:
             passed, tried = dexgraspbench_pass(kept, args.dexgraspbench)
             row.append(f"{passed}/{tried}")
         rows.append(row)
-    print(f"# synthesis @ {git_commit()}: starts {args.starts}; categories {', '.join(categories)}; seed 0; "
+    print(f"# synthesis @ {git_commit()}: starts {variant}; categories {', '.join(categories)}; seed 0; "
           f"{args.attempts_per_batch} attempts x <= {args.max_batches} batches per (hand, object), {args.num} wanted; "
           f"{1 if profiler else args.workers} workers; {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
     header = ["hand", "objects", "attempts", "verified", "yield [95% CI]", "CPU s / verified (total)",

@@ -44,6 +44,8 @@ class AntipodalConfig:
         min_gap_m: open-hand surface samples must stay at least this far outside the mesh
             (negative allows a small overlap).
         hand_samples: open-hand surface samples used by the batched collision check.
+        ranked_starts: close this many starts (different pairs) and keep the best by the attempt's
+            start score (touching fingers, then force-closure residual); 1 keeps the first.
         advance: after placing the open hand, sphere-trace it along its approach axis until it
             nearly touches (the palm comes to the object, as in a power grasp) before closing.
     """
@@ -55,6 +57,7 @@ class AntipodalConfig:
     aperture_margin_m: float = 0.006
     min_gap_m: float = 0.0005
     hand_samples: int = 256
+    ranked_starts: int = 1
     advance: bool = False
 
 
@@ -153,29 +156,36 @@ def clearances(frame: HandFrame, poses: list[RigidTransform], mesh) -> np.ndarra
     return signed.reshape(len(poses), -1).min(axis=1)
 
 
-def antipodal_start(frame: HandFrame, surface, part_mask: np.ndarray, mesh, rng: np.random.Generator,
-                    config: AntipodalConfig = AntipodalConfig()) -> RigidTransform | None:
-    """A collision-free open-hand pose X_OH around an antipodal pair whose first point is on
-    ``part_mask`` (bool over the surface samples), or None if there is none.
+def antipodal_starts(frame: HandFrame, surface, part_mask: np.ndarray, mesh, rng: np.random.Generator,
+                     config: AntipodalConfig = AntipodalConfig(), count: int = 1) -> list[RigidTransform]:
+    """Up to ``count`` collision-free open-hand poses X_OH, each around a different antipodal pair
+    whose first point is on ``part_mask`` (bool over the surface samples); [] if there is none.
 
-    Among up to ``max_pairs`` random valid pairs and their approach directions, the
-    collision-free pose of the most antipodal pair wins (ties: the first drawn).
+    Among up to ``max_pairs`` random valid pairs, most antipodal first (ties: the order drawn),
+    each pair contributes its first collision-free approach direction.
     """
     candidates = np.flatnonzero(part_mask)
     if len(candidates) == 0:
-        return None
+        return []
     first = rng.choice(candidates, size=min(config.first_points, len(candidates)), replace=False)
     i, j, quality = antipodal_pairs(surface.points_O, surface.normals_O, first,
                                     frame.aperture_closed_m, frame.aperture_open_m - config.aperture_margin_m,
                                     config.cone_half_angle_rad)
     if len(i) == 0:
-        return None
+        return []
     keep = rng.permutation(len(i))[: config.max_pairs]
     keep = keep[np.argsort(-quality[keep], kind="stable")]
     phase = float(rng.uniform(0.0, 2.0 * math.pi))
+    per_pair = 2 * config.approach_directions
     poses = [X for index in keep for X in pair_poses(frame, surface.points_O[i[index]], surface.points_O[j[index]],
                                                       config.approach_directions, phase)]
-    free = np.flatnonzero(clearances(frame, poses, mesh) >= config.min_gap_m)
-    if len(free) == 0:
-        return None
-    return poses[int(free[0])]  # poses are in pair-quality order
+    free = (clearances(frame, poses, mesh) >= config.min_gap_m).reshape(len(keep), per_pair)
+    chosen = [poses[rank * per_pair + int(np.argmax(row))] for rank, row in enumerate(free) if row.any()]
+    return chosen[:count]
+
+
+def antipodal_start(frame: HandFrame, surface, part_mask: np.ndarray, mesh, rng: np.random.Generator,
+                    config: AntipodalConfig = AntipodalConfig()) -> RigidTransform | None:
+    """The first of `antipodal_starts` (the most antipodal collision-free pair), or None."""
+    found = antipodal_starts(frame, surface, part_mask, mesh, rng, config, count=1)
+    return found[0] if found else None

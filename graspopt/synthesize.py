@@ -33,7 +33,7 @@ from tqdm import tqdm
 from graspopt import acceptance
 from graspopt.record import GraspRecord, atomic_write_text, record_to_dict, stored_pose, write_records
 from graspopt.runstate import RunIdentity, RunStateError, claim_folder, legacy_identity, run_lock
-from graspopt.starts import AntipodalConfig, antipodal_start, hand_frame
+from graspopt.starts import AntipodalConfig, antipodal_starts, hand_frame
 from graspopt.synthesis import HandPose, ProgramConfig, ProgramFailure, approach_pose, grip_direction
 
 LOG = logging.getLogger("graspopt.synthesize")
@@ -197,14 +197,25 @@ def _antipodal_start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[s
     if cached is None or cached[0] is not program:
         cached = (program, hand_frame(program, bench.kinematics, config.antipodal.hand_samples))
         _HAND_FRAMES[id(program)] = cached
-    X_OH = antipodal_start(cached[1], surface, labels == part, obj.mesh, rng, config.antipodal)
-    if X_OH is None:
+    found = antipodal_starts(cached[1], surface, labels == part, obj.mesh, rng, config.antipodal,
+                             count=config.antipodal.ranked_starts)
+    if not found:
         return None
-    placed = HandPose(X_OH, spec.open_pose.copy())
-    if config.antipodal.advance:
+    closed = [_place_and_close(program, HandPose(X_OH, spec.open_pose.copy()), config.antipodal.advance)
+              for X_OH in found]
+    if len(closed) == 1:
+        return part, closed[0]
+    score = start_score(bench, config.program.close_contact_m, wanted_contacts(spec, config))
+    values = [score(pose) for pose in closed]
+    return part, closed[max(range(len(closed)), key=lambda k: (values[k], -k))]
+
+
+def _place_and_close(program, placed: HandPose, advance: bool) -> HandPose:
+    """Close the fingers of an open hand, first sphere-traced to the object if ``advance``."""
+    if advance:
         advanced = program.approach(placed)
         placed = placed if isinstance(advanced, ProgramFailure) else advanced
-    return part, program.close(placed)
+    return program.close(placed)
 
 
 def wanted_contacts(spec, config: SynthesisConfig) -> dict[str, str] | None:
