@@ -128,7 +128,7 @@ def main() -> int:
     parser.add_argument("--max-batches", type=int, default=2)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--hands", default="all")
-    parser.add_argument("--starts", choices=("surface", "antipodal"), default=SynthesisConfig.starts)
+    parser.add_argument("--starts", choices=("surface", "antipodal"), default="surface")
     parser.add_argument("--advance", action="store_true", help="antipodal starts: sphere-trace the hand in first")
     parser.add_argument("--ranked-starts", type=int, default=1, metavar="K",
                         help="antipodal starts: close K and keep the best by the start score")
