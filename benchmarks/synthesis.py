@@ -10,6 +10,12 @@ per verified grasp (all attempts' CPU time, verification included: total over ob
 median over objects), the largest penetration of a kept grasp, the fraction and median of kept
 grasps with Ferrari-Canny epsilon > 0, and how many of the objects' parts a kept grasp touched.
 
+``--objects pybullet-random`` uses a seeded subset (``--random-count``, rng seed 0) of pybullet's
+``random_urdfs`` meshes instead: real meshes made by nobody here, with no parts and no category.
+Only the data files are read (``--pybullet-data``: the ``pybullet_data`` folder, e.g. unzipped
+from ``pip download pybullet==3.2.7 --no-deps``); each mesh is scaled by the URDFs' 0.015 and
+imported like a user's mesh. pybullet itself is not needed.
+
 ``--dexgraspbench N`` re-verifies up to N kept grasps per hand with the `dexgraspbench` protocol.
 ``--profile`` runs in this process under cProfile with a CPU-time clock (time.process_time) and
 prints where the CPU time goes, per stage of the attempt (the profiler's overhead inflates the
@@ -35,6 +41,7 @@ from common import median, table  # noqa: E402
 
 from graspopt import hands, objects  # noqa: E402
 from graspopt.synthesize import SynthesisConfig, synthesize  # noqa: E402
+from graspopt.workbench import get_workbench  # noqa: E402
 
 # (label, file suffix, function name, caller function name or None): cumulative CPU time of that
 # function (when called from that caller) under the profiler.
@@ -119,10 +126,37 @@ def dexgraspbench_pass(grasps: list[dict], limit: int) -> tuple[int, int]:
     return passed, len(tried)
 
 
+def pybullet_random_meshes(data_dir: Path, count: int, out: Path) -> list[str]:
+    """Paths of ``count`` random_urdfs meshes (ids drawn with rng seed 0), scaled by 0.015 (the
+    URDFs' mesh scale, metres) and written under ``out/meshes``."""
+    import numpy as np
+    import trimesh
+
+    from graspopt.fileio import atomic_write
+
+    folder = data_dir / "random_urdfs"
+    ids = sorted(p.name for p in folder.iterdir() if (p / f"{p.name}.obj").is_file())
+    picks = sorted(np.random.default_rng(0).choice(len(ids), size=min(count, len(ids)), replace=False).tolist())
+    paths = []
+    for index in picks:
+        name = ids[index]
+        target = out / "meshes" / f"random_{name}.obj"
+        if not target.is_file():
+            mesh = trimesh.load(folder / name / f"{name}.obj", force="mesh")
+            mesh.apply_scale(0.015)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write(target, trimesh.exchange.obj.export_obj(mesh, include_normals=False, include_texture=False))
+        paths.append(str(target.resolve()))
+    return paths
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--categories", type=int, default=10, help="the first N library categories")
-    parser.add_argument("--objects", help="comma list of library categories (overrides --categories)")
+    parser.add_argument("--objects", help="comma list of library categories (overrides --categories), "
+                                          "or pybullet-random")
+    parser.add_argument("--random-count", type=int, default=6, help="meshes of --objects pybullet-random")
+    parser.add_argument("--pybullet-data", type=Path, help="pybullet_data folder (with --objects pybullet-random)")
     parser.add_argument("--num", type=int, default=3, help="verified grasps wanted per (hand, object)")
     parser.add_argument("--attempts-per-batch", type=int, default=8)
     parser.add_argument("--max-batches", type=int, default=2)
@@ -139,14 +173,21 @@ def main() -> int:
     args = parser.parse_args()
     hand_names = hands.list_hands() if args.hands == "all" else args.hands.split(",")
     unknown = sorted(set(hand_names) - set(hands.list_hands()))
-    categories = args.objects.split(",") if args.objects else objects.list_categories()[: args.categories]
+    random_set = args.objects == "pybullet-random"
+    categories = [] if random_set else (args.objects.split(",") if args.objects else objects.list_categories()[: args.categories])
     unknown_categories = sorted(set(categories) - set(objects.list_categories()))
     if unknown or unknown_categories:
         print(f"error: unknown hands {unknown} or categories {unknown_categories}", file=sys.stderr)
         return 2
+    if random_set and (args.pybullet_data is None or not (args.pybullet_data / "random_urdfs").is_dir()):
+        print("error: --objects pybullet-random needs --pybullet-data DIR with random_urdfs/ in it", file=sys.stderr)
+        return 2
     variant = args.starts + ("-advance" if args.advance else "") + (f"-ranked{args.ranked_starts}" if args.ranked_starts > 1 else "")
     out = args.out or Path(f"benchmarks/out/synthesis-{variant}")
     refs = [objects.make_object(category, 0).object_id for category in categories]
+    if random_set:
+        refs = pybullet_random_meshes(args.pybullet_data, args.random_count, out)
+        categories = [Path(ref).stem for ref in refs]
     options = {}
     if variant != "surface":  # a baseline run also works on a commit without `starts`
         from graspopt.starts import AntipodalConfig
@@ -170,7 +211,7 @@ def main() -> int:
         per_grasp = [row["cpu_s"] / row["verified"] for row in stats if row["verified"]]
         kept = [g for g in grasps if g["hand"] == hand]
         parts_touched = {(g["object"]["id"], part) for g in kept for part in g.get("contacts", {}).values()}
-        parts_total = sum(len(objects.load_object(ref).part_names) for ref in refs)
+        parts_total = sum(len(get_workbench(hand, ref).object.part_names) for ref in refs)
         low, high = wilson(verified, attempts)
         epsilon = [g["metrics"]["epsilon"] for g in kept]
         row = [
