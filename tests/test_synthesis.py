@@ -101,6 +101,18 @@ def test_approach_pose_faces_the_surface_and_lines_up_the_grip(can):
     np.testing.assert_allclose(palm_O, p_O + 0.1 * n_O, atol=1e-9)
 
 
+def test_min_distance_is_the_smallest_pair_distance_penetrating_or_not(can):
+    program = GraspProgram("barrett", can)
+    cases = [(0.2, 0.5), (0.2, 0.05), (0.04, 0.5), (-0.02, 0.5)]  # palm standoff (m; < 0: inside the can), cap (m)
+    for standoff, cap in cases:
+        X_OH = approach_pose(program.spec, np.array([0.033, 0.0, 0.05]), np.array([1.0, 0.0, 0.0]), 0.3, standoff)
+        pose = HandPose(X_OH, program.spec.open_pose.copy())
+        pairs = program.hand_object_distances(pose, cap)
+        assert program.min_distance(pose, cap) == min((p.distance_m for p in pairs), default=cap)
+    assert program.min_distance(HandPose(approach_pose(program.spec, np.array([0.033, 0, 0.05]),
+                                                       np.array([1.0, 0, 0]), 0.3, -0.02), program.spec.open_pose), 0.5) < 0
+
+
 def test_grip_direction_runs_across_a_thin_bar():
     # A bar along x, 1 cm wide in y, seen from +z: the thin direction is y.
     rng = np.random.default_rng(0)
