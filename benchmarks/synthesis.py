@@ -171,6 +171,7 @@ def main() -> int:
     parser.add_argument("--profile", action="store_true", help="profile CPU time per stage (runs with 1 worker)")
     parser.add_argument("--out", type=Path, help="output folder (default: benchmarks/out/synthesis-<starts>)")
     args = parser.parse_args()
+    commit = git_commit()  # of the code that runs, read before anything else can change the tree
     hand_names = hands.list_hands() if args.hands == "all" else args.hands.split(",")
     unknown = sorted(set(hand_names) - set(hands.list_hands()))
     random_set = args.objects == "pybullet-random"
@@ -225,7 +226,7 @@ def main() -> int:
             passed, tried = dexgraspbench_pass(kept, args.dexgraspbench)
             row.append(f"{passed}/{tried}")
         rows.append(row)
-    print(f"# synthesis @ {git_commit()}: starts {variant}; categories {', '.join(categories)}; seed 0; "
+    print(f"# synthesis @ {commit}: starts {variant}; categories {', '.join(categories)}; seed 0; "
           f"{args.attempts_per_batch} attempts x <= {args.max_batches} batches per (hand, object), {args.num} wanted; "
           f"{1 if profiler else args.workers} workers; {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
     header = ["hand", "objects", "attempts", "verified", "yield [95% CI]", "CPU s / verified (total)",
