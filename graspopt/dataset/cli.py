@@ -1,4 +1,4 @@
-"""Command line of the dataset: build, stats (+ re-verification), export, browse (static site)."""
+"""Command line of the dataset: build, stats (+ re-verification), export, import, browse (static site)."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ EXAMPLES = """examples:
   python -m graspopt.dataset stats --dataset data/multigraspset_mini --reverify 20 --seed 0
   python -m graspopt.dataset export --format dexgraspnet --dataset data/multigraspset_mini --hand allegro --out allegro.npy
   python -m graspopt.dataset browse --dataset data/multigraspset_mini --out site/
+  python -m graspopt.dataset import --format cgn-4x4 --object can --in poses.npz --out grasps.jsonl
 """
 
 
@@ -40,18 +41,97 @@ def _parser() -> argparse.ArgumentParser:
                        help="re-measure every stored grasp's two-sided penetration (hand in object, object in "
                             "hand) and print its distribution per hand; exit 1 if any exceeds the 0.1 cm limit")
     export = commands.add_parser("export", help="write one hand's grasps as .npy (DexGraspNet dicts or 4x4 X_OH)")
-    export.add_argument("--format", choices=("dexgraspnet", "matrix"), required=True)
+    export.add_argument("--format", choices=("dexgraspnet", "matrix", *CONVENTION_FORMATS), required=True,
+                        help="cgn-4x4 writes an .npz of Contact-GraspNet Panda poses X_OG and widths (m)")
     export.add_argument("--dataset", type=Path, required=True)
     export.add_argument("--hand", required=True)
     export.add_argument("--split", choices=("train", "val", "test"), help="only this split (default: all)")
-    export.add_argument("--out", type=Path, required=True, help="output .npy")
+    export.add_argument("--out", type=Path, required=True, help="output .npy (.npz for cgn-4x4)")
     browse = commands.add_parser("browse", help="write a static site to look at the dataset (index + a page per object)")
     browse.add_argument("--dataset", type=Path, required=True)
     browse.add_argument("--out", type=Path, required=True, help="site folder (replaced as a whole)")
     browse.add_argument("--name", help="title of the index (default: the dataset folder's name)")
     browse.add_argument("--object", action="append", dest="objects", metavar="ID",
                         help="only this object (repeatable; default: every object)")
+    _add_import_parser(commands)
     return parser
+
+
+# --- import (other conventions -> grasp records; see docs/conventions.md) ---------------------
+CONVENTION_FORMATS = ("cgn-4x4",)  # <convention name>-4x4, see graspopt.conventions
+IMPORT_EXAMPLES = """examples:
+  python -m graspopt.dataset import --format cgn-4x4 --object can --in poses.npz --out grasps.jsonl
+  python -m graspopt.dataset import --format cgn-4x4 --object can --in pred.npy --width 0.06 --frame X_OC.npy --out g.jsonl
+  python -m graspopt.dataset import --format matrix --hand allegro --object mug --in X_OH.npy --out grasps.jsonl
+  python -m graspopt.dataset import --format dexgraspnet --hand allegro --in allegro.npy --out grasps.jsonl
+"""
+
+
+def _add_import_parser(commands) -> None:
+    parser = commands.add_parser(
+        "import", help="other conventions' grasps (.npy/.npz) -> grasp records (JSONL) for verify and refine",
+        epilog=IMPORT_EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--format", choices=("dexgraspnet", "matrix", *CONVENTION_FORMATS), required=True,
+                        help="cgn-4x4: Contact-GraspNet/ACRONYM Panda poses X_OG (approach z, closing x); "
+                             "matrix: X_OH in the project's hand frame; dexgraspnet: qpos dicts")
+    parser.add_argument("--in", dest="input", type=Path, required=True,
+                        help=".npy of (N, 4, 4) poses, .npz with 'poses' [+ 'widths'], or .npy of dicts (dexgraspnet)")
+    parser.add_argument("--out", type=Path, required=True, help="output grasp records (JSONL)")
+    parser.add_argument("--object", help="library id, category or mesh path (dexgraspnet default: object_code)")
+    parser.add_argument("--scale", type=float, help="scale of a mesh --object")
+    parser.add_argument("--hand", help="the hand (required for matrix and dexgraspnet; cgn-4x4 is the panda)")
+    parser.add_argument("--width", type=float, help="cgn-4x4: opening between the pads (m) for every pose, "
+                        "overriding the file's widths (default without widths: fully open)")
+    parser.add_argument("--frame", type=Path, help="a 4x4 .npy X_OF: the poses are in frame F (e.g. a camera)")
+
+
+def _import(args) -> int:
+    from graspopt import conventions, hands
+    from graspopt.dataset import convert
+    from graspopt.record import write_records
+
+    if args.format == "dexgraspnet":
+        if not args.hand:
+            raise ValueError("--hand is required with --format dexgraspnet")
+        if args.frame or args.width is not None:
+            raise ValueError("--frame and --width apply to 4x4 formats only")
+        if not args.input.is_file():
+            raise FileNotFoundError(f"input file not found: {args.input}")
+        try:
+            grasps = list(np.load(args.input, allow_pickle=True))
+        except (ValueError, OSError) as error:
+            raise ValueError(f"{args.input}: not a numpy .npy of DexGraspNet dicts ({error})") from error
+        target = convert.object_reference(args.object, args.scale) if args.object else None
+        records = convert.from_dexgraspnet(grasps, hands.load_hand_spec(args.hand), target)
+    else:
+        if not args.object:
+            raise ValueError(f"--object is required with --format {args.format}")
+        target = convert.object_reference(args.object, args.scale)
+        poses, widths = convert.read_pose_file(args.input)
+        if args.frame is not None:
+            frame, _ = convert.read_pose_file(args.frame)
+            poses = conventions.check_poses(frame, "--frame pose")[0] @ conventions.check_poses(poses)
+        if args.format == "matrix":
+            if not args.hand:
+                raise ValueError("--hand is required with --format matrix")
+            if args.width is not None:
+                raise ValueError("--width applies to gripper conventions (cgn-4x4) only")
+            records = convert.from_matrices(poses, hands.load_hand_spec(args.hand), target)
+        else:
+            convention = conventions.get_convention(args.format.removesuffix("-4x4"))
+            if args.hand and args.hand != convention.hand:
+                raise ValueError(f"--format {args.format} is for hand '{convention.hand}', not '{args.hand}'")
+            if args.width is not None:
+                widths = args.width
+            elif widths is None:
+                widths = convention.max_width_m
+            records = convert.from_gripper_poses(poses, widths, hands.load_hand_spec(convention.hand), target,
+                                                 convention)
+    write_records(args.out, records)
+    clipped = sum(1 for r in records if r.provenance.get("width_clipped"))
+    note = f" ({clipped} widths clipped to the joint limits)" if clipped else ""
+    print(f"wrote {len(records)} {records[0].hand if records else ''} grasp records ({args.format}) to {args.out}{note}")
+    return 0
 
 
 def _grasps_from_config(path: Path) -> tuple[Path, Path, list[str]]:
@@ -124,6 +204,19 @@ def _export(args) -> int:
     from graspopt.fileio import atomic_write
 
     records = load_records(args.dataset, hand=args.hand, split=args.split)
+    if args.format in CONVENTION_FORMATS:
+        from graspopt.conventions import get_convention
+        from graspopt.dataset.convert import to_gripper_poses
+
+        convention = get_convention(args.format.removesuffix("-4x4"))
+        if args.hand != convention.hand:
+            raise ValueError(f"--format {args.format} is for hand '{convention.hand}', not '{args.hand}'")
+        poses, widths = to_gripper_poses(records, convention)
+        buffer = io.BytesIO()
+        np.savez(buffer, poses=poses, widths=widths)
+        atomic_write(args.out, buffer.getvalue())
+        print(f"wrote {len(records)} {args.hand} grasps ({args.format}: poses, widths) to {args.out}")
+        return 0
     if args.format == "matrix":
         array = to_matrices(records)
     else:
@@ -151,7 +244,8 @@ def main(argv: list[str] | None = None) -> int:
     from graspopt.dataset.tables import DatasetError
 
     try:
-        return {"build": _build, "stats": _stats, "export": _export, "browse": _browse}[args.command](args)
+        return {"build": _build, "stats": _stats, "export": _export, "import": _import,
+                "browse": _browse}[args.command](args)
     except (DatasetError, FileNotFoundError, ValueError) as error:
         message = str(error).splitlines()[0] if str(error) else type(error).__name__
         print(f"error: {message}", file=sys.stderr)
