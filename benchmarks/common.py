@@ -1,8 +1,12 @@
-"""Shared helpers for the benchmarks: candidate grasps from the grasp program, a table printer."""
+"""Shared helpers for the benchmarks: candidate grasps from the grasp program, a Wilson interval,
+the git commit, a table printer."""
 
 from __future__ import annotations
 
+import math
 import statistics
+import subprocess
+from pathlib import Path
 
 import numpy as np
 
@@ -43,6 +47,37 @@ def candidate_grasps(hand: str, object_ref: str, count: int, seed: int = 0, atte
 def median(values) -> float:
     values = [v for v in values if v == v]
     return statistics.median(values) if values else float("nan")
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval (95 % by default) of a success rate ``successes / n``, as fractions."""
+    if n == 0:
+        return float("nan"), float("nan")
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def rate_with_interval(successes: int, n: int) -> str:
+    """``"k/n = 12.0% [7.1, 19.6]"``: a success rate with its 95 % Wilson interval in percent."""
+    if n == 0:
+        return "0/0"
+    low, high = wilson_interval(successes, n)
+    return f"{successes}/{n} = {100 * successes / n:.1f}% [{100 * low:.1f}, {100 * high:.1f}]"
+
+
+def git_commit() -> str:
+    """The repository's HEAD commit (short hash, "+dirty" with uncommitted changes), or "unknown"."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                                text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return commit + ("+dirty" if dirty else "")
 
 
 def table(header: list[str], rows: list[list]) -> str:
