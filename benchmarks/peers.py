@@ -213,12 +213,14 @@ def grade_object(records, bench, tallies: dict[str, Tally], pregrasp_verifier) -
             tallies["open-then-close"].add(result.passed, result.initial_penetration_cm)
         _, refined, error = refine_one((index, record_to_dict(record), "lift", ()))
         if refined is None:
+            print(f"  refine error on {record.record_id}: {error}", file=sys.stderr)
             tallies["refined"].add(False, float("nan"))
             continue
         diagnostics = refined["metrics"]["refine"]
         verification = refined["metrics"].get("verification") or {}
-        tallies["refined"].add(diagnostics["success"] and verification.get("passed", False),
-                               refined["metrics"]["penetration_cm"] if diagnostics["success"] else float("nan"))
+        success = bool(diagnostics["success"]) and bool(verification.get("passed", False))
+        tallies["refined"].add(success, verification.get("initial_penetration_cm", float("nan"))
+                               if diagnostics["success"] else float("nan"))  # of refined grasps only
         tallies["refined"].seconds += diagnostics["time_s"]
         refined_out.append(refined)
     return refined_out
@@ -258,6 +260,7 @@ def main() -> int:
     model = load_cgn()
     import torch
 
+    wall_start = time.perf_counter()
     from graspopt.verification import LIFT, Verifier
     from graspopt.workbench import get_workbench
 
@@ -301,7 +304,7 @@ def main() -> int:
     print(f"# peers: commit {git_commit()}; categories {', '.join(categories)} (seed 0); cgn-pytorch 0.4.3, "
           f"one {view.pixels}x{view.pixels} depth view ({view.distance_m} m, {view.elevation_deg:.0f} deg), top-"
           f"{args.top} on the object, seed {args.seed}; protocol lift; {args.threads} torch threads; "
-          f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
+          f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; {time.perf_counter() - wall_start:.0f} s")
     print(table(["grasps", "n", "lift Suc [95% Wilson]", "median pen cm", "max pen cm", "s / object"], rows))
     return 0
 
