@@ -15,7 +15,7 @@ built from source; see BUILD.md, "Peers benchmark"). For each of the first N lib
 3. maps them through the cgn-4x4 importer (`graspopt.conventions.CGN_PANDA`) to records of the
    project's Panda, and grades them with the ``lift`` protocol three ways: raw (the predicted
    width as the start), after `graspopt.refine` (a failed refinement counts as a failure), and
-   open-then-close (``start_from="pregrasp"``: fingers open, wrist backed off, then close).
+   open-then-close (``lift+pregrasp``: fingers open, wrist backed off 5 mm, moves in, then closes).
 
 The project's own Panda synthesis on the same objects (benchmarks/synthesis.py's setting; its
 shards are reused) is the last row: n is its attempts, Suc its yield. Every random step is seeded.
@@ -190,27 +190,18 @@ class Tally:
         self.penetration_cm.append(penetration_cm)
 
 
-def pregrasp_protocol(protocol):
-    """``protocol`` executed open-then-close, or None when this checkout's Protocol lacks it."""
-    try:
-        return dataclasses.replace(protocol, start_from="pregrasp")
-    except TypeError:
-        return None
-
-
-def grade_object(records, bench, tallies: dict[str, Tally], pregrasp_verifier) -> list[dict]:
+def grade_object(records, bench, tallies: dict[str, Tally]) -> list[dict]:
     """Verify the records raw, refined and open-then-close; returns the refined records (JSON)."""
     from graspopt.refine import refine_one
 
     refined_out = []
-    raw = bench.verifier("lift")
+    raw, pregrasp = bench.verifier("lift"), bench.verifier("lift+pregrasp")  # open-then-close
     for index, record in enumerate(records):
         q = bench.spec.joint_vector(record.joints)
         result = raw.verify(record.X_OH(), q)
         tallies["raw"].add(result.passed, result.initial_penetration_cm)
-        if pregrasp_verifier is not None:
-            result = pregrasp_verifier.verify(record.X_OH(), q)
-            tallies["open-then-close"].add(result.passed, result.initial_penetration_cm)
+        result = pregrasp.verify(record.X_OH(), q)
+        tallies["open-then-close"].add(result.passed, result.initial_penetration_cm)
         _, refined, error = refine_one((index, record_to_dict(record), "lift", ()))
         if refined is None:
             print(f"  refine error on {record.record_id}: {error}", file=sys.stderr)
@@ -261,7 +252,6 @@ def main() -> int:
     import torch
 
     wall_start = time.perf_counter()
-    from graspopt.verification import LIFT, Verifier
     from graspopt.workbench import get_workbench
 
     torch.set_num_threads(args.threads)
@@ -270,7 +260,6 @@ def main() -> int:
     ways = ("raw", "refined", "open-then-close")
     tallies = {way: Tally() for way in ways}
     imported, refined, inference_s = [], [], []
-    pregrasp = pregrasp_protocol(LIFT)
     view = DepthView()
     for ref in refs:
         bench = get_workbench("panda", ref)
@@ -283,8 +272,7 @@ def main() -> int:
         records = [r.with_updates(provenance={**r.provenance, "confidence": float(c), "cloud_points": len(cloud_O)})
                    for r, c in zip(records, confidence)]
         imported.extend(records)
-        verifier = Verifier(bench.spec, bench.object, pregrasp, kinematics=bench.kinematics) if pregrasp else None
-        refined.extend(grade_object(records, bench, tallies, verifier))
+        refined.extend(grade_object(records, bench, tallies))
         print(f"  {ref}: {len(cloud_O)} points ({int(is_object.sum())} on the object), {len(records)} grasps, "
               f"widths {np.round(widths, 3).tolist()}", file=sys.stderr)
     write_records(args.out / "cgn_imported.jsonl", imported)
@@ -293,9 +281,6 @@ def main() -> int:
     rows = []
     for way in ways:
         tally = tallies[way]
-        if way == "open-then-close" and pregrasp is None:
-            rows.append(["CGN open-then-close", "n/a: Protocol has no start_from (rebase on main)", "", "", "", ""])
-            continue
         seconds = per_object + (tally.seconds / len(refs) if way == "refined" else 0.0)
         rows.append([f"CGN {way}", tally.n, rate_with_interval(tally.passed, tally.n), median(tally.penetration_cm),
                      max((p for p in tally.penetration_cm if p == p), default=float("nan")), seconds])

@@ -185,3 +185,18 @@ def test_a_frame_pose_moves_camera_frame_predictions_into_the_object_frame(tmp_p
                         "--frame", str(tmp_path / "X_OC.npy"))
     np.testing.assert_allclose(record.X_OH().GetAsMatrix4(),
                                conventions.hand_from_gripper(top_down_cgn_grasp(), CGN)[0], atol=1e-12)
+
+
+def test_the_cgn_convention_agrees_with_the_panda_model(panda):
+    """The convention's H-side facts are the SDF's: closing along the fingertips' axis, approach
+    the spec's, and the pad centre the fingertips' midpoint at every opening."""
+    from pydrake.math import RigidTransform
+
+    kinematics = hands.HandKinematics(panda)
+    assert abs(float(np.dot(kinematics.closing_axis_H(), CGN.closing_axis_H))) == pytest.approx(1.0, abs=1e-9)
+    np.testing.assert_allclose(CGN.approach_axis_H, panda.approach_axis_H)
+    for width in (0.0, 0.03, 0.08):
+        joints, _ = conventions.width_to_joints(width, panda, CGN)
+        tips = kinematics.fingertip_positions(RigidTransform(), panda.joint_vector(joints))
+        np.testing.assert_allclose((tips["left"] + tips["right"]) / 2, CGN.pad_centre_H, atol=1e-12)
+        np.testing.assert_allclose(np.linalg.norm(tips["left"] - tips["right"]), width, atol=1e-12)
