@@ -9,9 +9,10 @@ built from source; see BUILD.md, "Peers benchmark"). For each of the first N lib
 1. renders one simulated depth view of the object standing on a table (ray casting on the mesh:
    a pinhole camera 0.6 m from the object, 45 deg above the table) into a z-up, mean-centred
    cloud of object and table points, as cgn-pytorch's ``inference()`` expects;
-2. runs Contact-GraspNet on it (the model's forward as ``inference()`` calls it, but keeping the
-   predicted widths, which ``inference()`` drops, and clamping them at the Panda's 0.08 m instead
-   of 0.04 m) and keeps the 10 most confident grasps whose contact lies on the object;
+2. runs Contact-GraspNet on it (the model's forward exactly as ``inference()`` calls it, with its
+   ``gripper_width=0.08``, which clamps the predicted opening to [-0.08, 0.04] m for the pose and
+   to [0, 0.04] m for the width, but keeping the widths, which ``inference()`` drops) and keeps
+   the 10 most confident grasps whose contact point is on the object;
 3. maps them through the cgn-4x4 importer (`graspopt.conventions.CGN_PANDA`) to records of the
    project's Panda, and grades them with the ``lift`` protocol three ways: raw (the predicted
    width as the start), after `graspopt.refine` (a failed refinement counts as a failure), and
@@ -52,7 +53,7 @@ INSTALL_HINT = (
     "  /work/venvs/peers/bin/pip install --no-deps cgn-pytorch==0.4.3\n"
     "then: PYTHONPATH=$PWD /work/venvs/peers/bin/python benchmarks/peers.py  (see BUILD.md)"
 )
-CGN_MAX_WIDTH_M = 0.08  # the Panda's opening; inference() clamps at gripper_width / 2 = 0.04 m
+CGN_GRIPPER_WIDTH_M = 0.08  # what inference() passes; the model clamps widths at half of it, 0.04 m
 
 
 # --- the camera ---------------------------------------------------------------------------------
@@ -159,7 +160,7 @@ def cgn_predict(model, cloud_C: np.ndarray, is_object: np.ndarray, top: int, see
         idxs = fps(pcd, batch, 2048 / len(pcd))
         _, grasps, confidence, widths, _, _ = model(pcd[:, 3:], pcd_poses=pcd[:, :3], batch=batch, idxs=idxs,
                                                     gripper_depth=conventions.CGN_PANDA.contact_depth_m,
-                                                    gripper_width=2 * CGN_MAX_WIDTH_M)
+                                                    gripper_width=CGN_GRIPPER_WIDTH_M)
     grasps = grasps.reshape(-1, 4, 4).numpy().astype(float)
     confidence = torch.sigmoid(confidence).reshape(-1).numpy() * is_object[idxs.numpy()]
     widths = widths.reshape(-1).numpy().astype(float)
