@@ -68,6 +68,7 @@ def test_same_seed_gives_the_same_grasps_with_two_workers(barrett_run, can, tmp_
     assert grasps(tmp_path / "grasps.jsonl") == grasps(out / "grasps.jsonl")
 
 
+@pytest.mark.slow
 @pytest.mark.ray
 def test_ray_backend_gives_the_same_grasps(barrett_run, can, tmp_path):
     ray = pytest.importorskip("ray")
