@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import math
 import statistics
-import subprocess
 from pathlib import Path
 
 import numpy as np
 
 import graspopt  # noqa: F401  (Drake's parser before coacd)
 import graspopt.synthesize as synthesize_module
+from graspopt.provenance import git_commit  # noqa: F401  (re-exported for the benchmarks)
 from graspopt.synthesize import BatchTask, SynthesisConfig
 from graspopt.workbench import get_workbench
 
@@ -65,19 +65,6 @@ def rate_with_interval(successes: int, n: int) -> str:
         return "0/0"
     low, high = wilson_interval(successes, n)
     return f"{successes}/{n} = {100 * successes / n:.1f}% [{100 * low:.1f}, {100 * high:.1f}]"
-
-
-def git_commit() -> str:
-    """The repository's HEAD commit (short hash, "+dirty" with uncommitted changes), or "unknown"."""
-    root = Path(__file__).resolve().parent.parent
-    try:
-        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
-                                text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return commit + ("+dirty" if dirty else "")
 
 
 def table(header: list[str], rows: list[list]) -> str:

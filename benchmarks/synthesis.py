@@ -27,17 +27,15 @@ from __future__ import annotations
 import argparse
 import cProfile
 import json
-import math
 import os
 import pstats
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import median, table  # noqa: E402
+from common import git_commit, median, table, wilson_interval  # noqa: E402
 
 from graspopt import hands, objects  # noqa: E402
 from graspopt.synthesize import SynthesisConfig, synthesize  # noqa: E402
@@ -60,31 +58,6 @@ STAGES = (
     ("measure: contact annotation", "graspopt/evaluate.py", "contacts", "measure"),
     ("simulation (verification, all)", "graspopt/verification.py", "verify", None),
 )
-
-
-def git_commit() -> str:
-    """The commit of the graspopt that runs (with +dirty when it has uncommitted changes), or 'unknown'."""
-    import graspopt
-
-    root = Path(graspopt.__file__).resolve().parent.parent
-    try:
-        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
-                                text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, check=True).stdout.strip()
-        return commit + ("+dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
-def wilson(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of a proportion, as fractions."""
-    if trials == 0:
-        return float("nan"), float("nan")
-    p = successes / trials
-    centre = (p + z * z / (2 * trials)) / (1 + z * z / trials)
-    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def stage_table(profile: pstats.Stats) -> str:
@@ -213,7 +186,7 @@ def main() -> int:
         kept = [g for g in grasps if g["hand"] == hand]
         parts_touched = {(g["object"]["id"], part) for g in kept for part in g.get("contacts", {}).values()}
         parts_total = sum(len(get_workbench(hand, ref).object.part_names) for ref in refs)
-        low, high = wilson(verified, attempts)
+        low, high = wilson_interval(verified, attempts)
         epsilon = [g["metrics"]["epsilon"] for g in kept]
         row = [
             hand, len(refs), attempts, verified, f"{100 * verified / max(1, attempts):.1f}% [{100 * low:.0f}-{100 * high:.0f}]",

@@ -218,7 +218,10 @@ def main(argv: list[str] | None = None) -> int:
     elapsed = time.perf_counter() - started
     if args.out:
         atomic_write(args.out, json.dumps(results, indent=1))
-    print(f"# llm_frontend.evaluate: {args.model}, {args.dataset} split {args.split}, {len(results)} single-round "
+    from graspopt.provenance import git_commit
+
+    print(f"# llm_frontend.evaluate at commit {git_commit()}: {args.model}, {args.dataset} split {args.split}, "
+          f"{len(results)} single-round "
           f"requests (<= {args.per_cell} per hand x level, seed {args.seed}); {elapsed:.0f} s on {os.cpu_count()} cores")
     for stage in ("raw", "refined") if args.refine else ("raw",):
         for group_by in ("hand", "level"):
