@@ -35,7 +35,7 @@ from graspopt.cli import check_output_path, check_typed_values, existing_dir, po
 from graspopt.record import GraspRecord, atomic_write_text, record_to_dict, stored_pose, write_records
 from graspopt.runstate import RunIdentity, RunStateError, claim_folder, legacy_identity, run_lock
 from graspopt.starts import AntipodalConfig, antipodal_starts, hand_frame
-from graspopt.synthesis import HandPose, ProgramConfig, ProgramFailure, approach_pose, grip_direction
+from graspopt.synthesis import HandPose, ProgramConfig, ProgramFailure, grip_direction
 
 LOG = logging.getLogger("graspopt.synthesize")
 VERSION = "0.1.0"

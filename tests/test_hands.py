@@ -12,6 +12,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from graspopt import hands
+from graspopt.hands.kinematics import _shape_area
 from graspopt.hands import HandError, HandKinematics, UnknownHandError, add_hand_to_plant, load_hand_spec
 
 FIXTURE_DIR = Path(__file__).parent / "fixtures" / "hands"
@@ -49,7 +50,7 @@ def kinematics(name: str) -> HandKinematics:
 
 def test_builtin_hands_are_registered():
     assert set(BUILTIN) <= set(hands.list_hands())
-    assert hands.builtin_hand_dir() == Path(hands.__file__).resolve().parent.parent / "models" / "sdf"
+    assert hands.builtin_hand_dir() == Path(__file__).resolve().parents[1] / "models" / "sdf"
 
 
 @pytest.mark.parametrize("name", BUILTIN)
@@ -277,7 +278,7 @@ def test_surface_samples_are_area_weighted():
     hk = kinematics("allegro")
     areas = {}
     for link, shape, _ in hk.collision_geometries():
-        areas[link] = areas.get(link, 0.0) + hands._shape_area(shape)
+        areas[link] = areas.get(link, 0.0) + _shape_area(shape)
     palm_fraction = areas["hand_root"] / sum(areas.values())
     points = hk.sample_surface_points(RigidTransform(), hk.spec.open_pose, num_points=4000, seed=3)
     palm_shapes = [(shape, X_LG) for link, shape, X_LG in hk.collision_geometries() if link == "hand_root"]

@@ -19,7 +19,6 @@ SHAPES = [Box(0.03, 0.05, 0.02), Sphere(0.015), Capsule(0.01, 0.04), Cylinder(0.
 def _drake_signed_distances(shape, points):
     """Reference: Drake's ComputeSignedDistanceToPoint on the same shape at the origin."""
     from pydrake.geometry import FramePoseVector, GeometryFrame, GeometryInstance, ProximityProperties
-    from pydrake.systems.framework import LeafSystem  # noqa: F401
 
     builder = DiagramBuilder()
     scene_graph = builder.AddSystem(SceneGraph())

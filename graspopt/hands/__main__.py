@@ -1,0 +1,5 @@
+import sys
+
+from graspopt.hands.cli import main
+
+sys.exit(main())
