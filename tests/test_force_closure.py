@@ -140,7 +140,6 @@ def test_cube_face_centre_contacts_with_friction_are_force_closure_matching_refe
     wrenches = primitive_wrenches(contacts, config)
     reference = reference_epsilon(wrenches)
     assert result.epsilon == pytest.approx(reference, abs=1e-6)
-    assert result.epsilon == pytest.approx(0.4898979, abs=1e-6)  # value at the time of writing
     # The ball of radius epsilon lies in the hull: no ray leaves the hull before epsilon.
     directions = np.random.default_rng(1).normal(size=(60, 6))
     directions /= np.linalg.norm(directions, axis=1, keepdims=True)

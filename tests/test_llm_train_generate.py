@@ -142,16 +142,12 @@ def test_cli_refines_and_verifies_and_writes_jsonl(trained, tmp_path, capsys):
     (["--instruction", "grasp the mug with the Shadow hand", "--hand", "panda"], "contradicts"),
     (["--instruction", "   "], "instruction is empty"),
     (["--instruction", "grasp it with the Allegro hand", "--num", "3", "--temperature", "0"], "temperature > 0"),
-    (["--instruction", "grasp the mug by its blade with the Allegro hand"], ""),
+    (["--instruction", "grasp the mug by its blade with the Allegro hand"], "the mug has no part 'blade'"),
 ])
 def test_cli_mistakes_exit_2_with_a_reason(trained, capsys, arguments, message):
     code = generate.main(["--model", str(trained[0] / "model"), "--object", "mug-s0-188d427e", *arguments])
     err = capsys.readouterr().err
-    if message:
-        assert code == 2 and message in err
-    else:
-        assert code in (0, 2)  # a part the mug lacks is either ignored by the parser or refused with a reason
-        assert "Traceback" not in err
+    assert code == 2 and message in err
 
 
 def test_missing_model_folder_and_point_clouds_without_a_mesh(tmp_path, capsys):
