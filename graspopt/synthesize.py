@@ -451,11 +451,25 @@ def _write_outputs(found, limits, seed, num, out, config, per_hand) -> dict:
             for key, value in batch["stats"].items():
                 stats[key] = stats.get(key, 0) + value
         stats.update(hand=hand, object=ref, kept=len(grasps))
+        if not grasps:
+            stats["reason"] = _zero_yield_reason(hand, ref, stats)
         summary_rows.append(stats)
     write_records(out / "grasps.jsonl", kept)
     summary = {"seed": seed, "num": num, "per_hand": per_hand or {}, "config": asdict(config), "rows": summary_rows}
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
     return summary
+
+
+def _zero_yield_reason(hand: str, ref: str, stats: dict) -> str:
+    """Why the pair got no grasp (`graspopt.feasibility.zero_yield_reason`), or why that is unknown."""
+    from graspopt.feasibility import zero_yield_reason
+    from graspopt.workbench import get_workbench
+
+    try:
+        bench = get_workbench(hand, ref)
+    except (ValueError, FileNotFoundError) as error:
+        return f"no grasp kept; the object could not be loaded to say why ({error})"
+    return zero_yield_reason(bench.spec, bench.kinematics, bench.object, stats)
 
 
 def hand_limits(
@@ -616,6 +630,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     print(per_hand_table(summary["rows"]))
+    for row in summary["rows"]:
+        if row.get("reason"):
+            print(f"no grasp of {row['hand']} on {row['object']}: {row['reason']}")
     print(f"wrote {args.out / 'grasps.jsonl'}")
     return 0
 
