@@ -100,7 +100,29 @@ def aim_at_object(program: GraspProgram, X_OH: RigidTransform) -> RigidTransform
     return RigidTransform(R_OH, palm_new - R_OH.matrix() @ np.asarray(program.spec.palm_point_H, float))
 
 
-def _starts(program: GraspProgram, proposal: HandPose, config: RefineConfig):
+def aim_at_part(program: GraspProgram, X_OH: RigidTransform, part: str) -> RigidTransform | None:
+    """A synthesis-style start on the instructed ``part``: the palm at the approach standoff above
+    the part's surface point nearest to the proposal's palm, approaching along its inward normal,
+    the hand's closing axis lined up with the part's grip direction. None if the object has no
+    such part."""
+    from graspopt.objects import sample_surface
+    from graspopt.synthesis import approach_pose, grip_direction
+
+    if part not in program.object.part_names:
+        return None
+    surface = sample_surface(program.object, 2048, seed=0)
+    on_part = surface.labels == program.object.part_names.index(part)
+    if not on_part.any():
+        return None
+    points, normals = surface.points_O[on_part], surface.normals_O[on_part]
+    palm_O = X_OH @ np.asarray(program.spec.palm_point_H, float)
+    nearest = int(np.argmin(np.linalg.norm(points - palm_O, axis=1)))
+    p_O, n_O = points[nearest], normals[nearest]
+    grip = grip_direction(surface.points_O, p_O, n_O, normals_O=surface.normals_O)
+    return approach_pose(program.spec, p_O, n_O, 0.0, program.config.standoff_m, program.closing_axis_H(), grip)
+
+
+def _starts(program: GraspProgram, proposal: HandPose, config: RefineConfig, parts: tuple[str, ...] = ()):
     """Start poses for the projection, nearest first: the proposal itself (backed off if deep,
     re-approached if far), then its wrist with the fingers re-closed from the open pose, then
     the wrist aimed at the nearest surface point and re-approached, then rolled, backed off and
@@ -120,6 +142,12 @@ def _starts(program: GraspProgram, proposal: HandPose, config: RefineConfig):
     aimed = program.approach(HandPose(aim_at_object(program, proposal.X_OH), program.spec.open_pose.copy()))
     if not isinstance(aimed, ProgramFailure):
         yield "aimed at the nearest surface point and re-approached", program.close(aimed)
+    for part in parts:  # the instruction's part, when the proposal's wrist is far from it
+        X_part = aim_at_part(program, proposal.X_OH, part)
+        if X_part is not None:
+            approached = program.approach(HandPose(X_part, program.spec.open_pose.copy()))
+            if not isinstance(approached, ProgramFailure):
+                yield f"started on the {part} and approached", program.close(approached)
     for restart in range(config.restarts):
         roll = config.restart_roll_rad * (restart // 2 + 1) * (1 if restart % 2 == 0 else -1)
         backed = back_off(program, HandPose(_rolled(program, proposal.X_OH, roll), proposal.q), config)
@@ -160,9 +188,10 @@ def refine_pose(
     needed = config.acceptance.needed_fingers(len(program.spec.fingers))
     reason = "no start reached the object"
     seen = 0
-    for label, pose in _starts(program, start, config):
+    parts = tuple(sorted(set(contacts.values()))) if contacts else ()
+    for label, pose in _starts(program, start, config, parts):
         seen += 1
-        if seen > config.restarts + 3:
+        if seen > config.restarts + 3 + len(parts):
             break
         targets = program.contact_targets(pose, contacts, max_distance_m=0.03)
         if len(targets) < needed:
