@@ -92,9 +92,7 @@ class GraspAnalyzer:
 
     def penetration(self, X_OH, q: np.ndarray) -> "metrics.Penetration":
         """Two-sided penetration (`graspopt.metrics.Penetration`) of the grasp, cm."""
-        return metrics.two_sided_penetration(
-            self.kinematics.sample_surface_points(X_OH, q), self.mesh, metrics.object_probe_points(self.mesh),
-            self.kinematics.posed_primitives(X_OH, q))
+        return metrics.grasp_penetration(self.kinematics, X_OH, q, self.mesh)
 
     def measure(self, X_OH, q: np.ndarray, *, contact_threshold_m: float = CONTACT_THRESHOLD_M,
                 friction: float = FRICTION) -> dict[str, Any]:

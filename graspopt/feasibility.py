@@ -28,11 +28,11 @@ _REJECTIONS = {
 
 
 def opening_m(kinematics) -> float:
-    """The hand's widest opening: the largest distance between two fingertips at the open pose."""
+    """The hand's widest opening across its closing axis: the spread of the fingertips along
+    `HandKinematics.closing_axis_H` at the open pose (the aperture `graspopt.starts` uses)."""
     tips = np.array(list(kinematics.fingertip_positions(RigidTransform(), kinematics.spec.open_pose).values()))
-    if len(tips) < 2:
-        return 0.0
-    return float(max(np.linalg.norm(a - b) for i, a in enumerate(tips) for b in tips[i + 1:]))
+    along = tips @ kinematics.closing_axis_H()
+    return float(along.max() - along.min())
 
 
 def caliper_width_m(vertices: np.ndarray, directions: np.ndarray) -> float:

@@ -322,6 +322,14 @@ def two_sided_penetration(hand_points_O: np.ndarray, mesh: trimesh.Trimesh, obje
     return Penetration(penetration_depth_cm(hand_points_O, mesh), object_in_hand_depth_cm(object_points_O, primitives))
 
 
+def grasp_penetration(kinematics, X_OH, q: np.ndarray, mesh: trimesh.Trimesh) -> Penetration:
+    """Two-sided penetration of a hand posed at (X_OH, q) against ``mesh``: the hand's 512 surface
+    samples and its collision primitives from ``kinematics`` (`graspopt.hands.HandKinematics`),
+    the object's probe points (`object_probe_points`)."""
+    return two_sided_penetration(kinematics.sample_surface_points(X_OH, q), mesh, object_probe_points(mesh),
+                                 kinematics.posed_primitives(X_OH, q))
+
+
 def chamfer_distance_cm(points_a: np.ndarray, points_b: np.ndarray, squared: bool = True
                         ) -> float:
     """Symmetric chamfer distance between two point clouds given in metres.

@@ -100,17 +100,19 @@ def aim_at_object(program: GraspProgram, X_OH: RigidTransform) -> RigidTransform
     return RigidTransform(R_OH, palm_new - R_OH.matrix() @ np.asarray(program.spec.palm_point_H, float))
 
 
-def aim_at_part(program: GraspProgram, X_OH: RigidTransform, part: str) -> RigidTransform | None:
+def aim_at_part(program: GraspProgram, X_OH: RigidTransform, part: str, surface) -> RigidTransform | None:
     """A synthesis-style start on the instructed ``part``: the palm at the approach standoff above
     the part's surface point nearest to the proposal's palm, approaching along its inward normal,
     the hand's closing axis lined up with the part's grip direction. None if the object has no
-    such part."""
-    from graspopt.objects import sample_surface
+    such part.
+
+    Args:
+        surface: the object's `graspopt.objects.SurfaceSamples` (the workbench's cached ones).
+    """
     from graspopt.synthesis import approach_pose, grip_direction
 
     if part not in program.object.part_names:
         return None
-    surface = sample_surface(program.object, 2048, seed=0)
     on_part = surface.labels == program.object.part_names.index(part)
     if not on_part.any():
         return None
@@ -122,7 +124,8 @@ def aim_at_part(program: GraspProgram, X_OH: RigidTransform, part: str) -> Rigid
     return approach_pose(program.spec, p_O, n_O, 0.0, program.config.standoff_m, program.closing_axis_H(), grip)
 
 
-def _starts(program: GraspProgram, proposal: HandPose, config: RefineConfig, parts: tuple[str, ...] = ()):
+def _starts(program: GraspProgram, proposal: HandPose, config: RefineConfig, parts: tuple[str, ...] = (),
+            surface=None):
     """Start poses for the projection, nearest first: the proposal itself (backed off if deep,
     re-approached if far), then its wrist with the fingers re-closed from the open pose, then
     the wrist aimed at the nearest surface point and re-approached, then rolled, backed off and
@@ -142,8 +145,8 @@ def _starts(program: GraspProgram, proposal: HandPose, config: RefineConfig, par
     aimed = program.approach(HandPose(aim_at_object(program, proposal.X_OH), program.spec.open_pose.copy()))
     if not isinstance(aimed, ProgramFailure):
         yield "aimed at the nearest surface point and re-approached", program.close(aimed)
-    for part in parts:  # the instruction's part, when the proposal's wrist is far from it
-        X_part = aim_at_part(program, proposal.X_OH, part)
+    for part in parts if surface is not None else ():  # the instruction's part, for a wrist far from it
+        X_part = aim_at_part(program, proposal.X_OH, part, surface)
         if X_part is not None:
             approached = program.approach(HandPose(X_part, program.spec.open_pose.copy()))
             if not isinstance(approached, ProgramFailure):
@@ -173,6 +176,7 @@ def refine_pose(
     contacts: dict[str, str] | None,
     config: RefineConfig = RefineConfig(),
     accept=None,
+    surface=None,
 ) -> RefineOutcome:
     """Refine one proposal: the first start (see `_starts`) whose projection is accepted.
 
@@ -182,14 +186,16 @@ def refine_pose(
         contacts: finger -> part contacts to keep; None keeps the fingers already near the surface.
         accept: optional ``accept(pose) -> str`` returning "" if the projected pose is good enough
             (e.g. the force-closure residual test), else why not; by default every projection is.
+        surface: the object's surface samples; with them, a start on each instructed part is
+            tried too (`aim_at_part`).
     """
     began = time.perf_counter()
     steps: list[str] = []
     needed = config.acceptance.needed_fingers(len(program.spec.fingers))
     reason = "no start reached the object"
     seen = 0
-    parts = tuple(sorted(set(contacts.values()))) if contacts else ()
-    for label, pose in _starts(program, start, config, parts):
+    parts = tuple(sorted(set(contacts.values()))) if contacts and surface is not None else ()
+    for label, pose in _starts(program, start, config, parts, surface):
         seen += 1
         if seen > config.restarts + 3 + len(parts):
             break
@@ -280,7 +286,7 @@ def refine_record(record, bench, config: RefineConfig = RefineConfig(), protocol
     accept = _acceptance(bench, config, part=part, contacts=contacts)
     before = bench.analyzer.measure(record.X_OH(), q)
     outcome = refine_pose(bench.program, HandPose(record.X_OH(), q), instructed_contacts(record, spec), config,
-                          accept=accept)
+                          accept=accept, surface=bench.surface)
     reason = outcome.reason
     if outcome.success:
         X_read, position, quaternion = stored_pose(outcome.pose.X_OH)  # judged as it will read back

@@ -98,7 +98,7 @@ def screenshot(target: str | Path, out_png: str | Path, window: tuple[int, int] 
 
 def rendered_dom(target: str | Path, budget_ms: int = 8000, timeout_s: float = 60.0) -> str:
     """The page's DOM after its scripts ran (``--dump-dom``), as HTML text."""
-    return _run(["--window-size=1280,900", "--dump-dom", _url(target)], budget_ms, timeout_s).stdout
+    return _run([f"--window-size={WINDOW[0]},{WINDOW[1]}", "--dump-dom", _url(target)], budget_ms, timeout_s).stdout
 
 
 def read_png(path: str | Path) -> np.ndarray:

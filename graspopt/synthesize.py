@@ -222,10 +222,10 @@ def wanted_contacts(spec, config: SynthesisConfig) -> dict[str, str] | None:
     return config.contacts or ({finger: config.part for finger in spec.fingers} if config.part else None)
 
 
-def rejection(measured: dict, config: SynthesisConfig, needed: int) -> str | None:
+def rejection(measured: dict, config: SynthesisConfig, num_fingers: int) -> str | None:
     """The statistics key of the first acceptance test (`graspopt.acceptance`) a projected grasp
-    fails, or None. ``needed`` is the number of fingers that must touch."""
-    verdict = acceptance.check(measured, config.acceptance, needed, part=config.part, contacts=config.contacts)
+    fails, or None. ``num_fingers`` is the hand's finger count."""
+    verdict = acceptance.check(measured, config.acceptance, num_fingers, part=config.part, contacts=config.contacts)
     return verdict.key if verdict else None
 
 
@@ -240,7 +240,7 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
     if closed is None or isinstance(closed, ProgramFailure):
         stats["no_surface_on_part" if closed is None else "approach_failed"] += 1
         return None
-    needed = min(config.min_contact_fingers, len(spec.fingers))
+    needed = config.acceptance.needed_fingers(len(spec.fingers))
     targets = bench.program.contact_targets(closed, wanted_contacts(spec, config))
     if len(targets) < needed:
         stats["too_few_contacts"] += 1
@@ -253,7 +253,7 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
     X_read, position, quaternion = stored_pose(projected.X_OH)  # measured and verified as it will read back
     projected = HandPose(X_read, np.array([float(v) for v in projected.q]))
     measured = bench.analyzer.measure(projected.X_OH, projected.q)
-    reason = rejection(measured, config, needed)
+    reason = rejection(measured, config, len(spec.fingers))
     if reason:
         stats[reason] += 1
         return None
@@ -379,7 +379,7 @@ def synthesize(
         claim_folder(out, run_identity(seed, config, object_refs), legacy)
         found = _build(hands, object_refs, seed, out, config, limits, workers, backend, address, hand_dirs,
                        progress, compute)
-        return _write_outputs(found, limits, seed, num, out, config, per_hand)
+        return _write_outputs(found, limits, seed, num, out, config, per_hand, tuple(hand_dirs))
 
 
 def run_identity(seed: int, config: SynthesisConfig, refs: list[str]) -> RunIdentity:
@@ -438,7 +438,7 @@ def _build(hands, object_refs, seed, out, config, limits, workers, backend, addr
     return found
 
 
-def _write_outputs(found, limits, seed, num, out, config, per_hand) -> dict:
+def _write_outputs(found, limits, seed, num, out, config, per_hand, hand_dirs: tuple[str, ...] = ()) -> dict:
     """Write grasps.jsonl (the first N grasps per (hand, object) in batch order) and summary.json."""
     kept, summary_rows = [], []
     for (hand, ref), batches in found.items():
@@ -450,7 +450,7 @@ def _write_outputs(found, limits, seed, num, out, config, per_hand) -> dict:
                 stats[key] = stats.get(key, 0) + value
         stats.update(hand=hand, object=ref, kept=len(grasps))
         if not grasps:
-            stats["reason"] = _zero_yield_reason(hand, ref, stats)
+            stats["reason"] = _zero_yield_reason(hand, ref, stats, hand_dirs)
         summary_rows.append(stats)
     write_records(out / "grasps.jsonl", kept)
     summary = {"seed": seed, "num": num, "per_hand": per_hand or {}, "config": asdict(config), "rows": summary_rows}
@@ -458,16 +458,16 @@ def _write_outputs(found, limits, seed, num, out, config, per_hand) -> dict:
     return summary
 
 
-def _zero_yield_reason(hand: str, ref: str, stats: dict) -> str:
+def _zero_yield_reason(hand: str, ref: str, stats: dict, hand_dirs: tuple[str, ...] = ()) -> str:
     """Why the pair got no grasp (`graspopt.feasibility.zero_yield_reason`), or why that is unknown."""
     from graspopt.feasibility import zero_yield_reason
-    from graspopt.workbench import get_workbench
+    from graspopt.scenecache import get_scene_cache
 
     try:
-        bench = get_workbench(hand, ref)
+        scene = get_scene_cache(hand, ref, None, hand_dirs)
     except (ValueError, FileNotFoundError) as error:
-        return f"no grasp kept; the object could not be loaded to say why ({error})"
-    return zero_yield_reason(bench.spec, bench.kinematics, bench.object, stats)
+        return f"no grasp kept; the hand or object could not be loaded to say why ({error})"
+    return zero_yield_reason(scene.spec, scene.kinematics, scene.object, stats)
 
 
 def hand_limits(

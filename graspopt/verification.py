@@ -234,32 +234,32 @@ def minimum_jerk_acceleration(t: float, duration: float, height: float) -> float
     return height / duration**2 * (60 * tau - 180 * tau**2 + 120 * tau**3)
 
 
-def squeeze_target(spec: "hands_module.HandSpec", q: np.ndarray, protocol: Protocol, prismatic: set[str]) -> np.ndarray:
-    """The PD target: each independent joint moved past ``q`` in the hand's closing direction.
-
-    Revolute joints move by ``squeeze_revolute_rad``, prismatic ones (names in ``prismatic``) by
-    ``squeeze_prismatic_m``; the closing direction is the sign of closed_pose - open_pose.
-    """
+def step_along_closing(spec: "hands_module.HandSpec", q: np.ndarray, revolute_rad: float, prismatic_m: float,
+                       prismatic: set[str]) -> np.ndarray:
+    """``q`` with each independent joint moved in the hand's closing direction (the sign of
+    closed_pose - open_pose) by ``revolute_rad`` or, for joints named in ``prismatic``,
+    ``prismatic_m``; negative amounts open the hand. Clipped to the joint limits."""
     q_independent = spec.reduce(q)
     closing = spec.reduce(spec.closed_pose) - spec.reduce(spec.open_pose)
     step = np.zeros_like(q_independent)
     for index, name in enumerate(spec.independent_joint_names):
-        amount = protocol.squeeze_prismatic_m if name in prismatic else protocol.squeeze_revolute_rad
-        step[index] = math.copysign(amount, closing[index]) if abs(closing[index]) > 1e-9 else 0.0
+        amount = prismatic_m if name in prismatic else revolute_rad
+        step[index] = amount * np.sign(closing[index]) if abs(closing[index]) > 1e-9 else 0.0
     return np.clip(spec.expand(q_independent + step), spec.lower, spec.upper)
+
+
+def squeeze_target(spec: "hands_module.HandSpec", q: np.ndarray, protocol: Protocol, prismatic: set[str]) -> np.ndarray:
+    """The PD target: each independent joint moved past ``q`` in the hand's closing direction,
+    revolute joints by ``squeeze_revolute_rad``, prismatic ones by ``squeeze_prismatic_m``."""
+    return step_along_closing(spec, q, protocol.squeeze_revolute_rad, protocol.squeeze_prismatic_m, prismatic)
 
 
 def pregrasp_joints(spec: "hands_module.HandSpec", q: np.ndarray, protocol: Protocol, prismatic: set[str]) -> np.ndarray:
     """The fingers' opening before the close (``protocol.pregrasp_opening``), full joint vector."""
     if protocol.pregrasp_opening == "open_pose":
         return np.asarray(spec.open_pose, float).copy()
-    q_independent = spec.reduce(q)
-    closing = spec.reduce(spec.closed_pose) - spec.reduce(spec.open_pose)
-    step = np.zeros_like(q_independent)
-    for index, name in enumerate(spec.independent_joint_names):
-        amount = protocol.pregrasp_margin_prismatic_m if name in prismatic else protocol.pregrasp_margin_revolute_rad
-        step[index] = -math.copysign(amount, closing[index]) if abs(closing[index]) > 1e-9 else 0.0
-    return np.clip(spec.expand(q_independent + step), spec.lower, spec.upper)
+    return step_along_closing(spec, q, -protocol.pregrasp_margin_revolute_rad, -protocol.pregrasp_margin_prismatic_m,
+                              prismatic)
 
 
 def pregrasp_wrist(spec: "hands_module.HandSpec", X_OH: RigidTransform, backoff_m: float) -> RigidTransform:
@@ -470,9 +470,7 @@ class Verifier:
         pregrasp = protocol.start_from == "pregrasp"
         q_start = pregrasp_joints(self.spec, q, protocol, self._prismatic) if pregrasp else q
         X_OH_start = pregrasp_wrist(self.spec, X_OH, protocol.pregrasp_backoff_m) if pregrasp else X_OH
-        penetration = metrics.two_sided_penetration(
-            self.kinematics.sample_surface_points(X_OH_start, q_start), self.mesh,
-            metrics.object_probe_points(self.mesh), self.kinematics.posed_primitives(X_OH_start, q_start))
+        penetration = metrics.grasp_penetration(self.kinematics, X_OH_start, q_start, self.mesh)
         result = VerificationResult(False, "", protocol.name, penetration.cm,
                                     initial_penetration_hand_in_object_cm=penetration.hand_in_object_cm,
                                     initial_penetration_object_in_hand_cm=penetration.object_in_hand_cm)

@@ -241,9 +241,9 @@ def caption_for(record, object_id: str | None = None, annotation: str | None = N
         contacts=dict(record.contacts or {}), annotation=annotation)
 
 
-def _script_json(value: Any) -> str:
-    """JSON safe to place inside a <script> element."""
-    return json.dumps(value).replace("</", "<\\/")
+def script_json(value: Any) -> str:
+    """Compact JSON safe to place inside a <script> element (views and the dataset browser)."""
+    return json.dumps(value, separators=(",", ":")).replace("</", "<\\/")
 
 
 OVERLAY_CSS = """
@@ -347,9 +347,9 @@ def overlay_html(captions: Sequence[Caption], legend: Sequence[LegendEntry], con
                    f"&#9664;</button> <input id='graspopt-slider' type='range' min='0' max='{len(captions) - 1}' "
                    f"value='0' step='1'> <button id='graspopt-next' title='next grasp'>&#9654;</button> "
                    f"<span id='graspopt-counter'>1 / {len(captions)}</span></div>")
-    script = OVERLAY_JS % {"captions": _script_json([c.html() for c in captions]),
-                           "groups": _script_json([list(g) for g in contact_groups]), "step": float(step_s),
-                           "distances": _script_json([round(float(d), 5) for d in distances_m])}
+    script = OVERLAY_JS % {"captions": script_json([c.html() for c in captions]),
+                           "groups": script_json([list(g) for g in contact_groups]), "step": float(step_s),
+                           "distances": script_json([round(float(d), 5) for d in distances_m])}
     return (f"<style>{OVERLAY_CSS}</style><div id='graspopt-overlay'>"
             f"<div id='graspopt-caption' class='gp-panel'>{captions[0].html()}</div>"
             f"<div id='graspopt-legend' class='gp-panel'>{legend_html(legend)}</div>{stepper}</div>"

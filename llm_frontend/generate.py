@@ -139,9 +139,8 @@ def post_process(records: Sequence, refine: bool, verify: bool, protocol: str = 
     out = []
     for index, record in enumerate(tqdm(records, desc="refine" if refine else "verify", disable=not progress)):
         if refine:
-            scale = record.object.scale if record.object.path is not None else None
             try:
-                bench = get_workbench(record.hand, record.object.ref, scale, tuple(hand_dirs))
+                bench = get_workbench(record.hand, record.object, None, tuple(hand_dirs))
                 refined = refine_record(record, bench, refine_config or RefineConfig(), protocol if verify else None)
             except (RecordError, ValueError, FileNotFoundError) as error:
                 raise GenerateError(f"grasp {index}: {error}") from error
@@ -225,9 +224,10 @@ def generation_memory_bytes(model_dir: Path, instruction: str, num: int, max_tex
     return per_sample * num
 
 
-def check_memory(model_dir: Path, instruction: str, num: int, limit: int = MAX_GENERATE_BYTES) -> None:
+def check_memory(model_dir: Path, request: GenerateRequest, limit: int = MAX_GENERATE_BYTES) -> None:
     """Refuse (GenerateError) a request whose `generation_memory_bytes` estimate exceeds ``limit``."""
-    estimate = generation_memory_bytes(model_dir, instruction, num)
+    num = request.num
+    estimate = generation_memory_bytes(model_dir, request.instruction, num, request.max_text_tokens)
     if estimate is not None and estimate > limit:
         per_run = max(1, limit * num // estimate)
         raise GenerateError(f"--num {num} needs about {estimate / 1e9:,.1f} GB to decode in one batch (estimate for "
@@ -280,7 +280,7 @@ def main(argv: list[str] | None = None) -> int:
     request = GenerateRequest(args.instruction, args.hand, args.num, temperature, args.seed)
     try:
         _check_request(request)
-        check_memory(args.model, args.instruction, args.num)
+        check_memory(args.model, request)
         if args.points and args.html:
             raise GenerateError("--html needs the object's mesh: pass --object MESH instead of --points")
         if args.points and (args.refine or args.verify):

@@ -105,11 +105,11 @@ def test_a_restart_on_the_instructed_part_starts_above_that_part_facing_it():
     bench = get_workbench("barrett", "mug-s0-188d427e")
     program, obj = bench.program, bench.object
     far = RigidTransform(np.array([0.0, 0.0, 0.5]))  # half a metre above the mug, facing anywhere
-    X_OH = aim_at_part(program, far, "handle")
+    X_OH = aim_at_part(program, far, "handle", bench.surface)
     palm_O = X_OH @ np.asarray(bench.spec.palm_point_H, float)
     approach_O = X_OH.rotation().matrix() @ bench.spec.approach_axis_H
     # Follow the approach axis from the palm: it meets the handle after the standoff.
     hit = palm_O + program.config.standoff_m * approach_O
     _, _, face = closest_surface_points(hit[None], obj.mesh)
     assert obj.part_names[obj.face_labels[face[0]]] == "handle"
-    assert aim_at_part(program, far, "spout") is None  # a part the mug does not have
+    assert aim_at_part(program, far, "spout", bench.surface) is None  # a part the mug does not have

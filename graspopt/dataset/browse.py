@@ -53,10 +53,6 @@ def _round(values: Iterable[float]) -> list[float]:
     return [round(float(v), DECIMALS) for v in values]
 
 
-def _script_json(value: Any) -> str:
-    return json.dumps(value, separators=(",", ":")).replace("</", "<\\/")
-
-
 def _shape_mesh(shape) -> "Any":
     """A trimesh of a Drake shape in its own frame G (m); boxes, spheres, cylinders, capsules,
     ellipsoids and meshes (the primitives the hands use)."""
@@ -114,7 +110,7 @@ class HandModel:
         payload = {"name": self.spec.name, "links": self.links, "geometries": self.geometries,
                    "fingers": list(self.spec.fingers)}
         return ("window.GRASPSITE_HANDS = window.GRASPSITE_HANDS || {};\n"
-                f"window.GRASPSITE_HANDS[{json.dumps(self.spec.name)}] = {_script_json(payload)};\n")
+                f"window.GRASPSITE_HANDS[{json.dumps(self.spec.name)}] = {views.script_json(payload)};\n")
 
     def link_poses(self, record) -> tuple[list[list[float]], np.ndarray]:
         """(per drawn link the 12 numbers of X_OL: rotation rows then translation, m; link origins (L, 3))."""
@@ -218,7 +214,7 @@ def object_page(obj, entry: dict, rows: Sequence[dict], hand_models: dict[str, H
             f"<div id='gp-legend'>{views.legend_html(legend)}{finger_rows}</div>"
             f"<p class='gp-muted'>Drag to orbit, wheel to zoom; click a grasp below to view it.</p></div></section>"
             f"<section id='gp-cards'>{''.join(cards)}</section>"
-            f"<script type='application/json' id='gp-data'>{_script_json(payload)}</script>")
+            f"<script type='application/json' id='gp-data'>{views.script_json(payload)}</script>")
     scripts = [f"assets/hand-{h}.js" for h in hands_here] + ["assets/viewer.js"]
     return _page(f"{obj.object_id} - grasps", body, scripts, depth=1)
 

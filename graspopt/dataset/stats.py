@@ -118,10 +118,9 @@ def remeasure_penetration(dataset_dir: str | Path, progress: bool = False) -> li
             kinematics[record.hand] = HandKinematics(load_hand_spec(record.hand))
         if record.object.ref not in meshes:
             meshes[record.object.ref] = record.object.load().mesh
-        hand, mesh = kinematics[record.hand], meshes[record.object.ref]
-        X_OH, q = record.X_OH(), hand.spec.joint_vector(record.joints)
-        penetration = metrics.two_sided_penetration(hand.sample_surface_points(X_OH, q), mesh,
-                                                    metrics.object_probe_points(mesh), hand.posed_primitives(X_OH, q))
+        hand = kinematics[record.hand]
+        penetration = metrics.grasp_penetration(hand, record.X_OH(), hand.spec.joint_vector(record.joints),
+                                                meshes[record.object.ref])
         out.append({"record_id": record.record_id, "hand": record.hand, "object_id": record.object.ref,
                     "hand_in_object_cm": penetration.hand_in_object_cm,
                     "object_in_hand_cm": penetration.object_in_hand_cm, "penetration_cm": penetration.cm})
