@@ -75,13 +75,13 @@ class HandFrame:
     open_points_H: np.ndarray
 
 
-def hand_frame(program, kinematics, samples: int) -> HandFrame:
-    """The `HandFrame` of a `graspopt.synthesis.GraspProgram`'s hand (its closing axis) and
-    `graspopt.hands.HandKinematics` (fingertips, surface samples at the open pose)."""
-    spec = program.spec
+def hand_frame(kinematics, samples: int) -> HandFrame:
+    """The `HandFrame` of a hand from its `graspopt.hands.HandKinematics` (closing axis,
+    fingertips, surface samples at the open pose)."""
+    spec = kinematics.spec
     approach = np.array(spec.approach_axis_H, dtype=float)
     approach = approach / np.linalg.norm(approach)
-    closing = np.asarray(program.closing_axis_H(), float)
+    closing = np.asarray(kinematics.closing_axis_H(), float)
     closing = closing - np.dot(closing, approach) * approach
     closing /= np.linalg.norm(closing)
     identity = RigidTransform()
@@ -182,10 +182,3 @@ def antipodal_starts(frame: HandFrame, surface, part_mask: np.ndarray, mesh, rng
     free = (clearances(frame, poses, mesh) >= config.min_gap_m).reshape(len(keep), per_pair)
     chosen = [poses[rank * per_pair + int(np.argmax(row))] for rank, row in enumerate(free) if row.any()]
     return chosen[:count]
-
-
-def antipodal_start(frame: HandFrame, surface, part_mask: np.ndarray, mesh, rng: np.random.Generator,
-                    config: AntipodalConfig = AntipodalConfig()) -> RigidTransform | None:
-    """The first of `antipodal_starts` (the most antipodal collision-free pair), or None."""
-    found = antipodal_starts(frame, surface, part_mask, mesh, rng, config, count=1)
-    return found[0] if found else None

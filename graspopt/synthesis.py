@@ -181,13 +181,16 @@ def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 class GraspProgram:
     """The grasp program for one hand and one object; its scene is built once and reused."""
 
-    def __init__(self, hand, obj, config: ProgramConfig = ProgramConfig(), query: SceneQuery | None = None):
-        """``query``: the optimization scene's `SceneQuery` to share (built here when None)."""
+    def __init__(self, hand, obj, config: ProgramConfig = ProgramConfig(), query: SceneQuery | None = None,
+                 kinematics=None):
+        """``query``: the optimization scene's `SceneQuery`, ``kinematics``: the hand's
+        `graspopt.hands.HandKinematics`, both to share (built here when None)."""
         self.spec = hands_module.load_hand_spec(hand) if isinstance(hand, str) else hand
         self.object = obj
         self.config = config
         self.query = query or SceneQuery(build_scene(self.spec, obj, SceneConfig(mode="optimization")))
         self.scene: Scene = self.query.scene
+        self._kinematics = kinematics
         self.plant_context = self.query.plant_context
         self._finger_of_independent = self._independent_joint_fingers()
         self._closing_axis_H: np.ndarray | None = None
@@ -257,7 +260,8 @@ class GraspProgram:
     def closing_axis_H(self) -> np.ndarray:
         """The hand's grip direction in H (`graspopt.hands.HandKinematics.closing_axis_H`)."""
         if self._closing_axis_H is None:
-            self._closing_axis_H = hands_module.HandKinematics(self.spec).closing_axis_H()
+            kinematics = self._kinematics or hands_module.HandKinematics(self.spec)
+            self._closing_axis_H = kinematics.closing_axis_H()
         return self._closing_axis_H
 
     def close(self, pose: HandPose) -> HandPose:

@@ -32,7 +32,7 @@ from tqdm import tqdm
 from graspopt import acceptance
 from graspopt.record import GraspRecord, atomic_write_text, record_to_dict, stored_pose, write_records
 from graspopt.runstate import RunIdentity, claim_folder, legacy_identity, run_lock
-from graspopt.starts import AntipodalConfig, antipodal_starts, hand_frame
+from graspopt.starts import AntipodalConfig, antipodal_starts
 from graspopt.synthesis import HandPose, ProgramConfig, ProgramFailure, grip_direction
 
 LOG = logging.getLogger("graspopt.synthesize")
@@ -180,9 +180,6 @@ def _start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[str, HandPo
     return part, closed
 
 
-_HAND_FRAMES: dict[int, tuple[object, object]] = {}
-
-
 def _antipodal_start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[str, HandPose] | None:
     """(part, closed start) from an antipodal pair whose first point is on the attempt's part
     (the same part cycle as `_start`), or None when the part has no collision-free pair."""
@@ -192,11 +189,7 @@ def _antipodal_start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[s
     parts = [config.part] if config.part else sorted(set(obj.part_names) & set(labels))
     part = parts[(task.batch * config.attempts_per_batch + attempt_index) % len(parts)]
     program = bench.program
-    cached = _HAND_FRAMES.get(id(program))
-    if cached is None or cached[0] is not program:
-        cached = (program, hand_frame(program, bench.kinematics, config.antipodal.hand_samples))
-        _HAND_FRAMES[id(program)] = cached
-    found = antipodal_starts(cached[1], surface, labels == part, obj.mesh, rng, config.antipodal,
+    found = antipodal_starts(bench.hand_frame(config.antipodal.hand_samples), surface, labels == part, obj.mesh, rng, config.antipodal,
                              count=config.antipodal.ranked_starts)
     if not found:
         return None

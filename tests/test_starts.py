@@ -70,16 +70,15 @@ def test_clearance_is_the_smallest_signed_distance_of_the_posed_samples():
 
 def test_panda_start_on_an_imported_box_is_collision_free_and_closes_across_its_thin_side(imported_box):
     from graspopt.hands import HandKinematics, load_hand_spec
-    from graspopt.synthesis import GraspProgram
 
     spec = load_hand_spec("panda")
-    program = GraspProgram(spec, imported_box)
-    frame = starts.hand_frame(program, HandKinematics(spec), 256)
+    frame = starts.hand_frame(HandKinematics(spec), 256)
     assert 0.075 < frame.aperture_open_m < 0.085  # the Panda opens 8 cm
     surface = objects.sample_surface(imported_box, 2048, seed=0)
-    X = starts.antipodal_start(frame, surface, np.ones(len(surface.points_O), bool), imported_box.mesh,
-                               np.random.default_rng(0))
-    assert X is not None
+    found = starts.antipodal_starts(frame, surface, np.ones(len(surface.points_O), bool), imported_box.mesh,
+                                    np.random.default_rng(0), count=1)
+    assert found
+    X = found[0]
     closing_O = X.rotation().matrix() @ frame.closing_H
     assert abs(closing_O[0]) > math.cos(0.35)  # across the 3 cm side, the only one within the aperture
     assert starts.clearances(frame, [X], imported_box.mesh)[0] >= starts.AntipodalConfig().min_gap_m
