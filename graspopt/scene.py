@@ -327,6 +327,19 @@ class SceneQuery:
         plant = self.scene.plant
         plant.SetPositions(self.plant_context, self.scene.plant_positions(X_OH, q_hand, base=plant.GetPositions(self.plant_context)))
 
+    def min_hand_object_distance(self, X_OH: RigidTransform, q_hand: np.ndarray, max_distance_m: float = 0.5) -> float:
+        """Smallest hand-geometry / object-piece signed distance (m), capped at ``max_distance_m``:
+        the minimum over `hand_object_distances` without building a `PairDistance` per pair."""
+        self.set_pose(X_OH, q_hand)
+        query = self._query_port.Eval(self.scene_graph_context)
+        links, parts = self.scene.hand_geometry_links, self.scene.object_geometry_parts
+        best = max_distance_m
+        for result in query.ComputeSignedDistancePairwiseClosestPoints(max_distance_m):
+            a, b = result.id_A, result.id_B
+            if ((a in links and b in parts) or (a in parts and b in links)) and result.distance < best:
+                best = float(result.distance)
+        return best
+
     def hand_object_distances(self, X_OH: RigidTransform, q_hand: np.ndarray, max_distance_m: float = 0.05) -> list[PairDistance]:
         """Every hand-geometry / object-piece pair closer than ``max_distance_m`` (m)."""
         self.set_pose(X_OH, q_hand)

@@ -195,7 +195,6 @@ class GraspProgram:
         self._finger_of_independent = self._independent_joint_fingers()
         self._closing_axis_H: np.ndarray | None = None
         self._candidate_links = {candidate.link for candidate in self.spec.contact_candidates}
-        self._query_port = self.scene.scene_graph.get_query_output_port()
 
     # --- kinematic helpers -------------------------------------------------------------------
     def _independent_joint_fingers(self) -> list[str | None]:
@@ -217,15 +216,7 @@ class GraspProgram:
         `PairDistance` (two world poses) for each of the hundreds of pairs within range: the
         sphere-traced approach asks for it dozens of times per start.
         """
-        self.query.set_pose(pose.X_OH, pose.q)
-        query = self._query_port.Eval(self.query.scene_graph_context)
-        links, parts = self.scene.hand_geometry_links, self.scene.object_geometry_parts
-        best = max_distance_m
-        for result in query.ComputeSignedDistancePairwiseClosestPoints(max_distance_m):
-            a, b = result.id_A, result.id_B
-            if ((a in links and b in parts) or (a in parts and b in links)) and result.distance < best:
-                best = float(result.distance)
-        return best
+        return self.query.min_hand_object_distance(pose.X_OH, pose.q, max_distance_m)
 
     # --- step 1: approach and close --------------------------------------------------------
     def approach(self, pose: HandPose, max_steps: int = 40) -> HandPose | ProgramFailure:
