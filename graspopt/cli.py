@@ -67,22 +67,6 @@ def _integer(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
 
 
-def positive_int(text: str) -> int:
-    """argparse ``type=``: an integer >= 1."""
-    value = _integer(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer (>= 1), got {value}")
-    return value
-
-
-def non_negative_int(text: str) -> int:
-    """argparse ``type=``: an integer >= 0."""
-    value = _integer(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
-    return value
-
-
 def _float(text: str) -> float:
     try:
         value = float(str(text).strip())
@@ -93,20 +77,24 @@ def _float(text: str) -> float:
     return value
 
 
-def positive_float(text: str) -> float:
-    """argparse ``type=``: a finite number > 0."""
-    value = _float(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {value:g}")
-    return value
+def _bounded(parse, low: float, inclusive: bool, rule: str, doc: str):
+    """An argparse ``type=`` that parses with ``parse`` and refuses values below ``low`` (or at it,
+    unless ``inclusive``), saying ``must be <rule>``."""
+
+    def check(text: str):
+        value = parse(text)
+        if value < low or (value == low and not inclusive):
+            raise argparse.ArgumentTypeError(f"must be {rule}, got {value:g}")
+        return value
+
+    check.__doc__ = doc
+    return check
 
 
-def non_negative_float(text: str) -> float:
-    """argparse ``type=``: a finite number >= 0."""
-    value = _float(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {value:g}")
-    return value
+positive_int = _bounded(_integer, 1, True, "a positive integer (>= 1)", "argparse ``type=``: an integer >= 1.")
+non_negative_int = _bounded(_integer, 0, True, "an integer >= 0", "argparse ``type=``: an integer >= 0.")
+positive_float = _bounded(_float, 0.0, False, "> 0", "argparse ``type=``: a finite number > 0.")
+non_negative_float = _bounded(_float, 0.0, True, ">= 0", "argparse ``type=``: a finite number >= 0.")
 
 
 def existing_dir(text: str) -> Path:
