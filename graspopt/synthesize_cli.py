@@ -11,7 +11,8 @@ import logging
 import sys
 from pathlib import Path
 
-from graspopt.cli import check_output_path, check_typed_values, existing_dir, positive_int, read_config, run_main
+from graspopt.cli import (UserError, check_output_path, check_typed_values, existing_dir, positive_int, read_config,
+                          run_main)
 from graspopt.runstate import RunStateError
 from graspopt.synthesize import SynthesisConfig, check_request, hand_limits, synthesize
 
@@ -96,14 +97,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     objects_spec = args.object
     if args.config is not None:
-        if not args.config.is_file():
-            print(f"error: config file not found: {args.config}", file=sys.stderr)
-            return 2
-        values = read_config(args.config)
+        values = read_config(args.config)  # UserError if missing or not a YAML mapping
         unknown = set(values) - {action.dest for action in parser._actions} - {"per_hand"}
         if unknown:
-            print(f"error: {args.config}: unknown keys {sorted(unknown)}", file=sys.stderr)
-            return 2
+            raise UserError(f"{args.config}: unknown keys {sorted(unknown)}")
         check_typed_values(parser, values, str(args.config))
         objects_spec = values.pop("object", objects_spec)
         parser.set_defaults(**{k: (Path(v) if k == "out" else v) for k, v in values.items()})
@@ -111,8 +108,7 @@ def main(argv: list[str] | None = None) -> int:
         if any(a.startswith("--object") for a in (argv or sys.argv[1:])):
             objects_spec = args.object
     if args.out is None:
-        print("error: --out is required (or `out:` in --config)", file=sys.stderr)
-        return 2
+        raise UserError("--out is required (or `out:` in --config)")
     check_output_path(args.out, "dir")
     args.hand_dir = [str(d) for d in args.hand_dir]
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
@@ -133,15 +129,13 @@ def main(argv: list[str] | None = None) -> int:
         if not args.collect:
             check_request(hand_names, refs, config, tuple(args.hand_dir))
     except ValueError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
+        raise UserError(str(error)) from None
     try:
         summary = synthesize(hand_names, refs, args.num, args.seed, args.out, config, args.workers, args.backend,
                              args.address, tuple(args.hand_dir), progress=not args.quiet, compute=not args.collect,
                              per_hand=per_hand)
     except RunStateError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
+        raise UserError(str(error)) from None
     print(per_hand_table(summary["rows"]))
     for row in summary["rows"]:
         if row.get("reason"):
