@@ -81,6 +81,15 @@ class SceneCache:
 
 
 _CACHES: dict[tuple, SceneCache] = {}
+_OBJECTS: dict[tuple, "objects.ObjectInstance"] = {}
+
+
+def _cached_object(object_key: tuple, object_ref: "str | ObjectRef", scale: float | None) -> "objects.ObjectInstance":
+    """The object of a reference, loaded once per process and shared by every hand's entry."""
+    if object_key not in _OBJECTS:
+        _OBJECTS[object_key] = (object_ref.load() if isinstance(object_ref, ObjectRef)
+                                else objects.load_object(object_ref, scale=scale))
+    return _OBJECTS[object_key]
 
 
 def get_scene_cache(hand: str, object_ref: "str | ObjectRef", scale: float | None = None,
@@ -95,14 +104,14 @@ def get_scene_cache(hand: str, object_ref: "str | ObjectRef", scale: float | Non
     if isinstance(object_ref, ObjectRef) and object_ref.path is None:
         object_ref = object_ref.ref  # a library id: the same entry as for the id string
     if isinstance(object_ref, ObjectRef):
-        key = (hand, json.dumps(object_ref.to_json(), sort_keys=True), None, tuple(hand_dirs))
+        object_key = (json.dumps(object_ref.to_json(), sort_keys=True), None)
     else:
-        key = (hand, object_ref, scale, tuple(hand_dirs))
+        object_key = (object_ref, scale)
+    key = (hand, *object_key, tuple(hand_dirs))
     entry = _CACHES.get(key)
     if entry is None:
         spec = hands.load_hand_spec(hand, extra_dirs=hand_dirs)
-        obj = object_ref.load() if isinstance(object_ref, ObjectRef) else objects.load_object(object_ref, scale=scale)
-        entry = kind(spec, obj, _reference=object_ref)
+        entry = kind(spec, _cached_object(object_key, object_ref, scale), _reference=object_ref)
     elif not isinstance(entry, kind):
         entry = kind(**{f.name: getattr(entry, f.name) for f in fields(entry)})
     _CACHES[key] = entry
