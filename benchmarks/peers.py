@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import json
 import os
 import random
 import sys
@@ -227,11 +228,8 @@ def synthesis_row(refs: list[str], out: Path, workers: int) -> list:
     rows = [row for row in summary["rows"] if row["hand"] == "panda"]
     attempts = sum(row["attempts"] for row in rows)
     verified = sum(row["verified"] for row in rows)
-    kept = [line for line in (out / "grasps.jsonl").read_text().splitlines() if line]
-    import json
-
-    penetration = [json.loads(line)["metrics"]["penetration_cm"] for line in kept
-                   if json.loads(line)["hand"] == "panda"]
+    kept = [json.loads(line) for line in (out / "grasps.jsonl").read_text().splitlines() if line]
+    penetration = [data["metrics"]["penetration_cm"] for data in kept if data["hand"] == "panda"]
     cpu = sum(row["cpu_s"] for row in rows)
     return ["project Panda synthesis (attempts; Suc = yield)", attempts, rate_with_interval(verified, attempts),
             median(penetration), max(penetration, default=float("nan")), cpu / max(1, len(refs))]

@@ -96,17 +96,14 @@ def scene_html(hand, obj, poses: list[tuple[RigidTransform, np.ndarray]], meshca
         context.SetTime(float(index))
         scene.plant.SetPositions(plant_context, scene.plant_positions(X_OH, q, base=scene.plant.GetPositions(plant_context)))
 
+    groups = [_add_markers(meshcat, index, markers[index]) for index in range(len(poses))]
+    if len(poses) > 1:
+        animation = visualizer.StartRecording(set_transforms_while_recording=False)
     frames = []  # per grasp: the camera framing the object, that grasp's hand and its contacts
     for index in range(len(poses)):
         set_pose(index)
         points = np.vstack([_hand_points(scene, plant_context), np.array([m.point_O for m in markers[index]]).reshape(-1, 3)])
         frames.append(views.frame_camera(obj.vertices_O, points))
-    frame_meshcat(meshcat, frames[0])
-    groups = [_add_markers(meshcat, index, markers[index]) for index in range(len(poses))]
-    if len(poses) > 1:
-        animation = visualizer.StartRecording(set_transforms_while_recording=False)
-    for index in range(len(poses)):
-        set_pose(index)
         scene.diagram.ForcedPublish(context)
         if len(poses) > 1:
             frame = animation.frame(float(index))
@@ -118,6 +115,7 @@ def scene_html(hand, obj, poses: list[tuple[RigidTransform, np.ndarray]], meshca
         visualizer.PublishRecording()
         set_pose(0)  # the still the page opens on: the first grasp
         scene.diagram.ForcedPublish(context)
+    frame_meshcat(meshcat, frames[0])
     used = sorted({m.finger for grasp in markers for m in grasp})
     legend = views.part_legend(obj.part_names) + views.finger_legend(tuple(spec.fingers), used)
     overlay = views.overlay_html(captions, legend, [[p for p in g.split("/") if p] for g in groups],
