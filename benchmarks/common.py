@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 
 import graspopt  # noqa: F401  (Drake's parser before coacd)
-import graspopt.synthesize as synthesize_module
 from graspopt.provenance import git_commit  # noqa: F401  (re-exported for the benchmarks)
-from graspopt.synthesize import BatchTask, SynthesisConfig
+from graspopt.attempt import BatchTask, run_batch
+from graspopt.synthesize import SynthesisConfig
 from graspopt.workbench import get_workbench
 
 
@@ -37,7 +37,7 @@ def candidate_grasps(hand: str, object_ref: str, count: int, seed: int = 0, atte
         batch = 0
         while len(captured) < count and batch < 12:
             config = SynthesisConfig(attempts_per_batch=attempts_per_batch)
-            synthesize_module.run_batch(BatchTask(hand, object_ref, batch, seed, config))
+            run_batch(BatchTask(hand, object_ref, batch, seed, config))
             batch += 1
     finally:
         verifier.verify = original

@@ -44,12 +44,12 @@ from graspopt.workbench import get_workbench  # noqa: E402
 # (label, file suffix, function name, caller function name or None): cumulative CPU time of that
 # function (when called from that caller) under the profiler.
 STAGES = (
-    ("attempt (all stages)", "graspopt/synthesize.py", "_attempt", None),
-    ("start: surface starts (sampling, rolls)", "graspopt/synthesize.py", "_start", None),
+    ("attempt (all stages)", "graspopt/attempt.py", "_attempt", None),
+    ("start: surface starts (sampling, rolls)", "graspopt/attempt.py", "_start", None),
     ("start: antipodal pairs + batched clearance", "graspopt/starts.py", "antipodal_starts", None),
     ("start: approach (sphere trace)", "graspopt/synthesis.py", "approach", None),
     ("start: close fingers", "graspopt/synthesis.py", "close", None),
-    ("start: score (contacts + force-closure QP)", "graspopt/synthesize.py", "score", None),
+    ("start: score (contacts + force-closure QP)", "graspopt/attempt.py", "score", None),
     ("contact targets", "graspopt/synthesis.py", "contact_targets", None),
     ("NLP solve (SNOPT projection)", "graspopt/synthesis.py", "project", None),
     ("measure (all)", "graspopt/evaluate.py", "measure", None),

@@ -6,7 +6,6 @@ and skipped (never dropped silently), results keep the input order.
 
 from __future__ import annotations
 
-import multiprocessing
 import sys
 from pathlib import Path
 from typing import Callable
@@ -15,6 +14,7 @@ from tqdm import tqdm
 
 from graspopt.cli import UserError
 from graspopt.record import read_records, record_to_dict, write_records
+from graspopt.scheduler import map_in_order
 
 # worker(task) -> (line number, output record dict or None, error message or None), where
 # task = (line number, record dict, *extra).
@@ -35,12 +35,8 @@ def map_records(path: Path, worker: Worker, extra: tuple, workers: int = 1, desc
         report_skipped(path, errors)
         raise UserError(no_records_message(path, errors))
     tasks = [(line, record_to_dict(record), *extra) for line, record in records]
-    if workers > 1:
-        with multiprocessing.get_context("spawn").Pool(workers) as pool:
-            outcomes = list(tqdm(pool.imap(worker, tasks, chunksize=2), total=len(tasks), desc=desc,
-                                 unit="grasp", disable=not progress))
-    else:
-        outcomes = list(tqdm(map(worker, tasks), total=len(tasks), desc=desc, unit="grasp", disable=not progress))
+    outcomes = list(tqdm(map_in_order(worker, tasks, workers, chunksize=2), total=len(tasks), desc=desc,
+                         unit="grasp", disable=not progress))
     results = []
     for line, output, error in outcomes:
         if error is not None:

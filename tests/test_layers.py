@@ -13,7 +13,7 @@ def test_verify_runs_with_the_grasp_program_modules_unavailable(tmp_path):
     out = tmp_path / "verified.jsonl"
     script = (
         "import sys\n"
-        "for name in ('graspopt.synthesis', 'graspopt.synthesize', 'graspopt.refine', 'graspopt.workbench'):\n"
+        "for name in ('graspopt.synthesis', 'graspopt.attempt', 'graspopt.synthesize', 'graspopt.refine', 'graspopt.workbench'):\n"
         "    sys.modules[name] = None  # any import of them raises ImportError\n"
         "from graspopt import verify\n"
         f"code = verify.main([{str(EXAMPLE)!r}, '--out', {str(out)!r}, '--quiet'])\n"
@@ -54,10 +54,22 @@ def test_the_drake_core_never_imports_the_front_end_or_torch():
 
 
 YARDSTICK = ("verification", "metrics", "force_closure", "evaluate", "verify", "primitives", "acceptance", "scenecache")
-PROGRAM = ("graspopt.synthesis", "graspopt.synthesize", "graspopt.refine", "graspopt.workbench")
+PROGRAM = ("graspopt.synthesis", "graspopt.attempt", "graspopt.synthesize", "graspopt.refine", "graspopt.workbench")
 
 
 def test_the_yardstick_never_imports_the_program_it_grades():
     files = [ROOT / "graspopt" / f"{name}.py" for name in YARDSTICK]
     assert all(path.is_file() for path in files)
     assert _violations(files, PROGRAM) == {}
+
+
+GROUND = ("record", "fileio", "cli", "configfile", "provenance", "scheduler", "batch")
+YARDSTICK_MODULES = tuple(f"graspopt.{name}" for name in YARDSTICK)
+
+
+def test_the_ground_imports_neither_the_yardstick_nor_the_program():
+    """The scheduler runs any function and the config loader builds any dataclass: neither knows
+    what synthesis or verification is."""
+    files = [ROOT / "graspopt" / f"{name}.py" for name in GROUND]
+    assert all(path.is_file() for path in files)
+    assert _violations(files, PROGRAM + YARDSTICK_MODULES + ("graspopt.verification", "graspopt.scene")) == {}

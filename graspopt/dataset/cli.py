@@ -138,7 +138,7 @@ def _import(args) -> int:
 
 def _grasps_from_config(path: Path) -> tuple[Path, Path, list[str]]:
     """(grasps.jsonl, default dataset folder, every object id the config asks for)."""
-    from graspopt.synthesize import object_refs
+    from graspopt.synthesize_cli import object_refs
 
     values = read_config(path)
     if "out" not in values:

@@ -1,0 +1,240 @@
+"""The attempt policy of grasp synthesis: one seeded batch of attempts, start to verified record.
+
+An attempt picks a part and a surface point (or an antipodal pair), closes the hand there, keeps
+the best of a few rolls, projects it onto the grasp program's constraints, applies the shared
+acceptance rule (`graspopt.acceptance`) and runs the verification protocol. `run_batch` is pure
+given its `BatchTask`: the batch's generator depends only on (seed, hand, object, batch), so the
+same task gives the same grasps on any process or backend (`graspopt.scheduler`).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+import zlib
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from graspopt import acceptance
+from graspopt.record import GraspRecord, record_to_dict, stored_pose
+from graspopt.starts import antipodal_starts
+from graspopt.synthesis import HandPose, ProgramFailure, grip_direction
+
+if TYPE_CHECKING:
+    from graspopt.synthesize import SynthesisConfig
+
+LOG = logging.getLogger(__name__)
+VERSION = "0.1.0"  # stored in every synthesized record's provenance
+
+
+@dataclass(frozen=True)
+class BatchTask:
+    """One batch: ``config.attempts_per_batch`` seeded attempts of a hand on an object (one shard)."""
+
+    hand: str
+    object_ref: str
+    batch: int
+    seed: int
+    config: SynthesisConfig
+    hand_dirs: tuple[str, ...] = ()
+
+
+def _tools(task: BatchTask):
+    """(spec, object, surface samples, workbench) of this process for the task's hand and object."""
+    from graspopt.workbench import get_workbench
+
+    bench = get_workbench(task.hand, task.object_ref, None, task.hand_dirs)
+    return bench.spec, bench.object, bench.surface, bench
+
+
+def batch_seed(task: BatchTask) -> np.random.Generator:
+    """A generator that depends only on (seed, hand, object, batch): identical on any backend."""
+    words = [task.seed, zlib.crc32(task.hand.encode()), zlib.crc32(task.object_ref.encode()), task.batch]
+    return np.random.default_rng(words)
+
+
+def tilt(n_O: np.ndarray, angle_rad: float, azimuth_rad: float) -> np.ndarray:
+    """``n_O`` (unit) tilted by ``angle_rad`` toward the tangent direction at ``azimuth_rad``."""
+    n = np.asarray(n_O, float) / np.linalg.norm(n_O)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(n, helper)
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    direction = np.cos(azimuth_rad) * u + np.sin(azimuth_rad) * v
+    return np.cos(angle_rad) * n + np.sin(angle_rad) * direction
+
+
+def start_score(bench, threshold_m: float, wanted: dict[str, str] | None = None):
+    """Rank closed starts: more touching fingers first (only those on their wanted part, less one
+    per finger elsewhere, when parts are asked for), then a smaller force-closure residual
+    (fingertips resting on one face touch but do not oppose each other)."""
+    from graspopt.evaluate import patch_contacts
+    from graspopt.force_closure import ForceClosureConfig, grasp_wrench_residual
+
+    def score(pose: HandPose) -> tuple[int, float]:
+        annotations = bench.analyzer.contacts(pose.X_OH, pose.q, threshold_m)
+        if len(annotations) == 0:
+            return (0, -float("inf"))
+        fingers = {a.finger for a in annotations if a.finger != "palm"}
+        if wanted:
+            on_part = {a.finger for a in annotations if wanted.get(a.finger) == a.part}
+            off_part = {a.finger for a in annotations if a.finger in wanted and wanted[a.finger] != a.part}
+            fingers_score = len(on_part) - len(off_part)
+        else:
+            fingers_score = min(len(fingers), 3)
+        residual = grasp_wrench_residual(patch_contacts(annotations), ForceClosureConfig())
+        return (fingers_score, -float(residual))
+
+    return score
+
+
+def _start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[str, HandPose | ProgramFailure | None]:
+    """Pick the attempt's part and surface point and return (part, best closed start).
+
+    The part cycles over the object's parts (or is the requested one). Rolls about the approach
+    axis are relative to the one lining the hand's closing axis up with the part's grip direction
+    (jittered, both ways and crossed), plus free rolls on an approach tilted up to max_tilt from the
+    normal (over a rim or an edge straight-on approaches meet a wall with the fingertips).
+    """
+    spec, obj, surface, bench = tools
+    program, config = bench.program, task.config
+    labels = np.asarray(surface.part_names)[surface.labels]
+    parts = [config.part] if config.part else sorted(set(obj.part_names) & set(labels))
+    part = parts[(task.batch * config.attempts_per_batch + attempt_index) % len(parts)]
+    candidates = np.flatnonzero(labels == part)
+    if len(candidates) == 0:
+        return part, None
+    pick = int(rng.choice(candidates))
+    p_O, n_O = surface.points_O[pick], surface.normals_O[pick]
+    grip = grip_direction(surface.points_O[candidates], p_O, n_O, normals_O=surface.normals_O[candidates])
+    jitter = rng.normal(0.0, np.radians(15.0), size=4)
+    rolls = list(jitter + np.array([0.0, np.pi, np.pi / 2, -np.pi / 2]))
+    score = start_score(bench, config.program.close_contact_m, wanted_contacts(spec, config))
+    rolls += list(rng.uniform(-np.pi, np.pi, size=config.rolls_free))
+    closed = program.initialise(p_O, n_O, rolls[: config.rolls_aligned], grip, score=score)
+    if config.rolls_free:
+        tilted = tilt(n_O, float(rng.uniform(0.0, config.max_tilt_rad)), float(rng.uniform(-np.pi, np.pi)))
+        free = program.initialise(p_O, tilted, rolls[4:], score=score)
+        if isinstance(closed, ProgramFailure) or (not isinstance(free, ProgramFailure) and score(free) > score(closed)):
+            closed = free
+    return part, closed
+
+
+def _antipodal_start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[str, HandPose] | None:
+    """(part, closed start) from an antipodal pair whose first point is on the attempt's part
+    (the same part cycle as `_start`), or None when the part has no collision-free pair."""
+    spec, obj, surface, bench = tools
+    config = task.config
+    labels = np.asarray(surface.part_names)[surface.labels]
+    parts = [config.part] if config.part else sorted(set(obj.part_names) & set(labels))
+    part = parts[(task.batch * config.attempts_per_batch + attempt_index) % len(parts)]
+    program = bench.program
+    found = antipodal_starts(bench.hand_frame(config.antipodal.hand_samples), surface, labels == part, obj.mesh, rng, config.antipodal,
+                             count=config.antipodal.ranked_starts)
+    if not found:
+        return None
+    closed = [_place_and_close(program, HandPose(X_OH, spec.open_pose.copy()), config.antipodal.advance)
+              for X_OH in found]
+    if len(closed) == 1:
+        return part, closed[0]
+    score = start_score(bench, config.program.close_contact_m, wanted_contacts(spec, config))
+    values = [score(pose) for pose in closed]
+    return part, closed[max(range(len(closed)), key=lambda k: (values[k], -k))]
+
+
+def _place_and_close(program, placed: HandPose, advance: bool) -> HandPose:
+    """Close the fingers of an open hand, first sphere-traced to the object if ``advance``."""
+    if advance:
+        advanced = program.approach(placed)
+        placed = placed if isinstance(advanced, ProgramFailure) else advanced
+    return program.close(placed)
+
+
+def wanted_contacts(spec, config: SynthesisConfig) -> dict[str, str] | None:
+    """finger -> part the grasp must use: ``--contacts``, or every finger on ``--part``."""
+    return config.contacts or ({finger: config.part for finger in spec.fingers} if config.part else None)
+
+
+def rejection(measured: dict, config: SynthesisConfig, num_fingers: int) -> str | None:
+    """The statistics key of the first acceptance test (`graspopt.acceptance`) a projected grasp
+    fails, or None. ``num_fingers`` is the hand's finger count."""
+    verdict = acceptance.check(measured, config.acceptance, num_fingers, part=config.part, contacts=config.contacts)
+    return verdict.key if verdict else None
+
+
+def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> dict | None:
+    """One seeded attempt: start, project, accept, verify. Returns a record dict or None (counted)."""
+    spec, obj, _, bench = tools
+    config = task.config
+    started = _antipodal_start(task, rng, attempt_index, tools) if config.starts == "antipodal" else None
+    if config.starts == "antipodal" and started is None:
+        stats["antipodal_fallback"] = stats.get("antipodal_fallback", 0) + 1
+    part, closed = started or _start(task, rng, attempt_index, tools)
+    if closed is None or isinstance(closed, ProgramFailure):
+        stats["no_surface_on_part" if closed is None else "approach_failed"] += 1
+        return None
+    needed = config.acceptance.needed_fingers(len(spec.fingers))
+    targets = bench.program.contact_targets(closed, wanted_contacts(spec, config))
+    if len(targets) < needed:
+        stats["too_few_contacts"] += 1
+        return None
+    projected = bench.program.project(closed, targets)
+    if isinstance(projected, ProgramFailure):
+        stats["projection_failed"] += 1
+        LOG.debug("attempt %d: %s", attempt_index, projected)
+        return None
+    X_read, position, quaternion = stored_pose(projected.X_OH)  # measured and verified as it will read back
+    projected = HandPose(X_read, np.array([float(v) for v in projected.q]))
+    measured = bench.analyzer.measure(projected.X_OH, projected.q)
+    reason = rejection(measured, config, len(spec.fingers))
+    if reason:
+        stats[reason] += 1
+        return None
+    result = bench.verifier(config.protocol).verify(projected.X_OH, projected.q)
+    LOG.debug("attempt %d: %s (residual %.3f, eps %.4f, contacts %s)", attempt_index, result.reason or "verified",
+              measured["fc_residual"], measured["epsilon"], measured["contacts"])
+    if not result.passed:
+        stats["failed_verification"] += 1
+        return None
+    stats["verified"] += 1
+    record = GraspRecord(
+        hand=spec.name,
+        object=bench.object_ref,
+        position_m=position,
+        quaternion_wxyz=quaternion,
+        joints=dict(zip(spec.joint_names, map(float, projected.q))),
+        contacts=measured.pop("contacts"),
+        contact_details=measured.pop("contact_details"),
+        source="synthesis",
+        metrics={**measured, "verification": result.to_json(), "start_part": part},
+        provenance={"seed": task.seed, "batch": task.batch, "attempt": attempt_index, "version": VERSION},
+        record_id=f"{spec.name}-{obj.object_id}-b{task.batch:04d}-a{attempt_index:02d}",
+    )
+    return record_to_dict(record)
+
+
+def run_batch(task: BatchTask) -> dict:
+    """Run one batch; returns {"grasps": [...], "stats": {...}}. Pure given the task."""
+    tools = _tools(task)
+    rng = batch_seed(task)
+    stats = {key: 0 for key in ("attempts", "verified", "approach_failed", "too_few_contacts", "projection_failed",
+                                "penetrating", "not_force_closure", "off_part", "wrong_contacts",
+                                "failed_verification", "no_surface_on_part")}
+    grasps = []
+    cpu_start = time.process_time()
+    wall_start = time.perf_counter()
+    for attempt_index in range(task.config.attempts_per_batch):
+        stats["attempts"] += 1
+        try:
+            grasp = _attempt(task, rng, attempt_index, tools, stats)
+        except RuntimeError as error:  # a Drake query or solver refusing this configuration
+            LOG.warning("%s on %s, batch %d attempt %d: %s", task.hand, task.object_ref, task.batch, attempt_index, error)
+            stats["errors"] = stats.get("errors", 0) + 1
+            grasp = None
+        if grasp is not None:
+            grasps.append(grasp)
+    stats["cpu_s"] = time.process_time() - cpu_start
+    stats["wall_s"] = time.perf_counter() - wall_start
+    return {"grasps": grasps, "stats": stats}

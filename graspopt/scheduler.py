@@ -1,0 +1,65 @@
+"""Where work runs: one function over many tasks, in this process, on local processes or on Ray.
+
+The multiprocessing and Ray adapters of the package live here and nowhere else. Workers receive
+plain, picklable tasks and build their own Drake machinery on first use (pydrake objects do not
+cross processes). `run_tasks` yields results as they finish (synthesis writes one shard per
+batch); `map_in_order` keeps the input order (`graspopt.batch`, per-record verify and refine).
+Nothing here knows what a task means: the function decides, so a task gives the same result on
+any backend.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from pathlib import Path
+from typing import Callable, Iterable, Iterator, Literal, TypeVar
+
+Task = TypeVar("Task")
+Output = TypeVar("Output")
+BACKENDS = ("local", "ray")
+Backend = Literal["local", "ray"]
+
+
+def map_in_order(function: Callable[[Task], Output], tasks: list[Task], workers: int = 1,
+                 chunksize: int = 1) -> Iterator[Output]:
+    """``function`` over ``tasks`` in their order: in this process, or on ``workers`` spawned
+    processes (``function`` must then be importable by name, its tasks picklable)."""
+    if workers <= 1:
+        yield from map(function, tasks)
+        return
+    with multiprocessing.get_context("spawn").Pool(workers) as pool:
+        yield from pool.imap(function, tasks, chunksize=chunksize)
+
+
+def run_tasks(function: Callable[[Task], Output], tasks: list[Task], workers: int = 1, backend: Backend = "local",
+              address: str | None = None) -> Iterable[tuple[Task, Output]]:
+    """Yield ``(task, function(task))`` as tasks finish: on local processes (in task order) or on
+    Ray (in completion order; ``address`` joins a running cluster, else a local one with
+    ``workers`` CPUs is started)."""
+    if backend == "ray":
+        yield from _run_on_ray(function, tasks, workers, address)
+        return
+    if backend != "local":
+        raise ValueError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
+    yield from zip(tasks, map_in_order(function, tasks, workers))
+
+
+def _run_on_ray(function, tasks, workers: int, address: str | None):
+    import ray
+
+    if not ray.is_initialized():
+        ray.init(address=address, num_cpus=None if address else workers, include_dashboard=False,
+                 log_to_driver=False, ignore_reinit_error=True)
+    remote = ray.remote(function)
+    pending = {remote.remote(task): task for task in tasks}
+    while pending:
+        done, _ = ray.wait(list(pending), num_returns=1)
+        for reference in done:
+            yield pending.pop(reference), ray.get(reference)
+
+
+def shard_path(out: Path, task) -> Path:
+    """Where a synthesis batch's shard lives: ``out/shards/<hand>/<object ref, / as _>/batch_NNNN.json``
+    (``task``: a `graspopt.attempt.BatchTask`)."""
+    safe = task.object_ref.replace("/", "_")
+    return out / "shards" / task.hand / safe / f"batch_{task.batch:04d}.json"
