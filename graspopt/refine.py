@@ -376,7 +376,7 @@ def main(argv: list[str] | None = None) -> int:
         description="Project grasp proposals to the nearest penetration-free, force-closure grasp (Drake NLP).",
         epilog="example: python -m graspopt.refine proposals.jsonl --out refined.jsonl --verify",
     )
-    from graspopt.verification import protocol_names
+    from graspopt.protocols import protocol_names
 
     parser.add_argument("grasps", type=Path, help="input JSONL of grasp records (proposals)")
     parser.add_argument("--out", type=Path, required=True, help="output JSONL (written atomically)")

@@ -64,7 +64,7 @@ def per_hand_table(rows: list[dict]) -> str:
 
 @run_main
 def main(argv: list[str] | None = None) -> int:
-    from graspopt.verification import protocol_names
+    from graspopt.protocols import protocol_names
 
     parser = argparse.ArgumentParser(
         prog="python -m graspopt.synthesize",

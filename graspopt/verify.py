@@ -18,7 +18,7 @@ from graspopt import evaluate
 from graspopt.batch import map_records, write_results
 from graspopt.cli import check_output_path, existing_dir, positive_int, run_main
 from graspopt.record import RecordError, record_from_dict, record_to_dict, validate_record
-from graspopt.verification import PREGRASP_SUFFIX, protocol_names
+from graspopt.protocols import PREGRASP_SUFFIX, protocol_names
 
 LOG = logging.getLogger("graspopt.verify")
 

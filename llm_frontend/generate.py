@@ -236,7 +236,7 @@ def check_memory(model_dir: Path, request: GenerateRequest, limit: int = MAX_GEN
 
 @run_main
 def main(argv: list[str] | None = None) -> int:
-    from graspopt.verification import protocol_names
+    from graspopt.protocols import protocol_names
 
     parser = argparse.ArgumentParser(
         prog="python -m llm_frontend.generate", description=__doc__.split("\n\n")[0],

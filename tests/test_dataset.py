@@ -133,7 +133,7 @@ def test_card_header_lists_every_hand_config_and_the_conventions(built):
     assert names == sorted({r.hand for r in built["records"]}) + ["conversations"]
     assert header["license"] == "cc-by-4.0" and header["task_categories"] == ["robotics"]
     text = (built["dir"] / "README.md").read_text()
-    from graspopt.verification import PROTOCOLS
+    from graspopt.protocols import PROTOCOLS
 
     assert PROTOCOLS["lift"].description in text and "wxyz" in text
     for hand in names[:-1]:

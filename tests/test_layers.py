@@ -53,7 +53,7 @@ def test_the_drake_core_never_imports_the_front_end_or_torch():
     assert _violations(files, ("llm_frontend", "torch", "transformers")) == {}
 
 
-YARDSTICK = ("verification", "metrics", "force_closure", "evaluate", "verify", "primitives", "acceptance", "scenecache")
+YARDSTICK = ("verification", "protocols", "metrics", "force_closure", "evaluate", "verify", "primitives", "acceptance", "scenecache")
 PROGRAM = ("graspopt.synthesis", "graspopt.attempt", "graspopt.synthesize", "graspopt.refine", "graspopt.workbench")
 
 

@@ -8,7 +8,8 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 import graspopt  # noqa: F401  (Drake's parser before coacd)
 from graspopt import hands, objects
-from graspopt.verification import DEXGRASPBENCH, LIFT, PROTOCOLS, Verifier, get_protocol, minimum_jerk_acceleration
+from graspopt.protocols import DEXGRASPBENCH, LIFT, PROTOCOLS, get_protocol
+from graspopt.verification import Verifier, minimum_jerk_acceleration
 
 PAD_CENTRE_Z_M = 0.1036  # Panda pad centre along +z of panda_hand (fact sheet: about 0.103)
 

@@ -54,7 +54,7 @@ def _joint_section(hands: list[str]) -> list[str]:
 def card_text(dataset_dir: Path, name: str, build_commands: list[str]) -> str:
     from graspopt.dataset.stats import dataset_stats, format_stats
     from graspopt.dataset.tables import dataset_hands
-    from graspopt.verification import PROTOCOLS
+    from graspopt.protocols import PROTOCOLS
 
     hands = dataset_hands(dataset_dir)
     stats = dataset_stats(dataset_dir)
