@@ -25,6 +25,7 @@ from graspopt import acceptance, evaluate
 from graspopt.acceptance import AcceptanceConfig
 from graspopt.batch import map_records, write_results
 from graspopt.cli import check_output_path, existing_dir, positive_int, run_main
+from graspopt.configfile import load_config
 from graspopt.record import RecordError, record_from_dict, record_to_dict, stored_pose, validate_record
 from graspopt.synthesis import GraspProgram, HandPose, ProgramConfig, ProgramFailure
 
@@ -317,17 +318,18 @@ def refine_record(record, bench, config: RefineConfig = RefineConfig(), protocol
 def refine_one(task: tuple) -> tuple[int, dict | None, str | None]:
     """Worker adapter of `refine_record` for `graspopt.batch.map_records`.
 
-    ``task`` is (line, record dict, protocol or None, hand_dirs[, verify_unrefined]); returns
-    (line, output record dict or None, error or None).
+    ``task`` is (line, record dict, protocol or None, hand_dirs[, verify_unrefined[, RefineConfig]]);
+    returns (line, output record dict or None, error or None).
     """
     from graspopt.workbench import get_workbench
 
     line, data, protocol, hand_dirs, *rest = task
     verify_unrefined = bool(rest[0]) if rest else False
+    config = rest[1] if len(rest) > 1 else RefineConfig()
     try:
         record = record_from_dict(data)
         bench = get_workbench(record.hand, record.object, None, hand_dirs)
-        refined = refine_record(record, bench, RefineConfig(), protocol, verify_unrefined)
+        refined = refine_record(record, bench, config, protocol, verify_unrefined)
         return line, record_to_dict(refined), None
     except (RecordError, ValueError, FileNotFoundError) as error:
         return line, None, str(error)
@@ -374,7 +376,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m graspopt.refine",
         description="Project grasp proposals to the nearest penetration-free, force-closure grasp (Drake NLP).",
-        epilog="example: python -m graspopt.refine proposals.jsonl --out refined.jsonl --verify",
+        epilog="example: python -m graspopt.refine proposals.jsonl --out refined.jsonl --verify [--config refine.yaml]",
     )
     from graspopt.protocols import protocol_names
 
@@ -385,16 +387,19 @@ def main(argv: list[str] | None = None) -> int:
                         help="with --verify: also grade proposals whose refinement failed, as they are, under "
                              "metrics.verification_unrefined (never counted as refined)")
     parser.add_argument("--protocol", default="lift", choices=protocol_names(), help="verification protocol")
+    parser.add_argument("--config", type=Path,
+                        help="YAML file of RefineConfig keys (program: {...}, acceptance: {...}, restarts, ...)")
     parser.add_argument("--workers", type=positive_int, default=1, help="local worker processes")
     parser.add_argument("--hand-dir", action="append", default=[], type=existing_dir, help="extra folder of hand models")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
+    config = load_config(args.config, RefineConfig) if args.config is not None else RefineConfig()
     check_output_path(args.out, "file")
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     protocol = args.protocol if args.verify else None
     try:
         results, errors = map_records(args.grasps, refine_one,
-                                      (protocol, tuple(map(str, args.hand_dir)), args.verify_unrefined), args.workers,
+                                      (protocol, tuple(map(str, args.hand_dir)), args.verify_unrefined, config), args.workers,
                                       "refine", progress=not args.quiet)
     except RecordError as error:
         print(f"error: {error}", file=sys.stderr)

@@ -22,6 +22,7 @@ import json
 import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Literal
 
 from tqdm import tqdm
 
@@ -38,6 +39,7 @@ from graspopt.synthesis import ProgramConfig
 BATCH_CODE_VERSION = "graspopt.synthesize/batch-1"
 # Config fields that limit how many batches run but never change what a batch produces.
 NOT_BATCH_IDENTITY = ("max_batches",)
+STARTS = ("surface", "antipodal")  # how attempts start (`SynthesisConfig.starts`)
 
 
 @dataclass(frozen=True)
@@ -75,7 +77,7 @@ class SynthesisConfig:
     rolls_aligned: int = 4
     rolls_free: int = 2
     max_tilt_rad: float = 1.1
-    starts: str = "surface"
+    starts: Literal["surface", "antipodal"] = "surface"
     antipodal: AntipodalConfig = field(default_factory=AntipodalConfig)
     program: ProgramConfig = field(default_factory=ProgramConfig)
 

@@ -1,7 +1,9 @@
 """`python -m graspopt.synthesize`: the command line of grasp synthesis (`graspopt.synthesize`).
 
 Argument parsing, the YAML config merge, the object references a user may give, and the per-hand
-table; the work itself is `graspopt.synthesize.synthesize`.
+table; the work itself is `graspopt.synthesize.synthesize`. A ``--config`` file is read once, typed
+(`graspopt.configfile.load_config` into `SynthesizeRun` and `SynthesisConfig`), and the flags given
+on the command line override its keys.
 """
 
 from __future__ import annotations
@@ -9,12 +11,15 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import Any, Literal
 
 from graspopt.cli import (UserError, check_output_path, check_typed_values, existing_dir, positive_int, read_config,
                           run_main)
+from graspopt.configfile import load_config
 from graspopt.runstate import RunStateError
-from graspopt.synthesize import SynthesisConfig, check_request, hand_limits, synthesize
+from graspopt.synthesize import STARTS, SynthesisConfig, check_request, hand_limits, synthesize
 
 def _parse_contacts(text: str | None) -> dict[str, str] | None:
     if not text:
@@ -62,9 +67,42 @@ def per_hand_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-@run_main
-def main(argv: list[str] | None = None) -> int:
+@dataclass(frozen=True)
+class SynthesizeRun:
+    """What a synthesize command runs besides its `SynthesisConfig`: the keys of a ``--config``
+    file (and the flags) that are not `SynthesisConfig` fields. Defaults are the command's.
+
+    Attributes:
+        hand: hand name, comma list, or "all".
+        object: library id, category, comma list or mesh path; in a file also a list, or a
+            mapping ``{categories: all | [names], seeds: [..] | N}`` (`object_refs`).
+        num: verified grasps per (hand, object).
+        out: output folder (resumable); required.
+        per_hand: ``{hand: {num: N, max_batches: M}}`` overrides (file only).
+        workers / backend / address: where batches run (`graspopt.scheduler`).
+        hand_dir: extra folders of hand models.
+        collect: synthesize nothing; write the outputs from the shards already in ``out``.
+    """
+
+    hand: str = "all"
+    object: str | list[str] | dict[str, Any] = "mug"
+    num: int = 5
+    seed: int = 0
+    out: Path | None = None
+    per_hand: dict[str, dict[str, int]] | None = None
+    workers: int = 1
+    backend: Literal["local", "ray"] = "local"
+    address: str | None = None
+    hand_dir: tuple[str, ...] = ()
+    collect: bool = False
+    quiet: bool = False
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command's flags; none has a default here (`argparse.SUPPRESS`): what is not given
+    comes from ``--config`` or the dataclasses' defaults (`SynthesizeRun`, `SynthesisConfig`)."""
     from graspopt.protocols import protocol_names
+    from graspopt.scheduler import BACKENDS
 
     parser = argparse.ArgumentParser(
         prog="python -m graspopt.synthesize",
@@ -72,67 +110,89 @@ def main(argv: list[str] | None = None) -> int:
                     "run the same command again to continue (a different config on the same --out is refused; "
                     "raising --num or --max-batches extends the build).",
         epilog="examples:\n  python -m graspopt.synthesize --hand all --object mug --num 5 --seed 0 --out out/mug\n"
-               "  python -m graspopt.synthesize --config configs/multigraspset_mini.yaml --workers 2",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+               "  python -m graspopt.synthesize --config configs/multigraspset_mini.yaml --workers 2\n"
+               "A --config file's keys are these options' names (attempts_per_batch, ...) and any other "
+               "SynthesisConfig field (program: {...}, antipodal: {...}, starts, ...); flags override it.",
+        formatter_class=argparse.RawDescriptionHelpFormatter, argument_default=argparse.SUPPRESS,
     )
     parser.add_argument("--config", type=Path, help="YAML file whose keys are these options (CLI flags override)")
-    parser.add_argument("--hand", default="all", help="hand name, comma list, or 'all'")
-    parser.add_argument("--object", default="mug", help="library id, category, comma list, or mesh path")
-    parser.add_argument("--num", type=positive_int, default=5, help="verified grasps per (hand, object)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--hand", help="hand name, comma list, or 'all' (default all)")
+    parser.add_argument("--object", help="library id, category, comma list, or mesh path (default mug)")
+    parser.add_argument("--num", type=positive_int, help="verified grasps per (hand, object) (default 5)")
+    parser.add_argument("--seed", type=int, help="default 0")
     parser.add_argument("--out", type=Path, help="output folder (resumable)")
     parser.add_argument("--part", help="only grasps whose contacts lie on this part")
     parser.add_argument("--contacts", help="required contacts, e.g. thumb:handle,index:handle")
-    parser.add_argument("--attempts-per-batch", type=positive_int, default=SynthesisConfig.attempts_per_batch)
-    parser.add_argument("--max-batches", type=positive_int, default=SynthesisConfig.max_batches)
-    parser.add_argument("--protocol", default="lift", choices=protocol_names(), help="verification protocol")
-    parser.add_argument("--workers", type=positive_int, default=1, help="local worker processes")
-    parser.add_argument("--backend", choices=("local", "ray"), default="local")
+    parser.add_argument("--attempts-per-batch", type=positive_int,
+                        help=f"default {SynthesisConfig.attempts_per_batch}")
+    parser.add_argument("--max-batches", type=positive_int, help=f"default {SynthesisConfig.max_batches}")
+    parser.add_argument("--protocol", choices=protocol_names(), help="verification protocol (default lift)")
+    parser.add_argument("--starts", choices=STARTS, help="how attempts start (default surface)")
+    parser.add_argument("--workers", type=positive_int, help="local worker processes (default 1)")
+    parser.add_argument("--backend", choices=BACKENDS, help="default local")
     parser.add_argument("--address", help="Ray cluster address (with --backend ray)")
-    parser.add_argument("--hand-dir", action="append", default=[], type=existing_dir, help="extra folder of hand models")
+    parser.add_argument("--hand-dir", action="append", type=existing_dir, help="extra folder of hand models")
     parser.add_argument("--collect", action="store_true",
                         help="synthesize nothing; write grasps.jsonl and summary.json from the shards already in --out")
     parser.add_argument("--quiet", action="store_true")
-    parser.set_defaults(per_hand=None)  # config-file only: {hand: {num: N, max_batches: M}}
-    args = parser.parse_args(argv)
-    objects_spec = args.object
-    if args.config is not None:
-        values = read_config(args.config)  # UserError if missing or not a YAML mapping
-        unknown = set(values) - {action.dest for action in parser._actions} - {"per_hand"}
-        if unknown:
-            raise UserError(f"{args.config}: unknown keys {sorted(unknown)}")
-        check_typed_values(parser, values, str(args.config))
-        objects_spec = values.pop("object", objects_spec)
-        parser.set_defaults(**{k: (Path(v) if k == "out" else v) for k, v in values.items()})
-        args = parser.parse_args(argv)
-        if any(a.startswith("--object") for a in (argv or sys.argv[1:])):
-            objects_spec = args.object
+    return parser
+
+
+def read_options(argv: list[str] | None) -> tuple[SynthesizeRun, SynthesisConfig]:
+    """The run and the config from ``--config`` (if given) overridden by the flags given.
+
+    Raises:
+        UserError: a file key that is neither a flag nor a `SynthesisConfig` field, a value of
+            the wrong type or out of range, a bad ``contacts`` string.
+    """
+    parser = build_parser()
+    flags = vars(parser.parse_args(argv))
+    path = flags.pop("config", None)
+    values = read_config(path) if path is not None else {}  # UserError if missing or not a YAML mapping
+    where = str(path) if path is not None else "command line"
+    run_keys = {f.name for f in fields(SynthesizeRun)}
+    config_keys = {f.name for f in fields(SynthesisConfig)}
+    unknown = set(values) - run_keys - config_keys
+    if unknown:
+        raise UserError(f"{where}: unknown keys {sorted(unknown)}")
+    check_typed_values(parser, values, where)  # the flags' range and choice checks, for the file's values
+    hand_dirs = [*values.get("hand_dir", []), *flags.pop("hand_dir", [])]  # flags add to the file's folders
+    values = {**values, **flags, **({"hand_dir": [str(d) for d in hand_dirs]} if hand_dirs else {})}
+    if isinstance(values.get("contacts"), str):
+        try:
+            values["contacts"] = _parse_contacts(values["contacts"])
+        except ValueError as error:
+            raise UserError(str(error)) from None
+    run = load_config({k: v for k, v in values.items() if k in run_keys}, SynthesizeRun, where)
+    config = load_config({k: v for k, v in values.items() if k in config_keys}, SynthesisConfig, where)
+    return run, config
+
+
+@run_main
+def main(argv: list[str] | None = None) -> int:
+    args, config = read_options(argv)
     if args.out is None:
         raise UserError("--out is required (or `out:` in --config)")
     check_output_path(args.out, "dir")
-    args.hand_dir = [str(d) for d in args.hand_dir]
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     from graspopt import hands
 
+    hand_dir = list(args.hand_dir)
     try:
-        hand_names = hands.list_hands(args.hand_dir) if args.hand == "all" else [h.strip() for h in str(args.hand).split(",")]
+        hand_names = hands.list_hands(hand_dir) if args.hand == "all" else [h.strip() for h in str(args.hand).split(",")]
         for name in hand_names:
-            hands.load_hand_spec(name, extra_dirs=args.hand_dir)
-        refs = object_refs(objects_spec, args.seed)
-        config = SynthesisConfig(
-            attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches, protocol=args.protocol,
-            part=args.part, contacts=_parse_contacts(args.contacts),
-        )
+            hands.load_hand_spec(name, extra_dirs=hand_dir)
+        refs = object_refs(args.object, args.seed)
         per_hand = args.per_hand or {}
-        hand_limits(hands.list_hands(args.hand_dir), args.num, args.max_batches, per_hand)  # checks names, values
+        hand_limits(hands.list_hands(hand_dir), args.num, config.max_batches, per_hand)  # checks names, values
         per_hand = {h: v for h, v in per_hand.items() if h in hand_names}
         if not args.collect:
-            check_request(hand_names, refs, config, tuple(args.hand_dir))
+            check_request(hand_names, refs, config, tuple(hand_dir))
     except ValueError as error:
         raise UserError(str(error)) from None
     try:
         summary = synthesize(hand_names, refs, args.num, args.seed, args.out, config, args.workers, args.backend,
-                             args.address, tuple(args.hand_dir), progress=not args.quiet, compute=not args.collect,
+                             args.address, tuple(hand_dir), progress=not args.quiet, compute=not args.collect,
                              per_hand=per_hand)
     except RunStateError as error:
         raise UserError(str(error)) from None

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from graspopt.cli import check_output_path, check_typed_values, positive_int, read_config, run_main
+from graspopt.configfile import load_config
 
 LOG = logging.getLogger("llm_frontend.train")
 STAGE_NAMES = ("align", "instruct")
@@ -112,21 +113,14 @@ class TrainConfig:
             raise ValueError("batch_size must be >= 1 and num_points >= 32")
 
 
-def config_from_dict(values: dict[str, Any]) -> TrainConfig:
-    """A TrainConfig from plain data (YAML); unknown keys are errors that name the known ones."""
-    known = {f.name for f in dataclasses.fields(TrainConfig)}
-    unknown = sorted(set(values) - known)
-    if unknown:
-        raise ValueError(f"unknown training config keys {unknown}; known: {sorted(known)}")
-    values = dict(values)
-    if values.get("object_ids") is not None:
-        values["object_ids"] = tuple(values["object_ids"])
-    if "tiny" in values:
-        values["tiny"] = TinyLMConfig(**values["tiny"])
-    if "stages" in values:
-        values["stages"] = tuple(StageConfig(s["name"], float(s["epochs"]), float(s["learning_rate"]),
-                                             tuple(s["types"]) if s.get("types") else None) for s in values["stages"])
-    return TrainConfig(**values)
+def config_from_dict(values: dict[str, Any], where: str = "training config") -> TrainConfig:
+    """A TrainConfig from plain data (YAML), typed by `graspopt.configfile.load_config`: unknown
+    keys and ill-typed values are `UserError`s (a ValueError) naming ``where`` and the key."""
+    stages = values.get("stages")
+    if isinstance(stages, list):  # an empty ``types`` list means all types, as an omitted one
+        values = {**values, "stages": [{**s, "types": None} if isinstance(s, dict) and s.get("types") == [] else s
+                                       for s in stages]}
+    return load_config(values, TrainConfig, where)
 
 
 # ----------------------------------------------------------------------------- set-up
@@ -388,7 +382,7 @@ def main(argv: list[str] | None = None) -> int:
         for key in ("dataset", "out", "lm", "seed", "max_steps", "threads"):
             if getattr(args, key) is not None:
                 values[key] = getattr(args, key)
-        config = config_from_dict(values)
+        config = config_from_dict(values, str(args.config) if args.config is not None else "training config")
         check_output_path(config.out, "dir")
         if config.lm != "tiny" and not Path(config.lm, "config.json").is_file():
             raise ValueError(f"--lm {config.lm}: not 'tiny' and not a Hugging Face model folder (no config.json)")

@@ -89,7 +89,7 @@ def test_a_run_folder_refuses_another_configuration(trained):
 
 
 def test_unknown_config_keys_are_named():
-    with pytest.raises(ValueError, match="unknown training config keys"):
+    with pytest.raises(ValueError, match=r"training config: unknown keys \['learning_rate'\]"):
         train.config_from_dict({"learning_rate": 1e-3})
 
 

@@ -113,3 +113,19 @@ def test_a_restart_on_the_instructed_part_starts_above_that_part_facing_it():
     _, _, face = closest_surface_points(hit[None], obj.mesh)
     assert obj.part_names[obj.face_labels[face[0]]] == "handle"
     assert aim_at_part(program, far, "spout", bench.surface) is None  # a part the mug does not have
+
+
+def test_refine_config_file_reaches_the_post_solver(tmp_path, monkeypatch):
+    """``refine --config`` builds a RefineConfig from YAML and hands it to every worker task."""
+    from graspopt import refine
+
+    seen = []
+    monkeypatch.setattr(refine, "map_records", lambda path, worker, extra, *a, **k: (seen.append(extra), ([], []))[1])
+    monkeypatch.setattr(refine, "write_results", lambda *a, **k: None)
+    config_path = tmp_path / "refine.yaml"
+    config_path.write_text("restarts: 1\nprogram: {max_iterations: 60}\n")
+    refine.main([str(tmp_path / "in.jsonl"), "--out", str(tmp_path / "out.jsonl"), "--config", str(config_path)])
+    config = seen[0][-1]
+    assert isinstance(config, RefineConfig) and config.restarts == 1 and config.program.max_iterations == 60
+    config_path.write_text("restarts: few\n")
+    assert refine.main([str(tmp_path / "in.jsonl"), "--out", str(tmp_path / "out.jsonl"), "--config", str(config_path)]) == 2

@@ -1,5 +1,6 @@
 """The grasp program and `graspopt.synthesize`: verified grasps, resumable shards, same seeds same grasps."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -343,3 +344,19 @@ def test_an_object_file_whose_content_changed_is_a_config_change(tmp_path):
         claim_folder(tmp_path, RunIdentity(batch, batch, {"/data/cup": "bb" * 32}))
     assert json.loads((tmp_path / "manifest.json").read_text())["objects"] == {
         "/data/cup": "aa" * 32, "/data/mug": "cc" * 32}
+
+
+def test_config_file_keys_reach_the_typed_configs_and_flags_override_them(tmp_path):
+    """``--config`` is read once into SynthesizeRun and SynthesisConfig (nested program keys
+    included); a flag given on the command line wins over the file's key."""
+    from graspopt.synthesize_cli import read_options
+
+    path = tmp_path / "build.yaml"
+    path.write_text("hand: barrett\nobject: {categories: [can], seeds: 2}\nnum: 3\nmax_batches: 2\n"
+                    "contacts: thumb:body\nprogram: {max_iterations: 40}\nstarts: antipodal\nout: built\n")
+    run, config = read_options(["--config", str(path), "--num", "4", "--out", str(tmp_path / "flag")])
+    assert (run.hand, run.num, run.out, run.object) == ("barrett", 4, tmp_path / "flag", {"categories": ["can"], "seeds": 2})
+    assert config == SynthesisConfig(max_batches=2, contacts={"thumb": "body"}, starts="antipodal",
+                                     program=dataclasses.replace(SynthesisConfig().program, max_iterations=40))
+    run, config = read_options(["--hand", "panda", "--out", "x"])
+    assert run.hand == "panda" and run.num == 5 and config == SynthesisConfig()
