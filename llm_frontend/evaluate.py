@@ -34,6 +34,7 @@ import numpy as np
 
 from graspopt.acceptance import MAX_PENETRATION_CM
 from graspopt.cli import UserError, check_output_path, existing_dir, positive_int, run_main
+from graspopt.dataset.splits import SPLITS
 
 LOG = logging.getLogger("llm_frontend.evaluate")
 LEVELS = ("low", "mid", "high")
@@ -188,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--model", type=existing_dir, required=True, help="a trained bundle folder")
     parser.add_argument("--dataset", type=existing_dir, default=Path("data/multigraspset_mini"),
                         help="Multi-GraspSet folder")
-    parser.add_argument("--split", default="test", choices=("train", "val", "test"))
+    parser.add_argument("--split", default="test", choices=SPLITS, help="dataset split to score (default test)")
     parser.add_argument("--per-cell", type=positive_int, default=10, help="conversations per (hand, level)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--hand", action="append", help="only this hand (repeatable; default: all)")

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from graspopt.cli import check_output_path, non_negative_int, read_config, run_main
+from graspopt.dataset.splits import SPLITS
 
 EXAMPLES = """examples:
   python -m graspopt.dataset build --config configs/multigraspset_mini.yaml --out data/multigraspset_mini
@@ -47,7 +48,7 @@ def _parser() -> argparse.ArgumentParser:
                         help="cgn-4x4 writes an .npz of Contact-GraspNet Panda poses X_OG and widths (m)")
     export.add_argument("--dataset", type=Path, required=True)
     export.add_argument("--hand", required=True)
-    export.add_argument("--split", choices=("train", "val", "test"), help="only this split (default: all)")
+    export.add_argument("--split", choices=SPLITS, help="only this split (default: all)")
     export.add_argument("--out", type=Path, required=True, help="output .npy (.npz for cgn-4x4)")
     browse = commands.add_parser("browse", help="write a static site to look at the dataset (index + a page per object)")
     browse.add_argument("--dataset", type=Path, required=True)

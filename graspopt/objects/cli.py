@@ -10,7 +10,7 @@ import sys
 from graspopt.cli import check_output_path, positive_float, run_main
 from graspopt.objects.importer import import_mesh
 from graspopt.objects.instance import ObjectError, export_object
-from graspopt.objects.library import category_info, make_object
+from graspopt.objects.library import category_info, list_categories, make_object
 
 EXAMPLES = """examples:
   python -m graspopt.objects --json
@@ -30,7 +30,8 @@ def _parser() -> argparse.ArgumentParser:
     action = parser.add_mutually_exclusive_group(required=True)
     action.add_argument("--json", action="store_true",
                         help="print categories with parts and dimension ranges as JSON")
-    action.add_argument("--export", metavar="CATEGORY", help="export a library object")
+    action.add_argument("--export", metavar="CATEGORY", choices=list_categories(),
+                        help="export a library object (one of the categories --json lists)")
     action.add_argument("--import", dest="import_path", metavar="PATH", nargs="?", const="",
                         help="import a mesh file (OBJ/STL/PLY/GLB); may be omitted when "
                              "--part-file gives all parts")
