@@ -12,4 +12,6 @@ Modules, one concept each:
 * `bundle`: a trained model, tokenizer and codec in one folder.
 * `train`: `python -m llm_frontend.train` (two stages, resumable).
 * `generate`: `python -m llm_frontend.generate --refine` (proposals, Drake refinement, lift test).
+* `retrieval`: the retrieval baseline (nearest training object by a point-cloud descriptor, its
+  annotation-matched grasp aligned to the query; no torch).
 """
