@@ -194,18 +194,20 @@ class Tally:
 
 def grade_object(records, bench, tallies: dict[str, Tally]) -> list[dict]:
     """Verify the records raw, refined and open-then-close; returns the refined records (JSON)."""
-    from graspopt.refine import refine_one
+    from graspopt.record import RecordError
+    from graspopt.refine import refine_record
 
     refined_out = []
     raw, pregrasp = bench.verifier("lift"), bench.verifier("lift+pregrasp")  # open-then-close
-    for index, record in enumerate(records):
+    for record in records:
         q = bench.spec.joint_vector(record.joints)
         result = raw.verify(record.X_OH(), q)
         tallies["raw"].add(result.passed, result.initial_penetration_cm)
         result = pregrasp.verify(record.X_OH(), q)
         tallies["open-then-close"].add(result.passed, result.initial_penetration_cm)
-        _, refined, error = refine_one((index, record_to_dict(record), "lift", ()))
-        if refined is None:
+        try:
+            refined = record_to_dict(refine_record(record, bench, protocol="lift"))
+        except (RecordError, ValueError) as error:
             print(f"  refine error on {record.record_id}: {error}", file=sys.stderr)
             tallies["refined"].add(False, float("nan"))
             continue

@@ -4,7 +4,7 @@
 
 Each verified grasp is perturbed (position by a random direction of fixed length, orientation by a
 random axis of fixed angle; two levels: 1 cm / 10 deg and 3 cm / 30 deg) and refined with
-`graspopt.refine.refine_one` (the CLI's path: projection, force-closure acceptance, then `lift`).
+`graspopt.refine.refine_record` (the CLI's path: projection, force-closure acceptance, then `lift`).
 Reported per hand and level: fraction refined to penetration <= 1 mm, verification pass rate of the
 perturbed grasp and of the refined one, median refine time, and the Chamfer distance (cm, mean
 unsquared, 512 hand points) between the refined and the original grasp.
@@ -26,8 +26,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import median, table  # noqa: E402
 
 from graspopt import metrics  # noqa: E402
-from graspopt.record import pose_fields, read_records, record_from_dict, record_to_dict  # noqa: E402
-from graspopt.refine import refine_one  # noqa: E402
+from graspopt.record import RecordError, pose_fields, read_records  # noqa: E402
+from graspopt.refine import refine_record  # noqa: E402
 from graspopt.workbench import get_workbench  # noqa: E402
 
 LEVELS = ((0.01, 10.0), (0.03, 30.0))
@@ -60,13 +60,16 @@ def main() -> int:
                 before_pass += bench.verifier("lift").verify(X_bad, q).passed
                 position, quaternion = pose_fields(X_bad)
                 proposal = record.with_updates(position_m=position, quaternion_wxyz=quaternion, metrics={})
-                _, output, error = refine_one((0, record_to_dict(proposal), None, ()))
-                if error:
+                try:
+                    refined = refine_record(proposal, bench)
+                except (RecordError, ValueError):
                     continue
-                times.append(output["metrics"]["refine"]["time_s"])
-                refined = record_from_dict(output)
+                diagnostics = refined.metrics["refine"]
+                times.append(diagnostics["time_s"])
+                if not diagnostics["success"]:  # a failed refinement is never verified in place of a refined grasp
+                    continue
                 q_refined = bench.spec.joint_vector(refined.joints)
-                refined_ok += output["metrics"]["penetration_cm"] <= 0.1 and output["metrics"]["refine"]["success"]
+                refined_ok += refined.metrics["penetration_cm"] <= 0.1
                 after_pass += bench.verifier("lift").verify(refined.X_OH(), q_refined).passed
                 original_points = bench.kinematics.sample_surface_points(record.X_OH(), q)
                 refined_points = bench.kinematics.sample_surface_points(refined.X_OH(), q_refined)

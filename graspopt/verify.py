@@ -22,22 +22,42 @@ from graspopt.protocols import PREGRASP_SUFFIX, protocol_names
 
 LOG = logging.getLogger("graspopt.verify")
 
+def verify_record(record, bench, protocol: str = "lift"):
+    """Verify one grasp record by simulation; the library form of ``python -m graspopt.verify``.
+
+    Args:
+        record: a `graspopt.record.GraspRecord` (object frame O, metres, wxyz).
+        bench: the `graspopt.scenecache.SceneCache` of the record's hand and object (the
+            yardstick only: no grasp program is built).
+        protocol: a protocol name (`graspopt.protocols.protocol_names`).
+
+    Returns:
+        The record with ``metrics.verification`` and the static metrics (penetration, contacts,
+        force closure) measured at its pose.
+
+    Raises:
+        RecordError / ValueError: the record does not fit its hand or object, or the protocol is unknown.
+    """
+    validate_record(record, bench.spec, bench.object.part_names)
+    q = bench.spec.joint_vector(record.joints)
+    X_OH = record.X_OH()
+    result = bench.verifier(protocol).verify(X_OH, q)
+    metrics = dict(record.metrics)
+    metrics.update(bench.analyzer.measure(X_OH, q))
+    metrics["verification"] = result.to_json()
+    return record.with_updates(metrics=metrics)
+
+
 def verify_one(task: tuple[int, dict, str, tuple[str, ...]]) -> tuple[int, dict | None, str | None]:
-    """Verify one record (JSON form). Returns (line, output record or None, error or None)."""
+    """Worker adapter of `verify_record` for `graspopt.batch.map_records`: (line, record dict,
+    protocol, hand_dirs) -> (line, output record dict or None, error or None)."""
     from graspopt.scenecache import get_scene_cache
 
     line_number, data, protocol, hand_dirs = task
     try:
         record = record_from_dict(data)
         bench = get_scene_cache(record.hand, record.object, None, hand_dirs)
-        validate_record(record, bench.spec, bench.object.part_names)
-        q = bench.spec.joint_vector(record.joints)
-        X_OH = record.X_OH()
-        result = bench.verifier(protocol).verify(X_OH, q)
-        metrics = dict(record.metrics)
-        metrics.update(bench.analyzer.measure(X_OH, q))
-        metrics["verification"] = result.to_json()
-        return line_number, record_to_dict(record.with_updates(metrics=metrics)), None
+        return line_number, record_to_dict(verify_record(record, bench, protocol)), None
     except (RecordError, ValueError, FileNotFoundError) as error:
         return line_number, None, str(error)
 
