@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from graspopt.geometry import frame_from_xz
+
 ORTHONORMAL_TOLERANCE = 1e-3  # how far a given 3x3 may be from a rotation (float32 predictions)
 
 
@@ -78,15 +80,9 @@ def get_convention(name: str) -> GripperConvention:
     return CONVENTIONS[name]
 
 
-def _frame(closing, approach) -> np.ndarray:
-    """Rotation whose columns are (closing, approach x closing, approach), from two unit axes."""
-    closing, approach = np.asarray(closing, float), np.asarray(approach, float)
-    return np.column_stack([closing, np.cross(approach, closing), approach])
-
-
 def X_HG(convention: GripperConvention) -> np.ndarray:
     """4x4 pose of the convention's frame G in the project's hand frame H (metres)."""
-    R_HG = _frame(convention.closing_axis_H, convention.approach_axis_H) @ _frame(
+    R_HG = frame_from_xz(convention.closing_axis_H, convention.approach_axis_H) @ frame_from_xz(
         convention.closing_axis_G, convention.approach_axis_G).T
     contact_G = convention.contact_depth_m * np.asarray(convention.approach_axis_G, float)
     X = np.eye(4)

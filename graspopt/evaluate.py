@@ -23,6 +23,8 @@ import numpy as np
 from graspopt import force_closure, metrics
 from graspopt.acceptance import FRICTION
 from graspopt.cli import UserError, run_main
+from graspopt.geometry import tangent_basis
+from graspopt.record import PALM
 from graspopt.scene import SceneConfig, SceneQuery, build_scene
 
 CONTACT_THRESHOLD_M = 0.002
@@ -40,10 +42,7 @@ def patch_contacts(annotations, radius_m: float = PATCH_RADIUS_M) -> list:
     contacts = []
     for annotation in annotations:
         normal = np.asarray(annotation.normal_O, float)
-        helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        u = np.cross(normal, helper)
-        u /= np.linalg.norm(u)
-        v = np.cross(normal, u)
+        u, v = tangent_basis(normal)
         offsets = [np.zeros(3)] + [radius_m * (np.cos(a) * u + np.sin(a) * v) for a in (0.0, 2.094, 4.189)]
         for offset in offsets:
             contacts.append(force_closure.Contact(
@@ -85,7 +84,7 @@ class GraspAnalyzer:
         normals = np.asarray(self.mesh.face_normals)[faces]
         return [
             metrics.ContactAnnotation(
-                link=pair.link, finger=self.spec.finger_of_link(pair.link) or "palm", part=pair.part,
+                link=pair.link, finger=self.spec.finger_of_link(pair.link) or PALM, part=pair.part,
                 point_O=pair.p_O_object, normal_O=normal, distance_m=pair.distance_m)
             for pair, normal in zip(pairs, normals)
         ]

@@ -18,6 +18,7 @@ from scipy import sparse
 from scipy.spatial import ConvexHull, QhullError
 
 from graspopt.acceptance import FRICTION
+from graspopt.geometry import tangent_bases
 
 logger = logging.getLogger(__name__)
 
@@ -149,15 +150,6 @@ def _resolve_center(points_O: np.ndarray, config: ForceClosureConfig,
     return center
 
 
-def _tangent_bases(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit tangents (n, 3) each, orthogonal to each unit normal (deterministic)."""
-    # Cross with the world axis least aligned with the normal (well conditioned).
-    helper = np.eye(3)[np.argmin(np.abs(normals), axis=1)]
-    t1 = np.cross(normals, helper)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    return t1, np.cross(normals, t1)
-
-
 def primitive_wrenches(contacts: Sequence[Contact],
                        config: ForceClosureConfig = ForceClosureConfig(),
                        center_O: np.ndarray | None = None) -> np.ndarray:
@@ -186,7 +178,7 @@ def primitive_wrenches(contacts: Sequence[Contact],
         rho = float(np.linalg.norm(r, axis=1).max())
         if rho < 1e-12:  # all contacts at the centre: torques vanish anyway
             rho = 1.0
-    t1, t2 = _tangent_bases(normals)
+    t1, t2 = tangent_bases(normals)
     angles = 2.0 * np.pi * np.arange(k) / k
     forces = (-normals[:, None, :]
               + config.friction * (np.cos(angles)[None, :, None] * t1[:, None, :]

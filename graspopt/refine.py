@@ -87,7 +87,7 @@ def aim_at_object(program: GraspProgram, X_OH: RigidTransform) -> RigidTransform
     tens of degrees off): the re-approach then reaches the surface. Roll is kept.
     """
     from graspopt.metrics import closest_surface_points
-    from graspopt.synthesis import rotation_between
+    from graspopt.geometry import rotation_between
 
     palm_O = X_OH @ np.asarray(program.spec.palm_point_H, float)
     _, closest, face = closest_surface_points(palm_O[None], program.object.mesh)
@@ -109,7 +109,8 @@ def aim_at_part(program: GraspProgram, X_OH: RigidTransform, part: str, surface)
     Args:
         surface: the object's `graspopt.objects.SurfaceSamples` (the workbench's cached ones).
     """
-    from graspopt.synthesis import approach_pose, grip_direction
+    from graspopt.geometry import approach_pose
+    from graspopt.synthesis import grip_direction
 
     if part not in program.object.part_names:
         return None
@@ -234,14 +235,19 @@ def _acceptance(bench, config: RefineConfig, part: str | None = None, contacts: 
 
 
 def instructed_targets(record, spec) -> tuple[dict[str, str] | None, str | None]:
-    """What refinement must keep, as (contacts, part): the record's finger -> part ``contacts``
-    (a high-level instruction, or a grasp's own contacts), else the ``instructed_part`` its
-    ``provenance`` names (a mid-level instruction: every finger contact on that part), else
-    (None, None) (the fingers already near the surface)."""
+    """What refinement must keep, as (contacts, part).
+
+    With an ``instruction_target`` (`graspopt.record.InstructionTarget`): its finger -> part
+    contacts on the hand's fingers (a high-level instruction), else its part (a mid-level one:
+    every finger contact on that part). Without one: the record's own ``contacts`` (e.g. a
+    synthesized grasp's). Else (None, None): the fingers already near the surface."""
+    target = record.instruction_target
+    if target is not None:
+        contacts = {f: p for f, p in target.contacts.items() if f in spec.fingers}
+        return (contacts, None) if contacts else (None, target.part)
     if record.contacts:
         return {f: p for f, p in record.contacts.items() if f in spec.fingers} or None, None
-    part = (record.provenance or {}).get("instructed_part")
-    return None, part or None
+    return None, None
 
 
 def instructed_contacts(record, spec) -> dict[str, str] | None:

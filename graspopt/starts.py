@@ -27,6 +27,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
 from graspopt import metrics
+from graspopt.geometry import frame_from_xy, tangent_basis
 
 
 @dataclass(frozen=True)
@@ -127,19 +128,16 @@ def pair_poses(frame: HandFrame, p_i: np.ndarray, p_j: np.ndarray, approach_dire
     centre at the pair's midpoint, the approach at ``approach_directions`` evenly spaced angles
     (offset by ``phase_rad``) about the axis."""
     axis = (p_j - p_i) / np.linalg.norm(p_j - p_i)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = np.cross(axis, helper)
-    u /= np.linalg.norm(u)
-    v = np.cross(axis, u)
+    u, v = tangent_basis(axis)
     middle = 0.5 * (p_i + p_j)
-    frame_H = np.column_stack([frame.closing_H, frame.approach_H, np.cross(frame.closing_H, frame.approach_H)])
+    frame_H = frame_from_xy(frame.closing_H, frame.approach_H)
     poses = []
     for k in range(approach_directions):
         angle = phase_rad + 2.0 * math.pi * k / approach_directions
         approach_O = math.cos(angle) * u + math.sin(angle) * v
         for sign in (1.0, -1.0):
             closing_O = sign * axis
-            frame_O = np.column_stack([closing_O, approach_O, np.cross(closing_O, approach_O)])
+            frame_O = frame_from_xy(closing_O, approach_O)
             R_OH = frame_O @ frame_H.T
             poses.append(RigidTransform(RotationMatrix(R_OH), middle - R_OH @ frame.centre_H))
     return poses

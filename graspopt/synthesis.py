@@ -24,15 +24,15 @@ through contact-set changes; the simulation that follows is the real judge.
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import SnoptSolver, SolverOptions
 
 from graspopt import hands as hands_module
+from graspopt.geometry import approach_pose, tangent_basis
 from graspopt.scene import PairDistance, Scene, SceneConfig, SceneQuery, build_scene
 
 LOG = logging.getLogger(__name__)
@@ -105,32 +105,6 @@ class HandPose:
     q: np.ndarray
 
 
-def approach_pose(spec, p_O: np.ndarray, n_O: np.ndarray, roll_rad: float, standoff_m: float,
-                  closing_axis_H: np.ndarray | None = None, grip_direction_O: np.ndarray | None = None) -> RigidTransform:
-    """X_OH with the approach axis along -n_O and the palm point ``standoff_m`` out along n_O.
-
-    Args:
-        p_O: surface point (m, O). n_O: outward unit normal there.
-        roll_rad: rotation about the approach axis; with ``closing_axis_H`` and
-            ``grip_direction_O`` it is added to the roll that lines the hand's closing axis up with
-            the grip direction (e.g. across a handle).
-        standoff_m: distance of the palm point from the surface point.
-    """
-    approach_H = np.asarray(spec.approach_axis_H, float)
-    approach_H = approach_H / np.linalg.norm(approach_H)
-    target_O = -np.asarray(n_O, float) / np.linalg.norm(n_O)
-    # Rotation taking approach_H to target_O, then a roll about target_O.
-    R_align = rotation_between(approach_H, target_O)
-    if closing_axis_H is not None and grip_direction_O is not None:
-        c_O = R_align @ np.asarray(closing_axis_H, float)
-        g_O = np.asarray(grip_direction_O, float)
-        roll_rad += math.atan2(float(np.dot(np.cross(c_O, g_O), target_O)), float(np.dot(c_O, g_O)))
-    R_OH = RotationMatrix(_axis_angle(target_O, roll_rad) @ R_align)
-    palm_O = np.asarray(p_O, float) + standoff_m * np.asarray(n_O, float) / np.linalg.norm(n_O)
-    p_OH = palm_O - R_OH.matrix() @ np.asarray(spec.palm_point_H, float)
-    return RigidTransform(R_OH, p_OH)
-
-
 def grip_direction(points_O: np.ndarray, p_O: np.ndarray, n_O: np.ndarray, radius_m: float = 0.03,
                    normals_O: np.ndarray | None = None) -> np.ndarray:
     """The direction, in the tangent plane at ``p_O``, across which a hand should close (unit, O).
@@ -142,9 +116,7 @@ def grip_direction(points_O: np.ndarray, p_O: np.ndarray, n_O: np.ndarray, radiu
     n = np.asarray(n_O, float) / np.linalg.norm(n_O)
     near_mask = np.linalg.norm(points_O - p_O, axis=1) < radius_m
     if near_mask.sum() < 3:
-        helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        axis = np.cross(n, helper)
-        return axis / np.linalg.norm(axis)
+        return tangent_basis(n)[0]
     if normals_O is not None:
         turned = normals_O[near_mask] - np.outer(normals_O[near_mask] @ n, n)
         _, singular, vt = np.linalg.svd(turned, full_matrices=False)
@@ -156,26 +128,6 @@ def grip_direction(points_O: np.ndarray, p_O: np.ndarray, n_O: np.ndarray, radiu
     _, _, vt = np.linalg.svd(tangent - tangent.mean(axis=0), full_matrices=False)
     axis = vt[1] - np.dot(vt[1], n) * n
     return axis / np.linalg.norm(axis)
-
-
-def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
-    axis = np.asarray(axis, float) / np.linalg.norm(axis)
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
-
-
-def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The smallest rotation matrix R with R a = b (unit vectors)."""
-    v = np.cross(a, b)
-    c = float(np.dot(a, b))
-    if np.linalg.norm(v) < 1e-9:
-        if c > 0:
-            return np.eye(3)
-        orthogonal = np.cross(a, [1.0, 0.0, 0.0])
-        if np.linalg.norm(orthogonal) < 1e-6:
-            orthogonal = np.cross(a, [0.0, 1.0, 0.0])
-        return _axis_angle(orthogonal, math.pi)
-    return _axis_angle(v, math.atan2(np.linalg.norm(v), c))
 
 
 class GraspProgram:

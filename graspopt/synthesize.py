@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from graspopt import acceptance
+from graspopt import acceptance, geometry
 from graspopt.record import GraspRecord, atomic_write_text, record_to_dict, stored_pose, write_records
 from graspopt.runstate import RunIdentity, claim_folder, legacy_identity, run_lock
 from graspopt.starts import AntipodalConfig, antipodal_starts
@@ -113,17 +113,6 @@ def batch_seed(task: BatchTask) -> np.random.Generator:
     return np.random.default_rng(words)
 
 
-def tilt(n_O: np.ndarray, angle_rad: float, azimuth_rad: float) -> np.ndarray:
-    """``n_O`` (unit) tilted by ``angle_rad`` toward the tangent direction at ``azimuth_rad``."""
-    n = np.asarray(n_O, float) / np.linalg.norm(n_O)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = np.cross(n, helper)
-    u /= np.linalg.norm(u)
-    v = np.cross(n, u)
-    direction = np.cos(azimuth_rad) * u + np.sin(azimuth_rad) * v
-    return np.cos(angle_rad) * n + np.sin(angle_rad) * direction
-
-
 def start_score(bench, threshold_m: float, wanted: dict[str, str] | None = None):
     """Rank closed starts: more touching fingers first (only those on their wanted part, less one
     per finger elsewhere, when parts are asked for), then a smaller force-closure residual
@@ -173,7 +162,7 @@ def _start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[str, HandPo
     rolls += list(rng.uniform(-np.pi, np.pi, size=config.rolls_free))
     closed = program.initialise(p_O, n_O, rolls[: config.rolls_aligned], grip, score=score)
     if config.rolls_free:
-        tilted = tilt(n_O, float(rng.uniform(0.0, config.max_tilt_rad)), float(rng.uniform(-np.pi, np.pi)))
+        tilted = geometry.tilted(n_O, float(rng.uniform(0.0, config.max_tilt_rad)), float(rng.uniform(-np.pi, np.pi)))
         free = program.initialise(p_O, tilted, rolls[4:], score=score)
         if isinstance(closed, ProgramFailure) or (not isinstance(free, ProgramFailure) and score(free) > score(closed)):
             closed = free

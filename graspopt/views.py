@@ -26,6 +26,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from graspopt.geometry import X_AXIS, Z_AXIS, tangent_basis
+from graspopt.record import PALM
+
 # Vertical field of view of MeshCat's default camera (three.js PerspectiveCamera), degrees.
 MESHCAT_FOV_DEG = 75.0
 # Direction from the target to the camera, in O: in front (-y), to the right (+x), above (+z).
@@ -60,7 +63,7 @@ def hex_colour(rgba: Sequence[float]) -> str:
 def finger_colour(fingers: Sequence[str], finger: str | None) -> tuple[float, float, float, float]:
     """RGBA of a finger's contact markers: by its index in the hand's ``fingers``; palm (or an
     unknown finger) near black."""
-    if finger is None or finger == "palm" or finger not in fingers:
+    if finger is None or finger == PALM or finger not in fingers:
         return PALM_COLOUR
     return FINGER_COLOURS[list(fingers).index(finger) % len(FINGER_COLOURS)]
 
@@ -82,8 +85,8 @@ def part_legend(part_names: Sequence[str]) -> list[LegendEntry]:
 def finger_legend(fingers: Sequence[str], used: Sequence[str] | None = None) -> list[LegendEntry]:
     """The hand's fingers (only those in ``used`` if given; 'palm' last) with their marker colours."""
     names = [f for f in fingers if used is None or f in used]
-    if used is not None and "palm" in used:
-        names.append("palm")
+    if used is not None and PALM in used:
+        names.append(PALM)
     return [LegendEntry(f, hex_colour(finger_colour(fingers, f)), "finger") for f in names]
 
 
@@ -161,10 +164,7 @@ def frame_camera(vertices_O: np.ndarray, extra_points_O: np.ndarray | None = Non
         margins = np.concatenate([margins, np.full(len(extra), float(margin_m))])
     direction = np.asarray(direction_O, float)
     direction = direction / np.linalg.norm(direction)
-    helper = np.array([0.0, 0.0, 1.0]) if abs(direction[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    u = np.cross(helper, direction)
-    u /= np.linalg.norm(u)
-    v = np.cross(direction, u)
+    u, v = tangent_basis(direction, helpers=(Z_AXIS, X_AXIS))  # lateral extents: any perpendicular pair
     half = math.radians(fov_deg) / 2
     lateral = np.maximum(np.abs(points @ u), np.abs(points @ v))
     distance = padding * float(np.max(points @ direction + (lateral + margins / math.cos(half)) / math.tan(half)))

@@ -139,7 +139,7 @@ def records_html(hand, obj, records: Sequence, annotations: Sequence[str | None]
 
 def default_pose(spec, obj) -> tuple[RigidTransform, np.ndarray]:
     """The hand open, beside the object: palm facing it along -x of O, 5 cm clear of its box."""
-    from graspopt.synthesis import approach_pose
+    from graspopt.geometry import approach_pose
 
     extent = np.asarray(obj.extent_m, float)
     point = np.array([extent[0] / 2, 0.0, 0.0])

@@ -8,7 +8,8 @@ import pytest
 import graspopt  # noqa: F401
 from graspopt import objects
 from graspopt.record import read_records
-from graspopt.synthesis import GraspProgram, HandPose, ProgramFailure, approach_pose, grip_direction
+from graspopt.geometry import approach_pose
+from graspopt.synthesis import GraspProgram, HandPose, ProgramFailure, grip_direction
 from graspopt.synthesize import SynthesisConfig, hand_limits, synthesize
 
 SMALL = SynthesisConfig(attempts_per_batch=4, max_batches=4)
