@@ -13,7 +13,7 @@ from collections import Counter
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
-PALM = "palm"
+from graspopt.record import PALM
 
 # ----------------------------------------------------------------------------- lexicon (data)
 

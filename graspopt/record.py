@@ -2,7 +2,8 @@
 
 A record is a hand name, an object reference, the wrist pose ``X_OH`` (hand frame H in object
 frame O; metres, quaternion wxyz) and the finger joints (rad or m, in the hand spec's order),
-plus optional contacts, instruction, metrics and provenance. JSONL on disk; see docs/grasp_record.md.
+plus optional contacts, instruction (and its typed targets), metrics and provenance. JSONL on
+disk; see docs/grasp_record.md.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import json
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Mapping
 
 import numpy as np
 
@@ -21,7 +22,7 @@ SCHEMA_VERSION = "graspopt.grasp/1"
 QUATERNION_TOLERANCE = 1e-3
 LIMIT_TOLERANCE = 1e-6
 WRIST_VECTOR_SIZE = 7  # [x, y, z, qw, qx, qy, qz]
-PALM = "palm"  # the contact "finger" of links outside every finger (graspopt.annotate.PALM)
+PALM = "palm"  # the contact "finger" of links outside every finger (hand specs, annotations, records)
 
 
 class RecordError(ValueError):
@@ -95,6 +96,58 @@ class ObjectRef:
         return cls(id=obj.get("id"), path=obj.get("path"), scale=scale, sha256=sha256, options=options)
 
 
+# Provenance keys that carried the instruction's targets before `InstructionTarget` (read back into it).
+_LEGACY_TARGET_KEYS = ("instructed_part", "excluded_parts")
+
+
+@dataclass(frozen=True)
+class InstructionTarget:
+    """What the instruction a grasp answers asks of it: written by the front end
+    (`llm_frontend.generate.propose`), kept by refinement (`graspopt.refine.instructed_targets`).
+
+    Attributes:
+        part: the object part asked for (canonical part name), or None.
+        contacts: finger -> part for the fingers the instruction places (the hand spec's finger
+            names, or ``palm``); empty when it places none.
+        excluded_parts: parts the instruction says to keep off, in the order it names them.
+    """
+
+    part: str | None = None
+    contacts: Mapping[str, str] = field(default_factory=dict)
+    excluded_parts: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:  # own copies: the target cannot change under the record
+        object.__setattr__(self, "contacts", {str(f): str(p) for f, p in dict(self.contacts).items()})
+        object.__setattr__(self, "excluded_parts", tuple(str(p) for p in self.excluded_parts))
+
+    def to_json(self) -> dict[str, Any]:
+        return {"part": self.part, "contacts": dict(self.contacts), "excluded_parts": list(self.excluded_parts)}
+
+    @classmethod
+    def from_json(cls, obj: Any) -> "InstructionTarget":
+        """Parse a record's ``instruction_target`` field (see `to_json`)."""
+        if not isinstance(obj, dict) or not set(obj) <= {"part", "contacts", "excluded_parts"}:
+            raise RecordError("instruction_target must be {'part': name or null, 'contacts': {finger: part}, "
+                              f"'excluded_parts': [part, ...]}}, got {obj!r}")
+        part, contacts, excluded = obj.get("part"), obj.get("contacts") or {}, obj.get("excluded_parts") or []
+        if part is not None and not isinstance(part, str):
+            raise RecordError(f"instruction_target.part must be a part name or null, got {part!r}")
+        if not isinstance(contacts, dict):
+            raise RecordError(f"instruction_target.contacts must map finger -> part, got {contacts!r}")
+        if not isinstance(excluded, list) or not all(isinstance(p, str) for p in excluded):
+            raise RecordError(f"instruction_target.excluded_parts must be a list of part names, got {excluded!r}")
+        return cls(part or None, contacts, tuple(excluded))
+
+
+def _legacy_target(provenance: dict[str, Any], contacts: dict[str, str]) -> InstructionTarget | None:
+    """The target an older record kept in ``provenance["instructed_part"]`` / ``["excluded_parts"]``
+    (its ``contacts`` were the instructed ones), or None when it has neither key."""
+    if not any(key in provenance for key in _LEGACY_TARGET_KEYS):
+        return None
+    return InstructionTarget(provenance.get("instructed_part") or None, contacts,
+                             tuple(provenance.get("excluded_parts") or ()))
+
+
 @dataclass(frozen=True)
 class GraspRecord:
     """One grasp.
@@ -108,6 +161,8 @@ class GraspRecord:
         contacts: optional finger -> object part (the instructed or annotated contacts).
         contact_details: optional per-link contacts (link, finger, part, point_O, normal_O, distance_m).
         instruction: optional natural-language instruction the grasp answers.
+        instruction_target: optional typed targets of that instruction (part, finger contacts,
+            excluded parts).
         source: who produced it (synthesis, refine, llm, manual, ...).
         metrics: measured numbers (penetration_cm, epsilon, verification, ...).
         provenance: seed, version, parameters.
@@ -122,6 +177,7 @@ class GraspRecord:
     contacts: dict[str, str] = field(default_factory=dict)
     contact_details: list[dict[str, Any]] = field(default_factory=list)
     instruction: str | None = None
+    instruction_target: InstructionTarget | None = None
     source: str = "unknown"
     metrics: dict[str, Any] = field(default_factory=dict)
     provenance: dict[str, Any] = field(default_factory=dict)
@@ -197,18 +253,27 @@ def record_from_dict(data: dict[str, Any]) -> GraspRecord:
             joint_values[str(name)] = float(value)
         except (TypeError, ValueError) as error:
             raise RecordError(f"joint '{name}' has a non-numeric value {value!r}") from error
+    contacts = {str(k): str(v) for k, v in (data.get("contacts") or {}).items()}
+    provenance = dict(data.get("provenance") or {})
+    if data.get("instruction_target") is not None:
+        target = InstructionTarget.from_json(data["instruction_target"])
+    else:  # older records: the targets travelled in provenance; they move to the typed field
+        target = _legacy_target(provenance, contacts)
+    if target is not None:
+        provenance = {k: v for k, v in provenance.items() if k not in _LEGACY_TARGET_KEYS}
     return GraspRecord(
         hand=str(data["hand"]),
         object=obj_ref,
         position_m=_finite_list(pose["position_m"], 3, "X_OH.position_m"),
         quaternion_wxyz=_finite_list(pose["quaternion_wxyz"], 4, "X_OH.quaternion_wxyz"),
         joints=joint_values,
-        contacts={str(k): str(v) for k, v in (data.get("contacts") or {}).items()},
+        contacts=contacts,
         contact_details=list(data.get("contact_details") or []),
         instruction=data.get("instruction"),
+        instruction_target=target,
         source=str(data.get("source", "unknown")),
         metrics=dict(data.get("metrics") or {}),
-        provenance=dict(data.get("provenance") or {}),
+        provenance=provenance,
         record_id=str(data.get("id", "")),
     )
 
@@ -249,6 +314,8 @@ def record_to_dict(record: GraspRecord) -> dict[str, Any]:
         data["contact_details"] = _jsonable(record.contact_details)
     if record.instruction is not None:
         data["instruction"] = record.instruction
+    if record.instruction_target is not None:
+        data["instruction_target"] = record.instruction_target.to_json()
     if record.metrics:
         data["metrics"] = _jsonable(record.metrics)
     if record.provenance:
@@ -291,8 +358,8 @@ def validate_record(record: GraspRecord, spec, part_names: Iterable[str] | None 
 
 
 def validate_contacts(record: GraspRecord, spec, part_names: Iterable[str] | None = None) -> None:
-    """Check ``contacts`` (finger -> part) and ``contact_details`` against the hand's fingers (and
-    ``palm``) and, when given, the object's ``part_names``.
+    """Check ``contacts`` (finger -> part), ``contact_details`` and ``instruction_target`` against the
+    hand's fingers (and ``palm``) and, when given, the object's ``part_names``.
 
     Raises:
         RecordError: naming the bad finger or part and listing the valid ones.
@@ -302,6 +369,11 @@ def validate_contacts(record: GraspRecord, spec, part_names: Iterable[str] | Non
     entries = [(f"contacts.{finger}", finger, part) for finger, part in record.contacts.items()]
     entries += [(f"contact_details[{index}]", detail.get("finger"), detail.get("part"))
                 for index, detail in enumerate(record.contact_details) if isinstance(detail, dict)]
+    target = record.instruction_target
+    if target is not None:
+        entries += [(f"instruction_target.contacts.{finger}", finger, part) for finger, part in target.contacts.items()]
+        entries += [("instruction_target.part", None, target.part)]
+        entries += [(f"instruction_target.excluded_parts[{i}]", None, part) for i, part in enumerate(target.excluded_parts)]
     for where, finger, part in entries:
         if finger is not None and finger not in fingers:
             raise RecordError(f"{where}: hand '{spec.name}' has no finger '{finger}'; its fingers: {', '.join(fingers)}")

@@ -83,6 +83,7 @@ def propose(bundle, cloud, request: GenerateRequest, object_ref, parsed=None) ->
     import torch
 
     from graspopt import hands
+    from graspopt.record import InstructionTarget
     from llm_frontend import tokenizer as tok
 
     _check_request(request)
@@ -109,9 +110,9 @@ def propose(bundle, cloud, request: GenerateRequest, object_ref, parsed=None) ->
         contacts = {f: p for f, p in (parsed.contacts if parsed else {}).items() if f in spec.fingers}
         record = bundle.codec.decode(
             hand, bins, spec, object_ref, contacts=contacts, source="llm_frontend", instruction=request.instruction,
+            instruction_target=InstructionTarget(parsed.part, contacts, parsed.excluded_parts) if parsed else None,
             record_id=f"llm-{hand}-{request.seed}-{index:02d}",
-            provenance={"instructed_part": parsed.part if parsed else None, "excluded_parts": sorted(excluded),
-                        "seed": request.seed, "sample": index,
+            provenance={"seed": request.seed, "sample": index,
                         "temperature": request.temperature, "bins": bins.tolist(),
                         "answer": bundle.tokenizer.decode(generated, skip_special_tokens=False),
                         "model": bundle.info.get("path", ""), "decode_s": seconds})

@@ -10,6 +10,7 @@ import pytest
 from graspopt import hands
 from graspopt.record import (
     GraspRecord,
+    InstructionTarget,
     ObjectRef,
     RecordError,
     read_records,
@@ -48,6 +49,35 @@ def test_json_round_trip_keeps_every_field():
     assert record_to_dict(again) == record_to_dict(record)
     assert again.object == ObjectRef(id="can-s0-d4bcc473")
     assert again.contacts == {"left": "body", "right": "body"}
+
+
+def test_the_instruction_target_round_trips_through_json_and_is_validated(panda):
+    target = InstructionTarget(part="body", contacts={"left": "body"}, excluded_parts=("rim", "base"))
+    record = record_from_dict(panda_record()).with_updates(instruction_target=target)
+    data = json.loads(json.dumps(record_to_dict(record)))
+    assert data["instruction_target"] == {"part": "body", "contacts": {"left": "body"}, "excluded_parts": ["rim", "base"]}
+    assert record_from_dict(data).instruction_target == target
+    assert "instruction_target" not in record_to_dict(record_from_dict(panda_record()))  # optional
+    validate_record(record, panda, ("body", "rim", "base"))
+    with pytest.raises(RecordError, match=r"instruction_target.excluded_parts\[1\]: the object has no part 'base'"):
+        validate_record(record, panda, ("body", "rim"))
+    with pytest.raises(RecordError, match=r"instruction_target.contacts.thumb: hand 'panda' has no finger 'thumb'"):
+        validate_record(record.with_updates(instruction_target=InstructionTarget(contacts={"thumb": "body"})), panda)
+    with pytest.raises(RecordError, match="instruction_target.excluded_parts must be a list"):
+        record_from_dict({**data, "instruction_target": {"excluded_parts": "rim"}})
+
+
+def test_a_record_with_its_targets_in_provenance_reads_back_into_the_typed_field():
+    """Records written before `InstructionTarget` kept the targets in provenance keys."""
+    old = panda_record(provenance={"instructed_part": "body", "excluded_parts": ["rim"], "seed": 3})
+    record = record_from_dict(old)
+    assert record.instruction_target == InstructionTarget("body", {"left": "body", "right": "body"}, ("rim",))
+    assert record.provenance == {"seed": 3}  # moved, not duplicated
+    again = record_from_dict(json.loads(json.dumps(record_to_dict(record))))
+    assert again.instruction_target == record.instruction_target and again.provenance == {"seed": 3}
+    assert record_from_dict(panda_record(provenance={"instructed_part": None})).instruction_target == InstructionTarget(
+        None, {"left": "body", "right": "body"}, ())
+    assert record_from_dict(panda_record()).instruction_target is None
 
 
 def test_vector_round_trip_in_spec_order(panda):

@@ -83,19 +83,27 @@ def test_a_proposal_whose_approach_misses_the_object_is_aimed_back_at_it(grasp):
     assert bench.analyzer.measure(outcome.pose.X_OH, outcome.pose.q)["penetration_cm"] <= 0.1
 
 
-def test_a_part_named_by_the_instruction_is_kept_when_no_finger_is(grasp):
-    from graspopt.record import GraspRecord, ObjectRef
-    from graspopt.refine import instructed_contacts
+def test_a_part_named_by_the_instruction_is_kept_when_no_finger_is():
+    from graspopt.hands import load_hand_spec
+    from graspopt.record import GraspRecord, InstructionTarget, ObjectRef, record_from_dict, record_to_dict
+    from graspopt.refine import instructed_contacts, instructed_targets
 
-    bench = grasp[0]
-    spec = bench.spec
+    spec = load_hand_spec("barrett")
     bare = GraspRecord(hand=spec.name, object=ObjectRef(id="can"), position_m=np.zeros(3),
                        quaternion_wxyz=np.array([1.0, 0, 0, 0]), joints={})
     assert instructed_contacts(bare, spec) is None
-    by_part = bare.with_updates(provenance={"instructed_part": "body"})
+    by_part = bare.with_updates(instruction_target=InstructionTarget(part="body", excluded_parts=("lid",)))
+    assert instructed_targets(by_part, spec) == (None, "body")
     assert instructed_contacts(by_part, spec) == {finger: "body" for finger in spec.fingers}
-    with_fingers = by_part.with_updates(contacts={"finger_1": "lid"})
-    assert instructed_contacts(with_fingers, spec) == {"finger_1": "lid"}
+    # The instruction's finger contacts win over the part, and over contacts the record was annotated with.
+    with_fingers = by_part.with_updates(instruction_target=InstructionTarget("body", {"finger_1": "lid"}),
+                                        contacts={"finger_2": "body"})
+    assert instructed_targets(with_fingers, spec) == ({"finger_1": "lid"}, None)
+    # No instruction: the record's own contacts.
+    assert instructed_contacts(bare.with_updates(contacts={"finger_2": "body"}), spec) == {"finger_2": "body"}
+    # A record written before the typed field (part in provenance) still aims at the part.
+    legacy = {**record_to_dict(bare), "provenance": {"instructed_part": "body", "seed": 1}}
+    assert instructed_contacts(record_from_dict(legacy), spec) == {finger: "body" for finger in spec.fingers}
 
 
 def test_a_restart_on_the_instructed_part_starts_above_that_part_facing_it():

@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from graspopt.record import PALM
+
 HAND_PATH_ENV = "GRASPOPT_HAND_PATH"
 SPEC_FILE = "spec.yaml"
 _POSE_TOL = 1e-6  # rad or m; open/closed poses must satisfy couplings and limits to this tolerance
@@ -245,9 +247,9 @@ def _build_spec(raw: dict, path: Path) -> HandSpec:
     candidates = []
     for c in _require(raw, "contact_candidates", list, str(path)):
         finger = str(c["finger"])
-        if finger != "palm" and finger not in fingers:
-            raise HandError(f"contact candidate on {c['link']}: finger '{finger}' is neither 'palm' nor in 'fingers'")
-        if finger != "palm" and c["link"] not in fingers[finger]:
+        if finger != PALM and finger not in fingers:
+            raise HandError(f"contact candidate on {c['link']}: finger '{finger}' is neither '{PALM}' nor in 'fingers'")
+        if finger != PALM and c["link"] not in fingers[finger]:
             raise HandError(f"contact candidate: link {c['link']} is not listed under finger '{finger}'")
         candidates.append(ContactCandidate(str(c["link"]), finger, _vec3(c["point_L"], f"{c['link']} point_L"),
                                            _vec3(c["normal_L"], f"{c['link']} normal_L", unit=True)))
