@@ -6,23 +6,21 @@ whole-word regex, so a new hand, part or synonym needs no change here. Beyond th
 reads bare finger names ("thumb and index"), exclusions ("not the blade", "avoid the spout") and
 position words ("the top of the bottle"), and it refuses what it cannot honour: a misspelt hand, a
 part the object does not have, an instruction of which nothing but the hand is understood
-(word lists: `llm_frontend.vocabulary`). No torch import.
+(word lists: `llm_frontend.vocabulary`; the compiled, cached phrase tables: `llm_frontend.lexicon`).
+No torch import.
 """
 
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
-from graspopt.annotate import (
-    FINGER_SYNONYMS, PAD_WORDS, PALM, category_phrases, finger_phrases, finger_sort_key, hand_phrases,
-    part_phrases)
+from graspopt.annotate import finger_sort_key
 from llm_frontend import vocabulary as vocab
+from llm_frontend.lexicon import (
+    BARE_FINGERS, HandTables, Lexicon, Mention, foreign_lexicons, hand_tables, mask, normalize, object_lexicons)
 
-_DETERMINERS = ("the", "a", "an", "this", "that", "these", "those", "its", "it", "your", "my", "our",
-                "their", "his", "her")
-_HAND_NOUNS = ("hand", "gripper")  # "the Franka gripper" may also be said "the Franka"
 # Words between a finger group and the next part that tie the group to that part ("thumb on the
 # handle", "the thumb touches the rim") ...
 _FORWARD_CUES = frozenset({"on", "onto", "upon", "at", "against", "touch", "touches", "touching", "rest",
@@ -31,7 +29,6 @@ _FORWARD_CUES = frozenset({"on", "onto", "upon", "at", "against", "touch", "touc
 # ... and words between a part and the next finger group that tie them ("the handle held by the
 # thumb", "by its handle with thumb and index finger", "on the handle (thumb, index finger)").
 _BACKWARD_CUES = frozenset({"by", "with", "using", "(", ":"})
-_NEVER = re.compile(r"(?!x)x")
 
 
 class InstructionError(ValueError):
@@ -69,120 +66,10 @@ class ParsedInstruction:
     notes: tuple[str, ...] = ()
 
 
-@dataclass(frozen=True)
-class _Mention:
-    """A lexicon phrase found in the normalised text, and what it stands for."""
-
-    start: int
-    end: int
-    phrase: str
-    value: Any
-    kind: str  # what the lexicon it came from names: "hand", "finger", "part" or "category"
-
-
-# ----------------------------------------------------------------------------- phrases -> regexes
-
-
-def normalize(text: str) -> str:
-    """Lower case; hyphens and underscores become spaces; punctuation that links words (, ; : ( ) . ! ?)
-    stays as separate tokens; other symbols go; "finger2" -> "finger 2"; single spaces."""
-    text = re.sub(r"[-_]", " ", text.lower())
-    text = re.sub(r"([a-z])(\d)", r"\1 \2", text)
-    text = re.sub(r"([,;:().!?])", r" \1 ", text)
-    return " ".join(re.sub(r"[^a-z0-9,;:().!?]+", " ", text).split())
-
-
-def _phrase_pattern(phrase: str, plural: bool) -> str:
-    words = [re.escape(w) for w in phrase.split()]
-    if plural and phrase[-1:].isalpha():
-        words[-1] += "(?:e?s)?"
-    return r"\s+".join(words)
-
-
-@dataclass(frozen=True)
-class _Lexicon:
-    """Normalised phrase -> value, searched as one whole-word regex in which longer phrases win."""
-
-    kind: str
-    values: dict[str, Any]
-    pattern: re.Pattern
-
-    @classmethod
-    def build(cls, kind: str, values: Mapping[str, Any], *, plural: bool = False,
-              not_before: Sequence[str] = ()) -> "_Lexicon":
-        """`plural`: also match the last word + "s"/"es"; `not_before`: words that must not follow
-        (a part word followed by "the" is a verb: "grip the mug", "handle it")."""
-        phrases = sorted(values, key=lambda p: (-len(p), p))
-        if not phrases:
-            return cls(kind, {}, _NEVER)
-        guard = rf"(?!\s+(?:{'|'.join(not_before)})(?![a-z0-9]))" if not_before else ""
-        alternatives = "|".join(f"(?P<p{i}>{_phrase_pattern(p, plural)})" for i, p in enumerate(phrases))
-        pattern = re.compile(rf"(?<![a-z0-9])(?:{alternatives})(?![a-z0-9]){guard}")
-        return cls(kind, {f"p{i}": (p, values[p]) for i, p in enumerate(phrases)}, pattern)
-
-    def find(self, text: str) -> Iterator[_Mention]:
-        for match in self.pattern.finditer(text):
-            phrase, value = self.values[match.lastgroup]
-            yield _Mention(match.start(), match.end(), phrase, value, self.kind)
-
-
-def _hand_lexicon(hand_names: Sequence[str]) -> _Lexicon:
-    """Every hand phrase without its determiner, again without a trailing "hand"/"gripper", and each
-    distinctive word of them alone ("Kinova")."""
-    values = {}
-    for name in hand_names:
-        for phrase in map(normalize, hand_phrases(name)):
-            bare = re.sub(r"^(?:the|a|an) ", "", phrase)
-            values[bare] = name
-            values.setdefault(re.sub(rf" (?:{'|'.join(_HAND_NOUNS)})$", "", bare), name)
-    for word, name in vocab.hand_words(hand_names, normalize).items():
-        values.setdefault(word, name)
-    return _Lexicon.build("hand", values)
-
-
-def _finger_table(hands: Mapping[str, Any]) -> dict[str, dict[str, str]]:
-    """Finger phrase -> {hand: finger}. The anthropomorphic names are known even for hands that lack
-    them (so "little finger" on an Allegro is an error, not an unknown word); every hand has a palm."""
-    table: dict[str, dict[str, str]] = {normalize(p): {} for phrases in FINGER_SYNONYMS.values() for p in phrases}
-    for name, spec in hands.items():
-        two_pad = len(spec.fingers) == 2
-        for finger in (*spec.fingers, PALM):
-            for phrase in finger_phrases(finger, two_pad=two_pad):
-                table.setdefault(normalize(phrase), {})[name] = finger
-    return table
-
-
-def _share_finger_nouns(text: str, phrases: Sequence[str]) -> str:
-    """Spell out a shared trailing noun: "index and middle fingers" -> "index finger and middle fingers",
-    "left and right pads" -> "left pad and right pads" (nouns: `PAD_WORDS`; text normalised)."""
-    bares = sorted({p.rsplit(" ", 1)[0] for p in phrases if " " in p and p.rsplit(" ", 1)[1] in PAD_WORDS},
-                   key=lambda b: (-len(b), b))
-    if not bares:
-        return text
-    bare = "|".join(map(re.escape, bares))
-    separator = r"(?:\s+,\s+(?:(?:and|or)\s+)?|\s+(?:and|or)\s+)(?:(?:the|your)\s+)?"
-    nouns = "|".join(PAD_WORDS)
-    listed = re.compile(rf"(?<![a-z0-9])((?:(?:{bare}){separator})+)(?:{bare})\s+({nouns})(?:e?s)?(?![a-z0-9])")
-
-    def spell_out(match: re.Match) -> str:
-        noun, head = match[2], match[1]
-        head = re.sub(rf"(?<![a-z0-9])({bare})(?![a-z0-9])", rf"\1 {noun}", head)
-        return head + match[0][len(match[1]):]
-
-    return listed.sub(spell_out, text)
-
-
-def _mask(text: str, mentions: Sequence[_Mention]) -> str:
-    """Blank out the mentions' spans (keeping offsets) so that no later lexicon matches inside them."""
-    for mention in mentions:
-        text = text[: mention.start] + " " * (mention.end - mention.start) + text[mention.end:]
-    return text
-
-
 # ----------------------------------------------------------------------------- mentions -> meaning
 
 
-def _named_hand(text: str, lexicon: _Lexicon) -> str | None:
+def _named_hand(text: str, lexicon: Lexicon) -> str | None:
     named = list(dict.fromkeys(m.value for m in lexicon.find(text)))
     if len(named) > 1:
         raise InstructionError(f"the instruction names two hands ({' and '.join(named)}); name one")
@@ -193,7 +80,7 @@ def _linked(text: str, start: int, end: int, cues: frozenset[str]) -> bool:
     return bool(cues.intersection(text[start:end].split()))
 
 
-def _finger_groups(mentions: Sequence[_Mention]) -> list[tuple[int, int]]:
+def _finger_groups(mentions: Sequence[Mention]) -> list[tuple[int, int]]:
     """(first, last + 1) index ranges of the runs of finger mentions between part mentions."""
     groups, start = [], None
     for index, mention in enumerate([*mentions, None]):
@@ -206,7 +93,7 @@ def _finger_groups(mentions: Sequence[_Mention]) -> list[tuple[int, int]]:
     return groups
 
 
-def _group_part(text: str, mentions: Sequence[_Mention], first: int, stop: int, parts: set[str],
+def _group_part(text: str, mentions: Sequence[Mention], first: int, stop: int, parts: set[str],
                 excluded: set[int]) -> str | None:
     """The part a finger group is placed on: the next part if a forward cue links them, else the
     previous part if a backward cue does, else the only part asked for, else None (None too when
@@ -222,7 +109,7 @@ def _group_part(text: str, mentions: Sequence[_Mention], first: int, stop: int, 
     return None if linked.start in excluded else linked.value
 
 
-def _placements(text: str, mentions: Sequence[_Mention], excluded: set[int]) -> list[tuple[_Mention, str]]:
+def _placements(text: str, mentions: Sequence[Mention], excluded: set[int]) -> list[tuple[Mention, str]]:
     """(finger mention, part) for every finger mention that can be tied to a part the instruction
     asks for (`excluded`: starts of the part mentions it excludes; a finger tied to one is not placed)."""
     parts = {m.value for m in mentions if m.kind == "part" and m.start not in excluded}
@@ -234,7 +121,7 @@ def _placements(text: str, mentions: Sequence[_Mention], excluded: set[int]) -> 
     return placed
 
 
-def _resolve_finger(mention: _Mention, hand: str | None, hands: Mapping[str, Any]) -> str | None:
+def _resolve_finger(mention: Mention, hand: str | None, hands: Mapping[str, Any]) -> str | None:
     """The finger a phrase names on `hand`; with no hand, the one finger name it has on any hand."""
     by_hand: dict[str, str] = mention.value
     if hand is None:
@@ -259,27 +146,31 @@ def _contacts(placed, resolved: Mapping[int, str | None]) -> dict[str, str]:
     return {f: contacts[f] for f in sorted(contacts, key=finger_sort_key)}
 
 
-def _object_lexicons(part_names: Sequence[str], category: str | None) -> tuple[_Lexicon, _Lexicon]:
-    """(the category's nouns, the parts' nouns) of one object."""
-    nouns = {normalize(p): category for p in category_phrases(category)} if category else {}
-    parts = {normalize(phrase): part
-             for part in part_names for phrase in part_phrases(part, part_names, category or "")}
-    return (_Lexicon.build("category", nouns, plural=True),
-            _Lexicon.build("part", parts, plural=True, not_before=_DETERMINERS))
-
-
 _PART_CONTEXT = re.compile(r"(?<![a-z0-9])(?:by|at|on)\s+(?:the|its|their)\s+$")
 
 
-def _foreign_parts(masked: str) -> list[_Mention]:
+def _foreign_parts(masked: str) -> list[Mention]:
     """Part nouns of the whole library (`vocabulary.library_part_phrases`) in the text the object's
     own lexicons left (`masked`): parts the object does not have. Common words among them
     (`vocabulary.COMMON_PART_WORDS`) only count right after "by/at/on the/its"."""
-    phrases = {normalize(p): normalize(p) for p in vocab.library_part_phrases()}
-    found = list(_Lexicon.build("foreign", phrases, plural=True, not_before=_DETERMINERS).find(masked))
-    common = _Lexicon.build("foreign", {w: w for w in vocab.COMMON_PART_WORDS}, plural=True, not_before=_DETERMINERS)
-    found += [m for m in common.find(_mask(masked, found)) if _PART_CONTEXT.search(masked[: m.start])]
+    library, common = foreign_lexicons()
+    found = list(library.find(masked))
+    found += [m for m in common.find(mask(masked, found)) if _PART_CONTEXT.search(masked[: m.start])]
     return found
+
+
+def _share_finger_nouns(text: str, tables: HandTables) -> str:
+    """Spell out a shared trailing noun: "index and middle fingers" -> "index finger and middle fingers",
+    "left and right pads" -> "left pad and right pads" (nouns: `PAD_WORDS`; text normalised)."""
+    if tables.listed_nouns is None:
+        return text
+
+    def spell_out(match: re.Match) -> str:
+        noun, head = match[2], match[1]
+        head = tables.listed_bare.sub(rf"\1 {noun}", head)
+        return head + match[0][len(match[1]):]
+
+    return tables.listed_nouns.sub(spell_out, text)
 
 
 # ----------------------------------------------------------------------------- beyond the templates
@@ -305,18 +196,13 @@ def _check_hand_spelling(text: str, hand: str | None, words: Mapping[str, str]) 
                                    f"(fix the spelling or pass --hand)")
 
 
-_BARE_FINGERS = {"index": "index finger", "middle": "middle finger", "ring": "ring finger",
-                 "little": "little finger", "pointer": "pointer finger"}
 _LIST_SEPARATORS = frozenset({",", "and", "or", "the", "your", "its"})
 
 
-def _spell_out_bare_fingers(text: str, phrases: Sequence[str]) -> str:
+def _spell_out_bare_fingers(text: str, element: re.Pattern) -> str:
     """ "thumb and index" -> "thumb and index finger": a bare finger name (index, middle, ring,
     little, pointer) becomes a finger when it is listed with another finger ("with the thumb and the
     middle") or directly placed ("index on the rim"); otherwise it stays a word ("the middle")."""
-    full = sorted(phrases, key=lambda p: (-len(p), p))
-    element = re.compile(rf"(?<![a-z0-9])(?:(?P<full>{'|'.join(_phrase_pattern(p, True) for p in full)})"
-                         rf"|(?P<bare>{'|'.join(_BARE_FINGERS)}))(?![a-z0-9])")
     found = list(element.finditer(text))
     runs: list[list[re.Match]] = []
     for match in found:
@@ -335,7 +221,7 @@ def _spell_out_bare_fingers(text: str, phrases: Sequence[str]) -> str:
             if listed or placed:
                 spelled.append(match)
     for match in reversed(spelled):
-        text = text[: match.start()] + _BARE_FINGERS[match[0]] + text[match.end():]
+        text = text[: match.start()] + BARE_FINGERS[match[0]] + text[match.end():]
     return text
 
 
@@ -343,17 +229,17 @@ _POSITION = re.compile(rf"(?<![a-z0-9])({'|'.join(vocab.POSITION_PARTS)})s?(?![a
 _OF = re.compile(r"\s+of\s+(?:(?:the|its|this|that|your)\s+)?")
 
 
-def _mention_at(mentions: Sequence[_Mention], start: int) -> _Mention | None:
+def _mention_at(mentions: Sequence[Mention], start: int) -> Mention | None:
     return next((m for m in mentions if m.start == start), None)
 
 
-def _mention_ending(mentions: Sequence[_Mention], text: str, end: int) -> _Mention | None:
+def _mention_ending(mentions: Sequence[Mention], text: str, end: int) -> Mention | None:
     """The mention that ends right before `end`, skipping spaces (and a possessive "s")."""
     head = re.sub(r"(?:\s+s)?\s*$", "", text[:end])
     return next((m for m in mentions if m.end == len(head)), None)
 
 
-def _is_part_reference(text: str, match: re.Match, taken: Sequence[_Mention]) -> bool:
+def _is_part_reference(text: str, match: re.Match, taken: Sequence[Mention]) -> bool:
     """Does this position word stand for a part of the object ("the top of the bottle", "at the
     bottom", "the bottle's top") rather than qualify another word ("the top rim", "the tip of the
     thumb", "thumb tip", "in the end")?"""
@@ -376,14 +262,14 @@ def _is_part_reference(text: str, match: re.Match, taken: Sequence[_Mention]) ->
     return bool(before) and before[-1] in ("the", "its", "their")
 
 
-def _positions(text: str, masked: str, taken: Sequence[_Mention], part_names: Sequence[str]) -> list[_Mention]:
+def _positions(text: str, masked: str, taken: Sequence[Mention], part_names: Sequence[str]) -> list[Mention]:
     """Position words that stand for a part, as part mentions of the first part `POSITION_PARTS`
     lists for them that the object has (kind "position", value None when it has none)."""
     found = []
     for match in _POSITION.finditer(masked):
         if _is_part_reference(text, match, taken):
             part = next((p for p in vocab.POSITION_PARTS[match[1]] if p in part_names), None)
-            found.append(_Mention(match.start(), match.end(), match[1], part, "part" if part else "position"))
+            found.append(Mention(match.start(), match.end(), match[1], part, "part" if part else "position"))
     return found
 
 
@@ -392,7 +278,7 @@ _CUE_REACH = 6  # words a cue may be from the first part it excludes ("don't let
 _CUE_STOPS = frozenset({",", ";", ":", ".", "!", "?", "(", ")", "and", "or", "but", "then", "so", "instead"})
 
 
-def _listed(text: str, mentions: Sequence[_Mention], index: int) -> list[int]:
+def _listed(text: str, mentions: Sequence[Mention], index: int) -> list[int]:
     """Indices of the mentions listed with mentions[index] (same kind: fingers or parts) after it:
     "the handle or the rim"; a comma-only gap counts when an "and"/"or" closes the list
     ("the handle, rim and base")."""
@@ -411,7 +297,7 @@ def _listed(text: str, mentions: Sequence[_Mention], index: int) -> list[int]:
     return chain
 
 
-def _negated(text: str, mentions: Sequence[_Mention]) -> set[int]:
+def _negated(text: str, mentions: Sequence[Mention]) -> set[int]:
     """Starts of the mentions (text order) that a negation cue excludes: the first mention within
     `_CUE_REACH` words of the cue and the ones listed with it ("not the handle or the rim"); when
     those are fingers, also the parts they are put on in the same clause ("never put the thumb on
@@ -438,7 +324,7 @@ def _object_noun(category: str | None) -> str:
     return category.replace("_", " ") if category and category != "imported" else "object"
 
 
-def _refuse_missing_parts(part_like: Sequence[_Mention], excluded: set[int], part_names: Sequence[str],
+def _refuse_missing_parts(part_like: Sequence[Mention], excluded: set[int], part_names: Sequence[str],
                           category: str | None) -> list[str]:
     """Raise for a part asked for that the object lacks; return notes for lacking parts to avoid."""
     noun, notes = _object_noun(category), []
@@ -455,7 +341,7 @@ def _refuse_missing_parts(part_like: Sequence[_Mention], excluded: set[int], par
     return notes
 
 
-def _asked_and_excluded(parts: Sequence[_Mention], negated: set[int]) -> tuple[list[str], tuple[str, ...]]:
+def _asked_and_excluded(parts: Sequence[Mention], negated: set[int]) -> tuple[list[str], tuple[str, ...]]:
     """(parts asked for, parts excluded), canonical names in text order; refuses a part that is both."""
     asked = list(dict.fromkeys(m.value for m in parts if m.start not in negated))
     excluded = tuple(dict.fromkeys(m.value for m in parts if m.start in negated))
@@ -465,7 +351,7 @@ def _asked_and_excluded(parts: Sequence[_Mention], negated: set[int]) -> tuple[l
     return asked, excluded
 
 
-def _understood_beyond_hand(text: str, mentions: Sequence[_Mention]) -> bool:
+def _understood_beyond_hand(text: str, mentions: Sequence[Mention]) -> bool:
     """Is anything but a hand understood: a finger, part or position, an object noun, a grasp verb?"""
     if any(m.kind != "hand" for m in mentions):
         return True
@@ -510,25 +396,23 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
             its parts); a part is both asked for and excluded; or nothing beyond a hand is
             understood (without `allow_unrecognised`).
     """
-    words = vocab.hand_words(hands, normalize)
-    text = _split_fused_hands(normalize(text), words)
-    hand_lexicon = _hand_lexicon(list(hands))
-    hand = _named_hand(text, hand_lexicon)
+    tables = hand_tables(hands)
+    text = _split_fused_hands(normalize(text), tables.words)
+    hand = _named_hand(text, tables.hands)
     if explicit_hand is None:
-        _check_hand_spelling(text, hand, words)
-    finger_table = _finger_table(hands)
-    text = _spell_out_bare_fingers(_share_finger_nouns(text, list(finger_table)), list(finger_table))
-    fingers = list(_Lexicon.build("finger", finger_table, plural=True).find(text))
+        _check_hand_spelling(text, hand, tables.words)
+    text = _spell_out_bare_fingers(_share_finger_nouns(text, tables), tables.finger_elements)
+    fingers = list(tables.fingers.find(text))
     resolved = {m.start: _resolve_finger(m, hand or explicit_hand, hands) for m in fingers}  # raises first
-    category_lexicon, part_lexicon = _object_lexicons(part_names, category)
+    category_lexicon, part_lexicon = object_lexicons(part_names, category)
     categories = list(category_lexicon.find(text))
-    parts = list(part_lexicon.find(_mask(text, [*fingers, *categories])))
-    taken = [*fingers, *categories, *parts, *hand_lexicon.find(text)]
-    positions = _positions(text, _mask(text, taken), taken, part_names)
-    foreign = _foreign_parts(_mask(text, [*taken, *positions]))
+    parts = list(part_lexicon.find(mask(text, [*fingers, *categories])))
+    taken = [*fingers, *categories, *parts, *tables.hands.find(text)]
+    positions = _positions(text, mask(text, taken), taken, part_names)
+    foreign = _foreign_parts(mask(text, [*taken, *positions]))
     part_like = sorted([*parts, *positions, *foreign], key=lambda m: m.start)
     # Cues inside category nouns ("cup without a handle") negate nothing.
-    negated = _negated(_mask(text, categories), sorted([*fingers, *part_like], key=lambda m: m.start))
+    negated = _negated(mask(text, categories), sorted([*fingers, *part_like], key=lambda m: m.start))
     notes = _refuse_missing_parts(part_like, negated, part_names, category)
     if not _understood_beyond_hand(text, [*taken, *part_like]):
         problem = ("only the hand was understood" if hand else "nothing was understood") + " in this instruction"

@@ -117,6 +117,8 @@ def hand_typo(word: str, words: Mapping[str, str]) -> tuple[str, str] | None:
         if word in (known + "s", known + "es"):
             return None
         limit = 1 if len(known) <= 7 else 2
+        if abs(len(word) - len(known)) > limit:  # the distance is at least the length difference
+            continue
         distance = edit_distance(word, known)
         if distance <= limit and (best is None or distance < best[0]):
             best = (distance, known, hand)

@@ -9,8 +9,9 @@ import yaml
 
 from graspopt import hands as hand_registry
 from graspopt import objects
-from graspopt.annotate import PALM, hand_phrases
+from graspopt.annotate import hand_phrases
 from graspopt.dataset import load_conversations, load_records, read_objects
+from graspopt.record import PALM
 from llm_frontend.instruction import InstructionError, ParsedInstruction, parse_instruction
 
 DATASET = Path(__file__).parents[1] / "data" / "multigraspset_mini"
@@ -52,6 +53,23 @@ def test_every_lexicon_phrase_of_a_hand_names_it(hand):
 
 def test_no_hand_named_gives_none():
     assert parse("Grasp the mug by the handle.").hand is None
+
+
+def test_the_word_tables_are_built_once_per_hand_set_and_object_and_never_mixed():
+    from llm_frontend import lexicon
+
+    assert lexicon.hand_tables(HANDS) is lexicon.hand_tables(dict(HANDS))  # keyed on names and fingers
+    panda_only = {"panda": HANDS["panda"]}
+    assert lexicon.hand_tables(panda_only) is not lexicon.hand_tables(HANDS)
+    assert lexicon.object_lexicons(list(PARTS["mug"]), "mug") is lexicon.object_lexicons(PARTS["mug"], "mug")
+    # A table built for one hand set does not answer for another: the thumb is a finger of the
+    # Allegro, a word the Panda's hand set still knows but cannot place.
+    assert parse("Allegro: thumb on the handle").contacts == {"thumb": "handle"}
+    with pytest.raises(InstructionError, match="panda hand does not have"):
+        parse("Panda: thumb on the handle", hands=panda_only)
+    assert parse("Allegro: thumb on the handle").contacts == {"thumb": "handle"}
+    assert parse("grasp the cap", category="bottle").part == "cap"  # another object, other parts
+    assert parse("grasp the handle", category="mug").part == "handle"
 
 
 def test_two_different_hands_are_an_error_naming_both():
@@ -385,7 +403,7 @@ def test_generate_refuses_what_the_parser_did_not_understand(tmp_path, capsys, a
 
 @pytest.mark.slow
 def test_generate_does_not_target_an_excluded_part(tmp_path, capsys):
-    from graspopt.record import read_records
+    from graspopt.record import InstructionTarget, read_records
     from llm_frontend import generate
 
     out = tmp_path / "g.jsonl"
@@ -395,4 +413,5 @@ def test_generate_does_not_target_an_excluded_part(tmp_path, capsys):
     ((_, record),), errors = read_records(out)
     assert not errors and record.hand == "allegro"
     assert record.contacts == {"thumb": "body", "index": "body"}
-    assert record.provenance["instructed_part"] == "body" and record.provenance["excluded_parts"] == ["handle"]
+    assert record.instruction_target == InstructionTarget("body", {"thumb": "body", "index": "body"}, ("handle",))
+    assert "instructed_part" not in record.provenance
