@@ -84,6 +84,23 @@ def tangent_basis(n: np.ndarray, helpers: tuple[np.ndarray, np.ndarray] = (X_AXI
     return u, np.cross(n, u)
 
 
+def tangent_component(vectors: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """``vectors`` without their component along the unit vector ``n``: their projection onto the
+    plane perpendicular to n (e.g. points or normals near a surface point onto its tangent plane).
+
+    Args:
+        vectors: (3,) or (N, 3), same frame as n.
+        n: (3,) unit vector.
+
+    Returns:
+        An array of the shape of ``vectors``.
+    """
+    vectors = np.asarray(vectors, float)
+    if vectors.ndim == 1:
+        return vectors - np.dot(vectors, n) * n
+    return vectors - np.outer(vectors @ n, n)
+
+
 def tangent_bases(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Tangent bases of many unit normals at once: (t1, t2), each (N, 3), with (t1, t2, n) a
     right-handed orthonormal frame per row.

@@ -32,7 +32,7 @@ from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import SnoptSolver, SolverOptions
 
 from graspopt import hands as hands_module
-from graspopt.geometry import approach_pose, tangent_basis
+from graspopt.geometry import approach_pose, tangent_basis, tangent_component
 from graspopt.scene import PairDistance, Scene, SceneConfig, SceneQuery, build_scene
 
 LOG = logging.getLogger(__name__)
@@ -118,15 +118,15 @@ def grip_direction(points_O: np.ndarray, p_O: np.ndarray, n_O: np.ndarray, radiu
     if near_mask.sum() < 3:
         return tangent_basis(n)[0]
     if normals_O is not None:
-        turned = normals_O[near_mask] - np.outer(normals_O[near_mask] @ n, n)
+        turned = tangent_component(normals_O[near_mask], n)
         _, singular, vt = np.linalg.svd(turned, full_matrices=False)
         if singular[0] / np.sqrt(len(turned)) > 0.15:  # normals turn by more than ~9 degrees
-            axis = vt[0] - np.dot(vt[0], n) * n
+            axis = tangent_component(vt[0], n)
             return axis / np.linalg.norm(axis)
     near = points_O[near_mask] - p_O
-    tangent = near - np.outer(near @ n, n)
+    tangent = tangent_component(near, n)
     _, _, vt = np.linalg.svd(tangent - tangent.mean(axis=0), full_matrices=False)
-    axis = vt[1] - np.dot(vt[1], n) * n
+    axis = tangent_component(vt[1], n)
     return axis / np.linalg.norm(axis)
 
 

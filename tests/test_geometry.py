@@ -8,7 +8,7 @@ import pytest
 from graspopt import geometry
 from graspopt.geometry import (
     approach_pose, axis_angle_matrix, frame_from_xy, frame_from_xz, rotation_between, tangent_basis, tangent_bases,
-    tilted)
+    tangent_component, tilted)
 
 
 def _units(count: int, seed: int) -> np.ndarray:
@@ -81,6 +81,17 @@ def test_batched_tangent_bases_are_orthonormal_and_use_the_least_aligned_axis():
         _assert_rotation(np.column_stack([a, b, n]))
     t1, t2 = tangent_bases(np.array([[0.0, 0.0, 1.0]]))  # least aligned: x; t1 = z cross x = y
     np.testing.assert_allclose((t1[0], t2[0]), ([0, 1, 0], [-1, 0, 0]), atol=0)
+
+
+def test_tangent_component_removes_exactly_the_normal_part():
+    n = np.array([0.0, 0.0, 1.0])
+    np.testing.assert_array_equal(tangent_component(np.array([1.0, 2.0, 3.0]), n), [1.0, 2.0, 0.0])
+    vectors = np.random.default_rng(8).normal(size=(20, 3))
+    for normal in _units(5, 9):
+        projected = tangent_component(vectors, normal)
+        assert projected.shape == vectors.shape
+        np.testing.assert_allclose(projected @ normal, 0.0, atol=1e-12)
+        np.testing.assert_allclose(projected + np.outer(vectors @ normal, normal), vectors, atol=1e-12)
 
 
 def test_tilted_direction_keeps_unit_length_and_its_angle():

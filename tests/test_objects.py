@@ -379,3 +379,47 @@ def test_an_object_loaded_from_a_mesh_file_is_named_by_path_options_and_hash_and
     with pytest.raises(ObjectError, match=f"has changed since the grasps on object {obj.object_id} were made"):
         load_reference(reference["id"], reference["path"], sha256=reference["sha256"], options=reference["import"])
     assert reference_json(make_object("can", 0), "can-s0-d4bcc473") == {"id": "can-s0-d4bcc473"}
+
+
+def _kept_faces_reference(faces: np.ndarray) -> list[int]:
+    """Plain-Python statement of `solids._without_coincident_faces`: per vertex set, pair opposite
+    windings off (walls between shells, both dropped) and keep one of the rest."""
+    groups: dict[tuple, list[int]] = {}
+    for index, face in enumerate(faces.tolist()):
+        groups.setdefault(tuple(sorted(face)), []).append(index)
+    dropped = set()
+    for members in groups.values():
+        a, b, c = faces[members[0]].tolist()
+        same_winding = {(a, b, c), (b, c, a), (c, a, b)}
+        forward = [m for m in members if tuple(faces[m].tolist()) in same_winding]
+        backward = [m for m in members if m not in forward]
+        pairs = min(len(forward), len(backward))
+        dropped.update(forward[:pairs] + backward[:pairs])
+        dropped.update((forward[pairs:] + backward[pairs:])[1:])
+    return [i for i in range(len(faces)) if i not in dropped]
+
+
+def test_coincident_faces_are_dropped_as_a_plain_reference_says():
+    from graspopt.objects.solids import _without_coincident_faces
+
+    rng = np.random.default_rng(0)
+    sphere = trimesh.creation.icosphere(3).faces
+    for _ in range(5):
+        faces = sphere[rng.permutation(len(sphere))[:400]]
+        repeated = faces[rng.integers(0, len(faces), 80)]
+        repeated = np.array([np.roll(f, int(r))[:: 1 if keep else -1]  # any rotation, either winding
+                             for f, r, keep in zip(repeated, rng.integers(0, 3, 80), rng.random(80) < 0.5)])
+        faces = np.vstack([faces, repeated, repeated[:15]])[rng.permutation(len(faces) + 95)]
+        kept = _without_coincident_faces(faces)
+        assert kept.tolist() == _kept_faces_reference(faces)
+        assert len(kept) < len(faces)  # the case has walls and duplicates
+
+
+def test_the_edge_report_counts_what_keeps_a_mesh_open():
+    from graspopt.objects.importer import _edge_report
+
+    box = trimesh.creation.box([0.05, 0.05, 0.05])
+    assert _edge_report(trimesh.Trimesh(box.vertices, box.faces[:-2], process=False)).startswith(
+        "4 open boundary edges, 0 non-manifold edges")
+    twin = trimesh.Trimesh(np.vstack([box.vertices, box.vertices + [0.05, 0, 0]]), np.vstack([box.faces, box.faces + 8]))
+    assert _edge_report(twin).startswith("0 open boundary edges, 4 non-manifold edges")

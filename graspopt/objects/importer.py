@@ -63,10 +63,9 @@ def _read_mesh(path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _edge_report(mesh: trimesh.Trimesh) -> str:
-    edges = np.sort(mesh.edges, axis=1)
-    _, counts = np.unique(edges, axis=0, return_counts=True)
-    return (f"{int((counts == 1).sum())} open boundary edges, "
-            f"{int((counts > 2).sum())} non-manifold edges (shared by > 2 faces), "
+    """What keeps a mesh from being closed, in words (edge counts of `solids.edge_counts`)."""
+    open_edges, nonmanifold = edge_counts(mesh.faces)
+    return (f"{open_edges} open boundary edges, {nonmanifold} non-manifold edges (shared by > 2 faces), "
             f"winding consistent: {mesh.is_winding_consistent}")
 
 

@@ -33,26 +33,30 @@ def edge_counts(faces: np.ndarray) -> tuple[int, int]:
 
 def _without_coincident_faces(faces: np.ndarray) -> np.ndarray:
     """Indices of faces to keep: two faces on the same three vertices with opposite winding are
-    the wall between two touching shells (both dropped); a repeated face is kept once."""
-    keys = np.sort(faces, axis=1)
-    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    keep = np.ones(len(faces), bool)
-    for group in np.flatnonzero(counts > 1):
-        members = np.flatnonzero(inverse.reshape(-1) == group)
-        parity = [_even_permutation(faces[m], faces[members[0]]) for m in members]
-        forward = [m for m, p in zip(members, parity) if p]
-        backward = [m for m, p in zip(members, parity) if not p]
-        pairs = min(len(forward), len(backward))
-        keep[forward[:pairs] + backward[:pairs]] = False  # walls between shells
-        rest = forward[pairs:] + backward[pairs:]
-        keep[rest[1:]] = False  # duplicates
-    return np.flatnonzero(keep)
+    the wall between two touching shells (both dropped); a repeated face is kept once.
 
-
-def _even_permutation(face: np.ndarray, reference: np.ndarray) -> bool:
-    """Whether ``face`` lists the vertices of ``reference`` in the same cyclic order."""
-    start = int(np.flatnonzero(face == reference[0])[0])
-    return bool(face[(start + 1) % 3] == reference[1])
+    Per vertex set, the faces wound as its first face (in face order) and those wound the other
+    way pair off in face order; of the unpaired ones, the first is kept. Vectorised: faces are
+    grouped by vertex set in one sort, with no loop over groups.
+    """
+    faces = np.asarray(faces)
+    count = len(faces)
+    if count == 0:
+        return np.zeros(0, np.int64)
+    _, inverse, counts = np.unique(np.sort(faces, axis=1), axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    first = np.argsort(inverse, kind="stable")[np.concatenate([[0], np.cumsum(counts)[:-1]])]
+    reference = faces[first][inverse]  # (F, 3): the first face of each face's group
+    start = np.argmax(faces == reference[:, :1], axis=1)  # where the reference's first vertex sits
+    forward = faces[np.arange(count), (start + 1) % 3] == reference[:, 1]  # same cyclic order
+    num_forward = np.bincount(inverse, weights=forward, minlength=len(counts)).astype(np.int64)
+    pairs = np.minimum(num_forward, counts - num_forward)  # walls per group
+    winding_class = 2 * inverse + ~forward  # (group, winding)
+    order = np.argsort(winding_class, kind="stable")
+    class_start = np.concatenate([[0], np.cumsum(np.bincount(winding_class, minlength=2 * len(counts)))[:-1]])
+    rank = np.empty(count, np.int64)  # position of a face among its group's faces of its winding
+    rank[order] = np.arange(count) - class_start[winding_class[order]]
+    return np.flatnonzero(rank == pairs[inverse])  # the first unpaired face of its group
 
 
 def shells(vertices: np.ndarray, faces: np.ndarray) -> list[np.ndarray]:
