@@ -17,8 +17,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from graspopt import acceptance
-from graspopt.record import GraspRecord, record_to_dict, stored_pose
+from graspopt import acceptance, geometry
+from graspopt.record import PALM, GraspRecord, record_to_dict, stored_pose
 from graspopt.starts import antipodal_starts
 from graspopt.synthesis import HandPose, ProgramFailure, grip_direction
 
@@ -55,17 +55,6 @@ def batch_seed(task: BatchTask) -> np.random.Generator:
     return np.random.default_rng(words)
 
 
-def tilt(n_O: np.ndarray, angle_rad: float, azimuth_rad: float) -> np.ndarray:
-    """``n_O`` (unit) tilted by ``angle_rad`` toward the tangent direction at ``azimuth_rad``."""
-    n = np.asarray(n_O, float) / np.linalg.norm(n_O)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = np.cross(n, helper)
-    u /= np.linalg.norm(u)
-    v = np.cross(n, u)
-    direction = np.cos(azimuth_rad) * u + np.sin(azimuth_rad) * v
-    return np.cos(angle_rad) * n + np.sin(angle_rad) * direction
-
-
 def start_score(bench, threshold_m: float, wanted: dict[str, str] | None = None):
     """Rank closed starts: more touching fingers first (only those on their wanted part, less one
     per finger elsewhere, when parts are asked for), then a smaller force-closure residual
@@ -77,7 +66,7 @@ def start_score(bench, threshold_m: float, wanted: dict[str, str] | None = None)
         annotations = bench.analyzer.contacts(pose.X_OH, pose.q, threshold_m)
         if len(annotations) == 0:
             return (0, -float("inf"))
-        fingers = {a.finger for a in annotations if a.finger != "palm"}
+        fingers = {a.finger for a in annotations if a.finger != PALM}
         if wanted:
             on_part = {a.finger for a in annotations if wanted.get(a.finger) == a.part}
             off_part = {a.finger for a in annotations if a.finger in wanted and wanted[a.finger] != a.part}
@@ -115,7 +104,7 @@ def _start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[str, HandPo
     rolls += list(rng.uniform(-np.pi, np.pi, size=config.rolls_free))
     closed = program.initialise(p_O, n_O, rolls[: config.rolls_aligned], grip, score=score)
     if config.rolls_free:
-        tilted = tilt(n_O, float(rng.uniform(0.0, config.max_tilt_rad)), float(rng.uniform(-np.pi, np.pi)))
+        tilted = geometry.tilted(n_O, float(rng.uniform(0.0, config.max_tilt_rad)), float(rng.uniform(-np.pi, np.pi)))
         free = program.initialise(p_O, tilted, rolls[4:], score=score)
         if isinstance(closed, ProgramFailure) or (not isinstance(free, ProgramFailure) and score(free) > score(closed)):
             closed = free
