@@ -67,21 +67,40 @@ def grasp_score(data: dict, reference, instructed_part: str | None, instructed: 
     points = bench.kinematics.sample_surface_points(record.X_OH(), spec.joint_vector(record.joints))
     reference_points = bench.kinematics.sample_surface_points(reference.X_OH(), spec.joint_vector(reference.joints))
     metrics = data.get("metrics", {})
-    # Contacts the grasp makes (refine stores them on the record, verify in the metrics).
-    details = data.get("contact_details") or metrics.get("contact_details") or []
-    made = {d["finger"]: d["part"] for d in details if d.get("finger")}
-    parts = {d["part"] for d in details}
     score = {"cd_cm": chamfer_distance_cm(points, reference_points, squared=False),
              "pen_cm": float(metrics.get("penetration_cm", np.nan)),
-             "suc": bool(metrics.get("verification", {}).get("passed", False))}
-    if instructed_part:
-        score["part"] = instructed_part in parts
-    if instructed:
-        score["fingers"] = float(np.mean([made.get(f) == p for f, p in instructed.items()]))
+             "suc": bool(metrics.get("verification", {}).get("passed", False)),
+             **instruction_scores(data, instructed_part, instructed)}
     if "refine" in metrics:
         score["refine_success"] = bool(metrics["refine"]["success"])
     score["intent"] = intent_success(score)
     return score
+
+
+def contacts_made(data: dict) -> tuple[dict[str, str], set[str]]:
+    """(finger -> part, parts touched) of a grasp's contacts, from a JSON record: refine stores
+    them on the record, verify in its metrics; the palm counts as a finger."""
+    details = data.get("contact_details") or data.get("metrics", {}).get("contact_details") or []
+    return {d["finger"]: d["part"] for d in details if d.get("finger")}, {d["part"] for d in details}
+
+
+def instruction_scores(data: dict, instructed_part: str | None, instructed: dict[str, str]) -> dict[str, Any]:
+    """``part``: does the grasp touch the instructed part (only when one is instructed);
+    ``fingers``: the share of instructed finger -> part contacts it makes (only when some are)."""
+    made, parts = contacts_made(data)
+    score: dict[str, Any] = {}
+    if instructed_part:
+        score["part"] = instructed_part in parts
+    if instructed:
+        score["fingers"] = float(np.mean([made.get(f) == p for f, p in instructed.items()]))
+    return score
+
+
+def meets_instruction(data: dict, instructed_part: str | None, instructed: dict[str, str]) -> bool:
+    """The static half of intent-success: touches the instructed part and makes every instructed
+    contact (no simulation)."""
+    score = instruction_scores(data, instructed_part, instructed)
+    return bool(score.get("part", True) and score.get("fingers", 1.0) == 1.0)
 
 
 def intent_success(score: dict[str, Any], max_penetration_cm: float = MAX_PENETRATION_CM) -> bool:

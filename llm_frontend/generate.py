@@ -2,15 +2,17 @@
 
     python -m llm_frontend.generate --model runs/graspllm-tiny/model --object mug \\
         --instruction "use the Allegro hand to grasp the mug by its handle with thumb and index finger" \\
-        --num 4 --refine --out grasps.jsonl
+        --refine --out grasps.jsonl
 
 The instruction is parsed for the hand, the part and per-finger contacts (`instruction`); the
-model answers with the hand token and that hand's bin tokens under constrained decoding (always
-a complete grasp), which the codec turns into a wrist pose in the object frame (metres, wxyz)
-and joint angles. ``--refine`` projects each proposal to the nearest penetration-free,
-force-closure grasp that keeps the instructed contacts (`graspopt.refine`) and verifies it by
-the simulated lift; ``--verify`` verifies proposals as they are. Results come best first
-(lift passed, refined, least penetration).
+model samples ``--num`` answers (8 by default) with the hand token and that hand's bin tokens
+under constrained decoding (always a complete grasp), which the codec turns into wrist poses in
+the object frame (metres, wxyz) and joint angles. ``--refine`` is best-of-N: each proposal is
+projected to the nearest penetration-free, force-closure grasp that keeps the instructed
+contacts (`graspopt.refine`), the refined ones are ranked cheaply (accepted, instruction met,
+least penetration) and simulated in that order until one passes the lift; that verified grasp
+comes first, and the command says plainly when none verified. ``--verify`` verifies proposals
+as they are, best first.
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ from graspopt.cli import check_output_path, non_negative_float, positive_float, 
 
 LOG = logging.getLogger("llm_frontend.generate")
 SHIPPED_MODEL = Path(__file__).resolve().parents[1] / "models" / "graspllm" / "tiny-mini"
+DEFAULT_NUM = 8  # proposals per request by default: best-of-N with --refine
+DEFAULT_TEMPERATURE = 0.8  # sampling temperature when several proposals are drawn
 
 
 @dataclass(frozen=True)
@@ -157,6 +161,88 @@ def post_process(records: Sequence, refine: bool, verify: bool, protocol: str = 
     return out
 
 
+@dataclass
+class BestOfN:
+    """What best-of-N refinement delivers for one request.
+
+    Attributes:
+        results: JSON records, best first: the verified grasp (if any), then the other refined
+            grasps in rank order (those verified and failed carry their ``verification``, the
+            rest are unverified), then the proposals whose refinement failed (never verified).
+        verified: whether ``results[0]`` passed verification (the grasp a user receives).
+        refined: how many proposals met the refinement's acceptance rule.
+        verifications: how many simulations ran before one passed (or all refined failed).
+        refine_s / verify_s: wall time spent refining all proposals / verifying, seconds.
+    """
+
+    results: list[dict]
+    verified: bool
+    refined: int
+    verifications: int
+    refine_s: float
+    verify_s: float
+
+
+def rank_key(data: dict, part: str | None, contacts: dict[str, str]) -> tuple:
+    """Cheap ranking of a refined proposal (no simulation): refinement accepted, then the
+    instruction met (touches the instructed ``part`` and makes the instructed finger -> part
+    ``contacts``, `evaluate.meets_instruction`), then least penetration."""
+    from llm_frontend.evaluate import meets_instruction
+
+    metrics = data.get("metrics", {})
+    return (not metrics.get("refine", {}).get("success", False), not meets_instruction(data, part, contacts),
+            metrics.get("penetration_cm", float("inf")))
+
+
+def best_of_n(records: Sequence, protocol: str = "lift", refine_config=None, hand_dirs: Sequence[str] = (),
+              progress: bool = False) -> BestOfN:
+    """Refine every proposal, rank the refined ones cheaply (`rank_key`) and verify them in that
+    order under ``protocol``, stopping at the first that passes: what ``generate --refine`` gives.
+
+    A proposal whose refinement failed is never verified or returned in place of a refined grasp.
+    """
+    from graspopt.verify import verify_one
+
+    started = time.perf_counter()
+    refined = post_process(records, refine=True, verify=False, protocol=protocol, progress=progress,
+                           refine_config=refine_config, hand_dirs=hand_dirs)
+    refine_s = time.perf_counter() - started
+    # What each proposal was asked for (refinement may fill a record's contacts with its own).
+    keys = [rank_key(data, (record.provenance or {}).get("instructed_part"), dict(record.contacts or {}))
+            for data, record in zip(refined, records)]
+    ranked = [refined[i] for i in sorted(range(len(refined)), key=keys.__getitem__)]
+    accepted = [data for data in ranked if data["metrics"]["refine"]["success"]]
+    started = time.perf_counter()
+    tried: list[dict] = []
+    verified = False
+    for data in accepted:
+        _, result, error = verify_one((0, data, protocol, tuple(hand_dirs)))
+        if result is None:
+            raise GenerateError(f"grasp {data.get('id')}: verification failed to run: {error}")
+        tried.append(result)
+        if result["metrics"]["verification"]["passed"]:
+            verified = True
+            break
+    verify_s = time.perf_counter() - started
+    first = [tried[-1]] if verified else []
+    rest = tried[:-1] if verified else tried
+    results = first + rest + accepted[len(tried):] + [data for data in ranked if not data["metrics"]["refine"]["success"]]
+    return BestOfN(results, verified, len(accepted), len(tried), refine_s, verify_s)
+
+
+def best_of_n_summary(best: BestOfN, num: int, protocol: str, decode_s: float) -> str:
+    """What a user reads after ``generate --refine``: refined and verified counts, the time to
+    the verified grasp (decoding included), or plainly that none verified."""
+    seconds = decode_s + best.refine_s + best.verify_s
+    head = (f"best-of-{num}: {best.refined} of {num} proposals refined, {best.verifications} verified under "
+            f"{protocol} in rank order")
+    if not best.verified:
+        return (head + f": NONE VERIFIED ({seconds:.2f} s); the grasps listed are not verified successes. Try a "
+                "larger --num, another --seed or another instruction")
+    return (head + f"; the first listed ({best.results[0]['id']}) passed: {seconds:.2f} s for this verified grasp "
+            f"(decode {decode_s:.2f} s, refine {best.refine_s:.2f} s, verify {best.verify_s:.2f} s)")
+
+
 def best_first(results: Sequence[dict]) -> list[dict]:
     """Results ordered best first: lift passed, then refined, then least penetration (stable)."""
     def key(data: dict):
@@ -251,7 +337,9 @@ def main(argv: list[str] | None = None) -> int:
                                          "no --refine/--verify (they need a mesh)")
     parser.add_argument("--scale", type=positive_float, help="multiply the mesh or cloud by this to get metres (e.g. 0.001)")
     parser.add_argument("--hand", help="force this hand (default: the one the instruction names, else the model's choice)")
-    parser.add_argument("--num", type=positive_int, default=1, help="number of proposals (needs --temperature > 0 if > 1)")
+    parser.add_argument("--num", type=positive_int,
+                        help=f"number of proposals (default {DEFAULT_NUM}, or 1 with --temperature 0); with --refine "
+                             "the best verified one comes first (best-of-N)")
     parser.add_argument("--temperature", type=non_negative_float, help="sampling temperature (default 0 for one, 0.8 for several)")
     parser.add_argument("--seed", type=int, default=0, help="seeds the point sampling and the decoding")
     parser.add_argument("--refine", action="store_true", help="project each proposal with the Drake post-solver and verify it")
@@ -277,8 +365,9 @@ def main(argv: list[str] | None = None) -> int:
     from llm_frontend.pointcloud import CloudError
     from llm_frontend.tokenizer import TokenizerError
 
-    temperature = args.temperature if args.temperature is not None else (0.8 if args.num > 1 else 0.0)
-    request = GenerateRequest(args.instruction, args.hand, args.num, temperature, args.seed)
+    num = args.num if args.num is not None else (1 if args.temperature == 0 else DEFAULT_NUM)
+    temperature = args.temperature if args.temperature is not None else (DEFAULT_TEMPERATURE if num > 1 else 0.0)
+    request = GenerateRequest(args.instruction, args.hand, num, temperature, args.seed)
     try:
         _check_request(request)
         check_memory(args.model, request)
@@ -297,9 +386,12 @@ def main(argv: list[str] | None = None) -> int:
         if parsed.part and parsed.part not in part_names:
             raise GenerateError(f"the instruction names part '{parsed.part}', which this object does not have; "
                                 f"its parts: {', '.join(part_names)}")
+        started = time.perf_counter()
         records = propose(bundle, cloud, request, ref, parsed)
-        results = best_first(post_process(records, args.refine, args.verify or args.refine, args.protocol,
-                                          not args.quiet))
+        decode_s = time.perf_counter() - started
+        best = best_of_n(records, args.protocol, progress=not args.quiet) if args.refine else None
+        results = best.results if best else best_first(post_process(records, False, args.verify, args.protocol,
+                                                                    not args.quiet))
     except (GenerateError, BundleError, CloudError, ObjectError, InstructionError, TokenizerError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
@@ -319,11 +411,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{data['id']}: hand {data['hand']}, position_m {np.round(data['X_OH']['position_m'], 3).tolist()}"
               + (f", refinement failed ({refine.get('reason')}); not verified" if failed else
                  (", refined" if refine else ""))
+              + (" (not simulated: ranked after the verified grasp)" if refine and not failed and passed is None else "")
               + (f", lift: {'pass' if passed else 'fail'}" if passed is not None else ""))
-    if args.refine or args.verify:
+    if best is not None:
+        print(best_of_n_summary(best, len(records), args.protocol, decode_s))
+    elif args.verify:
         print(evaluate.format_table(evaluate.summarize(results)))
         verified = sum(1 for data in results if data.get("metrics", {}).get("verification", {}).get("passed"))
-        print(f"{verified} of {len(results)} proposals " + ("refined and " if args.refine else "") + "verified"
+        print(f"{verified} of {len(results)} proposals verified"
               + ("" if verified else ": none verified; try a larger --num or another instruction"))
     if args.out:
         print(f"wrote {args.out}")

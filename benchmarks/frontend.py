@@ -1,0 +1,206 @@
+"""The front end against its baselines, as in the seed paper's main table, on one split.
+
+    nice -n 10 python benchmarks/frontend.py --model models/graspllm/tiny-mini --per-cell 15 \\
+        --out benchmarks/out/frontend/results.jsonl
+
+Requests are single-round conversations of the split, sampled (seeded) per hand x level
+(low / mid / high; the Panda has no high level, so --per-cell 15 gives 14 x 15 = 210). Every
+method (`llm_frontend.comparison.METHODS`) answers every request and one scoring grades them
+(`llm_frontend.comparison.score_delivery`): CD (cm) to the dataset grasp, penetration (cm),
+lift and (for the rows --extra-protocol names) dexgraspbench success, part (mid/high) and finger
+(high) accuracy, refinement success, intent-success (lift passed, instructed part and fingers
+touched, penetration <= 0.1 cm). Rates carry seeded bootstrap 95 % intervals
+(`llm_frontend.aggregate`).
+
+Per-request results are appended to --out as they finish (one JSON line each; a rerun with the
+same run identity skips the ones there) and the file is rewritten atomically, sorted, at the
+end. A method that cannot run in this checkout (e.g. no llm_frontend.retrieval yet) shows as
+"not available" and is retried by the next run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import os
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from graspopt.cli import UserError, existing_dir, positive_int, run_main  # noqa: E402
+from llm_frontend import aggregate, comparison  # noqa: E402
+from llm_frontend.comparison import ComparisonConfig, Request  # noqa: E402
+
+DEFAULT_ROWS = ("gt", "retrieval", "synthesis", "lm_raw", "lm_refined", "lm_best")
+
+
+def read_log(path: Path) -> tuple[dict | None, dict[tuple[str, str], dict]]:
+    """(run identity or None, (row, conversation) -> result) of a results file; a torn last line
+    (an interrupted append) is ignored."""
+    if not path.is_file():
+        return None, {}
+    identity, results = None, {}
+    for line in path.read_text().splitlines():
+        try:
+            entry = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if "run" in entry:
+            identity = entry["run"]
+        elif "score" in entry:
+            results[(entry["row"], entry["conversation"])] = entry
+    return identity, results
+
+
+def append_line(path: Path, entry: dict) -> None:
+    """Append one JSON line with a single write, flushed to disk."""
+    with open(path, "a") as handle:
+        handle.write(json.dumps(entry, sort_keys=True) + "\n")
+        handle.flush()
+        os.fsync(handle.fileno())
+
+
+def check_identity(found: dict | None, wanted: dict, path: Path) -> None:
+    if found is not None and found != wanted:
+        differing = sorted(k for k in set(found) | set(wanted) if found.get(k) != wanted.get(k))
+        raise UserError(f"{path} holds results of another run (differs in {', '.join(differing)}); "
+                        "pass another --out or delete it")
+
+
+def _task(task: tuple[ComparisonConfig, Request, tuple[str, ...]]) -> list[dict]:
+    config, request, rows = task
+    return comparison.run_request(config, request, rows)
+
+
+def _synthesis_task(task: tuple[ComparisonConfig, str, str]) -> None:
+    config, hand, object_id = task
+    comparison.synthesis_grasps(config, hand, object_id)
+
+
+def _init_worker() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def _map(function, tasks: list, workers: int, desc: str, progress: bool):
+    """Yield function(task) as tasks finish: in this process or on a spawned pool."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(tasks), desc=desc, unit="task", disable=not progress)
+    if workers <= 1:
+        _init_worker()
+        for task in tasks:
+            yield function(task)
+            bar.update()
+    else:
+        with multiprocessing.get_context("spawn").Pool(workers, initializer=_init_worker) as pool:
+            for output in pool.imap_unordered(function, tasks):
+                yield output
+                bar.update()
+    bar.close()
+
+
+def parse_args(argv):
+    parser = argparse.ArgumentParser(prog="python benchmarks/frontend.py", description=__doc__.split("\n\n")[0],
+                                     epilog=__doc__.split("\n\n", 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--model", type=existing_dir, default=Path("models/graspllm/tiny-mini"), help="LM bundle folder")
+    parser.add_argument("--dataset", type=existing_dir, default=Path("data/multigraspset_mini"))
+    parser.add_argument("--split", default="test", choices=("train", "val", "test"))
+    parser.add_argument("--per-cell", type=positive_int, default=15, help="requests per (hand, level)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--hand", action="append", help="only this hand (repeatable)")
+    parser.add_argument("--rows", default=",".join(DEFAULT_ROWS),
+                        help=f"comma-separated methods, of: {', '.join(comparison.METHODS)}")
+    parser.add_argument("--partial", action="store_true", help="add the single-view partial-cloud LM rows")
+    parser.add_argument("--split-model", action="append", default=[], metavar="HAND=DIR",
+                        help="a one-hand model for the split rows (repeatable); adds split_raw and split_best")
+    parser.add_argument("--num", type=positive_int, default=8, help="best-of-N proposals")
+    parser.add_argument("--temperature", type=float, default=0.8)
+    parser.add_argument("--extra-protocol", action="append", metavar="ROW=PROTOCOL",
+                        help="also verify this row's deliveries under this protocol (default: gt and lm_best "
+                             "under dexgraspbench)")
+    parser.add_argument("--synthesis-budget", default="4,8,2", help="grasps, attempts per batch, batches per (hand, object)")
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/out/frontend/results.jsonl"))
+    parser.add_argument("--workers", type=positive_int, default=1, help="worker processes")
+    parser.add_argument("--resamples", type=positive_int, default=1000, help="bootstrap resamples")
+    parser.add_argument("--quiet", action="store_true")
+    return parser.parse_args(argv)
+
+
+def build_config(args) -> tuple[ComparisonConfig, tuple[str, ...]]:
+    rows = [r for r in args.rows.split(",") if r]
+    rows += [r + comparison.PARTIAL for r in ("lm_raw", "lm_best") if args.partial]
+    rows += ["split_raw", "split_best"] if args.split_model else []
+    unknown = [r for r in rows if r not in comparison.METHODS]
+    if unknown:
+        raise UserError(f"--rows: unknown method {', '.join(unknown)}; known: {', '.join(comparison.METHODS)}")
+    pairs = [item.split("=", 1) for item in args.split_model]
+    if any(len(p) != 2 or not Path(p[1]).is_dir() for p in pairs):
+        raise UserError("--split-model takes HAND=DIR with an existing bundle folder")
+    extra = [item.split("=", 1) for item in args.extra_protocol or ["gt=dexgraspbench", "lm_best=dexgraspbench"]]
+    try:
+        grasps, attempts, batches = (int(v) for v in args.synthesis_budget.split(","))
+    except ValueError:
+        raise UserError("--synthesis-budget takes three integers, e.g. 4,8,2") from None
+    config = ComparisonConfig(str(args.model), str(args.dataset), args.split, args.seed, args.num, args.temperature,
+                              grasps, attempts, batches, str(args.out.parent / "cache"),
+                              tuple(tuple(e) for e in extra), tuple(tuple(p) for p in pairs))
+    return config, tuple(dict.fromkeys(rows))
+
+
+@run_main
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    config, rows = build_config(args)
+    from graspopt.fileio import atomic_write
+    from graspopt.provenance import git_commit
+
+    requests = comparison.sample_requests(args.dataset, args.split, args.per_cell, args.seed, args.hand)
+    identity = config.identity()
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    found, done = read_log(args.out)
+    check_identity(found, identity, args.out)
+    if found is None:
+        append_line(args.out, {"run": identity})
+    commit = git_commit()
+    started = time.perf_counter()
+    todo = [(config, r, tuple(row for row in rows if (row, r.conversation) not in done)) for r in requests]
+    todo = [task for task in todo if task[2]]
+    pairs = sorted({(r.hand, r.object_id) for _, r, missing in todo if "synthesis" in missing})
+    for _ in _map(_synthesis_task, [(config, h, o) for h, o in pairs], args.workers, "synthesis cache", not args.quiet):
+        pass
+    unavailable: dict[str, str] = {}
+    for results in _map(_task, todo, args.workers, f"{args.split} requests", not args.quiet):
+        for result in results:
+            if "unavailable" in result:
+                unavailable[result["row"]] = "not available: " + result["unavailable"]
+                continue
+            result["commit"] = commit
+            append_line(args.out, result)
+            done[(result["row"], result["conversation"])] = result
+    elapsed = time.perf_counter() - started
+    wanted = {r.conversation for r in requests}
+    results = [done[key] for key in sorted(done) if key[1] in wanted and key[0] in rows]
+    atomic_write(args.out, "".join(json.dumps(e, sort_keys=True) + "\n" for e in [{"run": identity}] + results))
+    commits = sorted({r.get("commit", "?") for r in results})
+    load = os.getloadavg()
+    print(f"# benchmarks/frontend.py at commit {commit}" + (f" (results from {', '.join(commits)})" if commits != [commit] else "")
+          + f": model {args.model}, {args.dataset} split {args.split}, n = {len(requests)} requests (<= {args.per_cell} "
+          f"per hand x level), seed {args.seed}, best-of-{args.num} at T {args.temperature}, bootstrap "
+          f"{args.resamples}; {elapsed:.0f} s for {len(todo)} new requests on {os.cpu_count()} cores, load "
+          f"{load[0]:.1f}/{load[1]:.1f}/{load[2]:.1f}")
+    table = aggregate.aggregate(results, args.resamples, args.seed)
+    for group in (aggregate.ALL, *sorted({r.hand for r in requests})):
+        print(f"\n{group}:\n" + aggregate.markdown_table(table, rows, group, unavailable))
+    print("\ntime (wall, this machine; synthesis: the build of its (hand, object), shared by its requests):\n"
+          + aggregate.timing_table(results, rows))
+    print(f"\nper-request results: {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
