@@ -17,7 +17,8 @@ Methods (`METHODS`):
   its part accuracy the chance level;
 * ``lm_raw`` / ``lm_refined``: the model's greedy answer as decoded / refined (a failed
   refinement delivers nothing);
-* ``lm_best``: best-of-N (`llm_frontend.generate.best_of_n`), what ``generate --refine`` gives;
+* ``lm_best``: best-of-N (`llm_frontend.generate.best_of_n`), what ``generate --refine`` gives
+  (its refinement success: at least one of the N proposals refined);
 * ``split_raw`` / ``split_best``: the same with one model per hand (``split_models``);
 * ``lm_raw@partial`` / ``lm_best@partial``: from a single-view partial cloud.
 """
@@ -135,7 +136,8 @@ class Context:
         self.references = {r.record_id: r for r in load_records(config.dataset, split=config.split)}
         self.specs = {name: hands.load_hand_spec(name) for name in hands.list_hands()}
         self._bundles: dict[str, Any] = {}
-        self._memo: dict[tuple, Any] = {}
+        self._memo: dict[tuple, Any] = {}  # per request: parsed instruction, clouds, greedy proposals
+        self._kept: dict[tuple, Any] = {}  # for the whole run: the retrieval index, synthesis grasps
 
     def bundle(self, folder: str):
         if folder not in self._bundles:
@@ -146,11 +148,18 @@ class Context:
         return self._bundles[folder]
 
     def memo(self, key: tuple, make: Callable[[], Any]) -> Any:
+        """``make()``, computed once while this request's entries are kept."""
         if key not in self._memo:
             if len(self._memo) > 64:  # requests come one after another: keep only recent entries
                 self._memo.clear()
             self._memo[key] = make()
         return self._memo[key]
+
+    def kept(self, key: tuple, make: Callable[[], Any]) -> Any:
+        """``make()``, computed once per process."""
+        if key not in self._kept:
+            self._kept[key] = make()
+        return self._kept[key]
 
     def bench(self, request: Request):
         from graspopt.workbench import get_workbench
@@ -180,15 +189,15 @@ class Context:
                              lambda: pointcloud.cloud_from_object(obj, num_points, self.config.seed))
         make = getattr(pointcloud, "partial_view_cloud", None)
         if make is None:
-            raise Unavailable("llm_frontend.pointcloud.partial_view_cloud is not available")
-        return make(obj, num_points, request.seed)
+            raise Unavailable("llm_frontend.pointcloud.partial_view_cloud is missing")
+        return self.memo(("partial", request.conversation, num_points), lambda: make(obj, num_points, request.seed))
 
     def retrieval_index(self):
         try:
             from llm_frontend import retrieval
         except ImportError as error:
             raise Unavailable("llm_frontend.retrieval is missing") from error
-        return retrieval, self.memo(("retrieval-index",), lambda: retrieval.build_index(
+        return retrieval, self.kept(("retrieval-index",), lambda: retrieval.build_index(
             self.config.dataset, split="train", seed=self.config.seed))
 
 
@@ -265,7 +274,7 @@ def synthesis_grasps(config: ComparisonConfig, hand: str, object_id: str) -> tup
 
 
 def synthesis(ctx: Context, request: Request) -> Delivery:
-    grasps, build_s = ctx.memo(("synthesis", request.hand, request.object_id),
+    grasps, build_s = ctx.kept(("synthesis", request.hand, request.object_id),
                                lambda: synthesis_grasps(ctx.config, request.hand, request.object_id))
     info = {"build_s": build_s, "available": len(grasps)}
     if not grasps:

@@ -50,6 +50,39 @@ def test_the_shipped_model_reproduces_its_table_slice(monkeypatch):
                                           else value), key
 
 
+def test_the_retrieval_row_refines_what_retrieval_returns_and_says_when_it_is_missing(monkeypatch, tmp_path):
+    """Against the agreed signature of llm_frontend.retrieval (a stand-in returns the request's own
+    dataset grasp, which refines); without the module the row is "unavailable", not an error."""
+    import types
+
+    import llm_frontend
+    from llm_frontend import comparison
+
+    monkeypatch.chdir(ROOT)
+    config = comparison.ComparisonConfig(str(MODEL), str(DATASET), cache_dir=str(tmp_path))
+    request = comparison.sample_requests(DATASET, "test", 1, 0)[PICKS[1]]  # barrett, low level
+    calls = []
+
+    def retrieve(index, cloud, hand, part=None, contacts=None, object_ref=None, num=1, seed=0):
+        calls.append((index, hand, object_ref.id, num))
+        reference = comparison.get_context(config).references[request.reference]
+        return [reference.with_updates(object=object_ref, contacts={}, record_id="retrieved")]
+
+    fake = types.SimpleNamespace(build_index=lambda dataset, split="train", seed=0: f"index of {split}",
+                                 retrieve=retrieve)
+    monkeypatch.setitem(sys.modules, "llm_frontend.retrieval", fake)
+    monkeypatch.setattr(llm_frontend, "retrieval", fake, raising=False)
+    (result,) = comparison.run_request(config, request, ("retrieval",))
+    assert calls == [("index of train", "barrett", request.object_id, 1)]
+    assert result["score"]["refine_success"] is True and result["delivered"] and result["score"]["cd_cm"] < 1.0
+    assert result["info"]["retrieved"] == "retrieved"
+    monkeypatch.setitem(sys.modules, "llm_frontend.retrieval", None)
+    monkeypatch.delattr(llm_frontend, "retrieval")
+    other = comparison.ComparisonConfig(str(MODEL), str(DATASET), cache_dir=str(tmp_path / "other"))
+    (result,) = comparison.run_request(other, request, ("retrieval",))
+    assert "score" not in result and "retrieval is missing" in result["unavailable"]
+
+
 def _refined(name, success, penetration_cm=0.0, part="handle"):
     return {"id": name, "contact_details": [{"finger": "thumb", "part": part}],
             "metrics": {"refine": {"success": success, "reason": "" if success else "no"},

@@ -128,14 +128,30 @@ def test_proposals_are_complete_valid_grasps_for_the_requested_hand(bundle, mug)
 def test_cli_refines_and_verifies_and_writes_jsonl(trained, tmp_path, capsys):
     out = tmp_path / "grasps.jsonl"
     code = generate.main(["--model", str(trained[0] / "model"), "--object", "mug-s0-188d427e",
-                          "--instruction", "Grasp the mug with the Barrett hand.", "--refine", "--out", str(out),
-                          "--quiet"])
+                          "--instruction", "Grasp the mug with the Barrett hand.", "--refine", "--num", "1",
+                          "--temperature", "0", "--out", str(out), "--quiet"])
     assert code == 0
     (record,), errors = read_records(out)
     assert not errors and record[1].hand == "barrett"
     metrics = record[1].metrics
     assert "refine" in metrics and "verification" in metrics and "penetration_cm" in metrics
-    assert "Suc" in capsys.readouterr().out
+    assert "best-of-1: 1 of 1 proposals refined" in capsys.readouterr().out
+
+
+def test_cli_by_default_is_best_of_8_with_the_verified_grasp_first(trained, tmp_path, capsys):
+    out = tmp_path / "grasps.jsonl"
+    code = generate.main(["--model", str(trained[0] / "model"), "--object", "mug-s0-188d427e",
+                          "--instruction", "Grasp the mug with the Barrett hand.", "--refine", "--out", str(out),
+                          "--quiet"])
+    assert code == 0
+    records, errors = read_records(out)
+    assert not errors and len(records) == 8
+    metrics = [r.metrics for _, r in records]
+    passed = [m.get("verification", {}).get("passed") for m in metrics]
+    assert passed.count(True) <= 1 and True not in passed[1:]  # verification stops at the first pass
+    assert all("verification" not in m for m in metrics if not m["refine"]["success"])
+    text = capsys.readouterr().out
+    assert "best-of-8" in text and (("passed:" in text) if passed[0] else ("NONE VERIFIED" in text))
 
 
 @pytest.mark.parametrize("arguments, message", [
