@@ -247,11 +247,16 @@ def retrieval_refine(ctx: Context, request: Request) -> Delivery:
     retrieval, index = ctx.retrieval_index()
     parsed = ctx.parsed(request)
     started = time.perf_counter()
-    found = retrieval.retrieve(index, ctx.cloud(request, 1024), request.hand, part=parsed.part,
-                               contacts=dict(parsed.contacts) or None, object_ref=ObjectRef(id=request.object_id),
-                               num=1, seed=request.seed)
+    try:
+        found = retrieval.retrieve(index, ctx.cloud(request, index.num_points), request.hand, part=parsed.part,
+                                   contacts=dict(parsed.contacts) or None, object_ref=ObjectRef(id=request.object_id),
+                                   num=1, seed=request.seed)
+    except retrieval.RetrievalError as error:  # e.g. no training grasp of the hand: nothing delivered
+        found, reason = [], str(error)
+    else:
+        reason = "nothing retrieved"
     if not found:
-        return Delivery(None, False, time.perf_counter() - started, {"reason": "nothing retrieved"})
+        return Delivery(None, False, time.perf_counter() - started, {"reason": reason})
     record = _instructed(found[0], ctx, request)
     return _refined(record, time.perf_counter() - started, {"retrieved": found[0].record_id})
 

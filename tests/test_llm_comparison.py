@@ -64,12 +64,13 @@ def test_the_retrieval_row_refines_what_retrieval_returns_and_says_when_it_is_mi
     calls = []
 
     def retrieve(index, cloud, hand, part=None, contacts=None, object_ref=None, num=1, seed=0):
-        calls.append((index, hand, object_ref.id, num))
+        calls.append((index.name, hand, object_ref.id, num))
         reference = comparison.get_context(config).references[request.reference]
         return [reference.with_updates(object=object_ref, contacts={}, record_id="retrieved")]
 
-    fake = types.SimpleNamespace(build_index=lambda dataset, split="train", seed=0: f"index of {split}",
-                                 retrieve=retrieve)
+    index = types.SimpleNamespace(num_points=1024, name="index of train")
+    fake = types.SimpleNamespace(build_index=lambda dataset, split="train", seed=0: index, retrieve=retrieve,
+                                 RetrievalError=ValueError)
     monkeypatch.setitem(sys.modules, "llm_frontend.retrieval", fake)
     monkeypatch.setattr(llm_frontend, "retrieval", fake, raising=False)
     (result,) = comparison.run_request(config, request, ("retrieval",))
