@@ -174,6 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     for _ in _map(_synthesis_task, [(config, h, o) for h, o in pairs], args.workers, "synthesis cache", not args.quiet):
         pass
     unavailable: dict[str, str] = {}
+    computed = 0
     for results in _map(_task, todo, args.workers, f"{args.split} requests", not args.quiet):
         for result in results:
             if "unavailable" in result:
@@ -181,6 +182,7 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             result["commit"] = commit
             append_line(args.out, result)
+            computed += 1
             done[(result["row"], result["conversation"])] = result
     elapsed = time.perf_counter() - started
     wanted = {r.conversation for r in requests}
@@ -191,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# benchmarks/frontend.py at commit {commit}" + (f" (results from {', '.join(commits)})" if commits != [commit] else "")
           + f": model {args.model}, {args.dataset} split {args.split}, n = {len(requests)} requests (<= {args.per_cell} "
           f"per hand x level), seed {args.seed}, best-of-{args.num} at T {args.temperature}, bootstrap "
-          f"{args.resamples}; {elapsed:.0f} s for {len(todo)} new requests on {os.cpu_count()} cores, load "
+          f"{args.resamples}; {elapsed:.0f} s for {computed} new results on {os.cpu_count()} cores, load "
           f"{load[0]:.1f}/{load[1]:.1f}/{load[2]:.1f}")
     table = aggregate.aggregate(results, args.resamples, args.seed)
     for group in (aggregate.ALL, *sorted({r.hand for r in requests})):
