@@ -139,7 +139,7 @@ class InstructionTarget:
         return cls(part or None, contacts, tuple(excluded))
 
 
-def _legacy_target(provenance: dict[str, Any], contacts: dict[str, str]) -> InstructionTarget | None:
+def legacy_instruction_target(provenance: dict[str, Any], contacts: dict[str, str]) -> InstructionTarget | None:
     """The target an older record kept in ``provenance["instructed_part"]`` / ``["excluded_parts"]``
     (its ``contacts`` were the instructed ones), or None when it has neither key."""
     if not any(key in provenance for key in _LEGACY_TARGET_KEYS):
@@ -258,7 +258,7 @@ def record_from_dict(data: dict[str, Any]) -> GraspRecord:
     if data.get("instruction_target") is not None:
         target = InstructionTarget.from_json(data["instruction_target"])
     else:  # older records: the targets travelled in provenance; they move to the typed field
-        target = _legacy_target(provenance, contacts)
+        target = legacy_instruction_target(provenance, contacts)
     if target is not None:
         provenance = {k: v for k, v in provenance.items() if k not in _LEGACY_TARGET_KEYS}
     return GraspRecord(

@@ -26,7 +26,8 @@ from graspopt.acceptance import AcceptanceConfig
 from graspopt.batch import map_records, write_results
 from graspopt.cli import check_output_path, existing_dir, positive_int, run_main
 from graspopt.configfile import load_config
-from graspopt.record import RecordError, record_from_dict, record_to_dict, stored_pose, validate_record
+from graspopt.record import (RecordError, legacy_instruction_target, record_from_dict, record_to_dict, stored_pose,
+                             validate_record)
 from graspopt.synthesis import GraspProgram, HandPose, ProgramConfig, ProgramFailure
 
 LOG = logging.getLogger("graspopt.refine")
@@ -242,7 +243,7 @@ def instructed_targets(record, spec) -> tuple[dict[str, str] | None, str | None]
     contacts on the hand's fingers (a high-level instruction), else its part (a mid-level one:
     every finger contact on that part). Without one: the record's own ``contacts`` (e.g. a
     synthesized grasp's). Else (None, None): the fingers already near the surface."""
-    target = record.instruction_target
+    target = record.instruction_target or legacy_instruction_target(record.provenance or {}, dict(record.contacts or {}))
     if target is not None:
         contacts = {f: p for f, p in target.contacts.items() if f in spec.fingers}
         return (contacts, None) if contacts else (None, target.part)

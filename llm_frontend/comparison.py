@@ -221,13 +221,15 @@ def ground_truth(ctx: Context, request: Request) -> Delivery:
 
 
 def _instructed(record, ctx: Context, request: Request):
+    from graspopt.record import InstructionTarget
+
     """``record`` carrying the request's instructed targets, as the LM's proposals carry them:
     the finger -> part contacts the hand has and the instructed part."""
     parsed = ctx.parsed(request)
     spec = ctx.specs[request.hand]
     contacts = {f: p for f, p in parsed.contacts.items() if f in spec.fingers}
-    return record.with_updates(contacts=contacts, provenance={**(record.provenance or {}),
-                                                               "instructed_part": parsed.part})
+    return record.with_updates(contacts=contacts, instruction_target=InstructionTarget(
+        parsed.part, contacts, tuple(parsed.excluded_parts)))
 
 
 def _refined(record, time_s: float, info: dict | None = None) -> Delivery:

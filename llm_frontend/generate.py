@@ -208,7 +208,8 @@ def best_of_n(records: Sequence, protocol: str = "lift", refine_config=None, han
                            refine_config=refine_config, hand_dirs=hand_dirs)
     refine_s = time.perf_counter() - started
     # What each proposal was asked for (refinement may fill a record's contacts with its own).
-    keys = [rank_key(data, (record.provenance or {}).get("instructed_part"), dict(record.contacts or {}))
+    keys = [rank_key(data, record.instruction_target.part if record.instruction_target else None,
+                     dict(record.contacts or {}))
             for data, record in zip(refined, records)]
     ranked = [refined[i] for i in sorted(range(len(refined)), key=keys.__getitem__)]
     accepted = [data for data in ranked if data["metrics"]["refine"]["success"]]

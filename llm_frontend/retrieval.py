@@ -25,7 +25,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
-from graspopt.record import GraspRecord, ObjectRef
+from graspopt.record import GraspRecord, InstructionTarget, ObjectRef
 from llm_frontend.pointcloud import CloudError, ObjectCloud, check_points
 
 # The 4 proper (determinant +1) sign flips of a PCA frame's axes.
@@ -326,8 +326,8 @@ def retrieve(index: RetrievalIndex, cloud, hand: str, part: str | None = None,
         index: from `build_index`.
         cloud: the query `pointcloud.ObjectCloud` (or an (N, 3) array of points in metres, frame Q).
         hand: registry hand name.
-        part: the instructed part (mid level); recorded as ``provenance.instructed_part`` so that
-            refinement keeps every contact on it.
+        part: the instructed part (mid level); recorded in the records' ``instruction_target`` so
+            that refinement keeps every contact on it.
         contacts: instructed finger -> part contacts (high level); they become the records' contacts.
         object_ref: the object the records name (default: an empty reference; set it to refine).
         num: how many proposals (fewer when the neighbours hold fewer grasps of the hand).
@@ -362,7 +362,8 @@ def retrieve(index: RetrievalIndex, cloud, hand: str, part: str | None = None,
             quaternion_wxyz=quaternion, joints=dict(grasp.record.joints),
             contacts={f: p for f, p in (contacts or {}).items() if f in spec.fingers},
             source="retrieval", record_id=f"retrieval-{hand}-{seed}-{k:02d}",
-            provenance={"instructed_part": part, "retrieved_object": obj.object_id,
+            instruction_target=InstructionTarget(part, {f: p for f, p in (contacts or {}).items() if f in spec.fingers}),
+            provenance={"retrieved_object": obj.object_id,
                         "retrieved_grasp": grasp.record.record_id, "retrieved_contacts": dict(grasp.fingers),
                         "match": tier, "descriptor_distance": distance,
                         "alignment_residual_m": alignment.residual_m, "alignment_scale": alignment.scale,

@@ -92,7 +92,10 @@ def _refined(name, success, penetration_cm=0.0, part="handle"):
 
 class _Record:
     def __init__(self):
-        self.provenance = {"instructed_part": "handle"}
+        from graspopt.record import InstructionTarget
+
+        self.instruction_target = InstructionTarget("handle")
+        self.provenance = {}
         self.contacts = {}
 
 

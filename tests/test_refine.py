@@ -137,3 +137,17 @@ def test_refine_config_file_reaches_the_post_solver(tmp_path, monkeypatch):
     assert isinstance(config, RefineConfig) and config.restarts == 1 and config.program.max_iterations == 60
     config_path.write_text("restarts: few\n")
     assert refine.main([str(tmp_path / "in.jsonl"), "--out", str(tmp_path / "out.jsonl"), "--config", str(config_path)]) == 2
+
+
+def test_an_in_memory_record_with_the_old_provenance_keys_still_tells_refinement_its_part():
+    from graspopt.hands import load_hand_spec
+    from graspopt.record import GraspRecord, InstructionTarget, ObjectRef
+    from graspopt.refine import instructed_targets
+
+    spec = load_hand_spec("allegro")
+    base = GraspRecord(hand="allegro", object=ObjectRef(id="mug"), position_m=[0, 0, 0.2],
+                       quaternion_wxyz=[1, 0, 0, 0], joints={})
+    legacy = base.with_updates(provenance={"instructed_part": "handle"})
+    typed = base.with_updates(instruction_target=InstructionTarget("handle"))
+    assert instructed_targets(legacy, spec) == instructed_targets(typed, spec) == (None, "handle")
+    assert instructed_targets(base, spec) == (None, None)

@@ -120,7 +120,7 @@ def test_a_mid_level_request_gets_a_grasp_on_that_part_and_says_so(index, record
     retrieved = retrieve(index, query, "panda", part="handle", num=len(on_handle) + 1)
     assert {r.provenance["retrieved_grasp"] for r in retrieved[:-1]} == on_handle
     assert [r.provenance["match"] for r in retrieved] == ["full"] * len(on_handle) + ["partial"]
-    assert retrieved[0].provenance["instructed_part"] == "handle" and not retrieved[0].contacts
+    assert retrieved[0].instruction_target.part == "handle" and not retrieved[0].contacts
     (fallback,) = retrieve(index, query, "panda", part="no_such_part")
     assert fallback.provenance["match"] == "any" and fallback.provenance["retrieved_object"] == hammer
 
