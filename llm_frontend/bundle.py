@@ -4,7 +4,7 @@ Layout of a bundle folder::
 
     model/            GraspLLM checkpoint (lm/ in Hugging Face format, point modules, graspllm.json)
     tokenizer/        Hugging Face tokenizer with the special tokens
-    codec.json        per-hand bin bounds (`tokenizer.GraspCodec`)
+    codec.json        per-hand bin bounds and position frame (`codec.GraspCodec`)
     bundle.json       format version, hands, number of points the encoder was trained on, training
                       config, and ``sha256``: relative path -> SHA-256 of every other file
 
@@ -28,7 +28,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-from llm_frontend.tokenizer import GraspCodec, SpecialIds, TokenizerError, special_ids
+from llm_frontend.codec import CodecError, GraspCodec
+from llm_frontend.tokenizer import SpecialIds, special_ids
 
 BUNDLE_VERSION = 1
 HASHES_KEY = "sha256"
@@ -236,7 +237,7 @@ def load_bundle(directory: str | Path, check_hashes: bool = True) -> Bundle:
     codec_json = _read_json(directory / "codec.json")
     try:
         codec = GraspCodec.from_json(codec_json)
-    except (TokenizerError, KeyError, TypeError, ValueError, AttributeError) as error:
+    except (CodecError, KeyError, TypeError, ValueError, AttributeError) as error:
         raise BundleError(f"{directory / 'codec.json'} is not a grasp codec: {_one_line(error)}") from error
     try:
         tokenizer = AutoTokenizer.from_pretrained(directory / "tokenizer", local_files_only=True)

@@ -112,16 +112,15 @@ def propose(bundle, cloud, request: GenerateRequest, object_ref, parsed=None) ->
         hand, bins = tok.parse_answer(generated, bundle.ids, bundle.codec)
         spec = hands.load_hand_spec(hand)
         contacts = {f: p for f, p in (parsed.contacts if parsed else {}).items() if f in spec.fingers}
-        record = bundle.codec.decode(
-            hand, bins, spec, object_ref, contacts=contacts, source="llm_frontend", instruction=request.instruction,
+        record = bundle.codec.decode(  # the wrist position comes back in the cloud's source frame
+            hand, bins, spec, object_ref, cloud.frame, contacts=contacts, source="llm_frontend",
+            instruction=request.instruction,
             instruction_target=InstructionTarget(parsed.part, contacts, parsed.excluded_parts) if parsed else None,
             record_id=f"llm-{hand}-{request.seed}-{index:02d}",
             provenance={"seed": request.seed, "sample": index,
                         "temperature": request.temperature, "bins": bins.tolist(),
                         "answer": bundle.tokenizer.decode(generated, skip_special_tokens=False),
                         "model": bundle.info.get("path", ""), "decode_s": seconds})
-        if np.any(cloud.origin_S):
-            record = record.with_updates(position_m=record.position_m + cloud.origin_S)
         records.append(record)
     return records
 

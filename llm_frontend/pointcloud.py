@@ -37,6 +37,13 @@ class ObjectCloud:
         """Points on the unit sphere scale, float32 (N, 3): what the encoder reads."""
         return (self.points_O / self.radius_m).astype(np.float32)
 
+    @property
+    def frame(self):
+        """The `codec.CloudFrame` of `normalised`: ``p_N = (p_S - origin_S) / radius_m``."""
+        from llm_frontend.codec import CloudFrame
+
+        return CloudFrame(self.origin_S, self.radius_m)
+
 
 def check_points(points: np.ndarray, what: str = "point cloud", scale: float | None = None) -> np.ndarray:
     """Validated (N, 3) float64 points in metres.

@@ -1,279 +1,32 @@
-"""Grasps as bin tokens, and conversations as token ids: the language front end's tokenizer.
+"""Conversations as token ids: the front end's Hugging Face text side.
 
-Two halves:
-
-* **Grasp codec** (numpy only). A grasp becomes a per-hand vector of *grasp values*
-  ``[x, y, z, r_0 .. r_5, q_ind...]``: the wrist position in the object frame O (metres), the
-  wrist rotation R_OH as its first two columns (the continuous "6-D" representation, unitless,
-  decoded by Gram-Schmidt) and the hand's independent joints (radians or metres, spec order;
-  coupled followers are recomputed from their leaders). Each value is discretised into
-  `NUM_BINS` uniform bins between per-hand lower and upper bounds fitted on a dataset, as in the
-  seed paper: ``B = floor((p - L) / W)``, decoded to the bin centre ``L + (B + 1/2) W``.
-* **Text side** (Hugging Face tokenizers). A byte-level BPE tokenizer trained on the project's
-  own conversations (no downloads; any unseen word still tokenizes), or any local pretrained
-  tokenizer, plus the special tokens: ``<point_cloud>``, one ``<hand_x>`` per hand, ``<bin_i>``
-  and log-spaced ``<scale_k>`` tokens that tell the LM the object's size (the point cloud itself
-  is normalised to the unit sphere). Conversations become ``input_ids`` and ``labels`` in a
-  Vicuna-like ``USER: ... ASSISTANT: ...`` layout; only assistant tokens carry labels.
+A byte-level BPE tokenizer trained on the project's own conversations (no downloads; any unseen
+word still tokenizes), or any local pretrained tokenizer, plus the special tokens:
+``<point_cloud>``, one ``<hand_x>`` per hand, ``<bin_i>`` and log-spaced ``<scale_k>`` tokens that
+tell the LM the object's size (the point cloud itself is normalised to the unit sphere).
+Conversations become ``input_ids`` and ``labels`` in a Vicuna-like ``USER: ... ASSISTANT: ...``
+layout; only assistant tokens carry labels. Grasps reach this module as bins: the numpy codec
+(grasp values <-> bins, per-hand bounds) is `llm_frontend.codec`.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
-from graspopt.record import GraspRecord, ObjectRef, stored_pose, vector_to_record
+from llm_frontend.codec import CodecError, GraspCodec
 from llm_frontend.constants import GRASP_PLACEHOLDER, IGNORE_INDEX, NUM_BINS, POINT_CLOUD_TOKEN, bin_token, hand_token
 
-WRIST_VALUE_NAMES = ("x_m", "y_m", "z_m", "r_0", "r_1", "r_2", "r_3", "r_4", "r_5")
-# Default wrist position bounds (metres, object frame) for a hand with no data yet.
-DEFAULT_POSITION_BOUND_M = 0.35
 NUM_SCALE_BINS = 32
 SCALE_RANGE_M = (0.01, 1.0)  # object radius covered by the scale tokens (log-spaced)
 USER, ASSISTANT = "USER:", "ASSISTANT:"
-CODEC_VERSION = 1
 
-
-class TokenizerError(ValueError):
-    """A grasp, bound set or conversation that cannot be tokenized; the message says why."""
-
-
-# ----------------------------------------------------------------------------- grasp values
-
-
-def rotation_to_6d(R: np.ndarray) -> np.ndarray:
-    """First two columns of a rotation matrix (3, 3), stacked column-major: (6,)."""
-    R = np.asarray(R, dtype=float)
-    return np.concatenate([R[:, 0], R[:, 1]])
-
-
-def rotation_from_6d(values: np.ndarray) -> np.ndarray:
-    """Nearest rotation (3, 3) to a 6-D value: Gram-Schmidt on the two columns, third = a x b.
-
-    A second column parallel to the first (a model can emit that) is replaced by a fixed
-    perpendicular direction, so every decoded answer is a rotation.
-
-    Raises:
-        TokenizerError: the first column is zero.
-    """
-    values = np.asarray(values, dtype=float).reshape(6)
-    a, b = values[:3], values[3:]
-    if np.linalg.norm(a) < 1e-9:
-        raise TokenizerError("6-D rotation has a zero first column")
-    a = a / np.linalg.norm(a)
-    b = b - a * float(a @ b)
-    if np.linalg.norm(b) < 1e-6:
-        helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        b = helper - a * float(a @ helper)
-    b = b / np.linalg.norm(b)
-    return np.column_stack([a, b, np.cross(a, b)])
-
-
-def value_names(spec) -> tuple[str, ...]:
-    """Names of a hand's grasp values: the wrist's nine, then its independent joints."""
-    return WRIST_VALUE_NAMES + tuple(spec.independent_joint_names)
-
-
-def grasp_values(record: GraspRecord, spec) -> np.ndarray:
-    """A record's grasp values (see the module docstring), shape (9 + independent joints,)."""
-    if record.hand != spec.name:
-        raise TokenizerError(f"record is for hand '{record.hand}', codec spec is '{spec.name}'")
-    R = record.X_OH().rotation().matrix()
-    q_ind = spec.reduce(np.array([record.joints[name] for name in spec.joint_names], dtype=float))
-    return np.concatenate([np.asarray(record.position_m, float), rotation_to_6d(R), q_ind])
-
-
-def record_from_values(values: np.ndarray, spec, object_ref: ObjectRef, **fields: Any) -> GraspRecord:
-    """Inverse of `grasp_values`: a record with followers recomputed and joints clipped to limits."""
-    values = np.asarray(values, dtype=float).reshape(-1)
-    expected = len(WRIST_VALUE_NAMES) + spec.num_independent
-    if values.size != expected:
-        raise TokenizerError(f"a '{spec.name}' grasp has {expected} values, got {values.size}")
-    if not np.all(np.isfinite(values)):
-        raise TokenizerError("grasp values contain NaN or infinity")
-    from pydrake.math import RigidTransform, RotationMatrix
-
-    X_OH = RigidTransform(RotationMatrix(rotation_from_6d(values[3:9])), values[:3])
-    _, position, wxyz = stored_pose(X_OH)
-    joints = np.clip(spec.expand(values[9:]), spec.lower, spec.upper)
-    return vector_to_record(np.concatenate([position, wxyz, joints]), spec, object_ref, **fields)
-
-
-# ----------------------------------------------------------------------------- bounds and bins
-
-
-@dataclass(frozen=True)
-class HandBounds:
-    """Per-value bin range of one hand: ``lower[i] <= value i <= upper[i]`` (units of each value)."""
-
-    hand: str
-    names: tuple[str, ...]
-    lower: np.ndarray
-    upper: np.ndarray
-
-    def __post_init__(self):
-        lower, upper = np.asarray(self.lower, float), np.asarray(self.upper, float)
-        if lower.shape != (len(self.names),) or upper.shape != lower.shape:
-            raise TokenizerError(f"{self.hand}: bounds need {len(self.names)} lower and upper values")
-        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper)) and np.all(upper > lower)):
-            raise TokenizerError(f"{self.hand}: bounds must be finite with upper > lower")
-        object.__setattr__(self, "lower", lower)
-        object.__setattr__(self, "upper", upper)
-
-    def to_json(self) -> dict[str, Any]:
-        return {"hand": self.hand, "names": list(self.names), "lower": self.lower.tolist(), "upper": self.upper.tolist()}
-
-    @staticmethod
-    def from_json(data: Mapping[str, Any]) -> "HandBounds":
-        return HandBounds(str(data["hand"]), tuple(data["names"]), np.array(data["lower"]), np.array(data["upper"]))
-
-
-def default_bounds(spec) -> HandBounds:
-    """Bounds for a hand without data: +-DEFAULT_POSITION_BOUND_M, [-1, 1] rotation, joint limits."""
-    index = {name: i for i, name in enumerate(spec.joint_names)}
-    ind = [index[name] for name in spec.independent_joint_names]
-    lower = np.concatenate([np.full(3, -DEFAULT_POSITION_BOUND_M), np.full(6, -1.0), spec.lower[ind]])
-    upper = np.concatenate([np.full(3, DEFAULT_POSITION_BOUND_M), np.full(6, 1.0), spec.upper[ind]])
-    return HandBounds(spec.name, value_names(spec), lower, upper)
-
-
-def fit_bounds(spec, values: np.ndarray, margin: float = 0.05) -> HandBounds:
-    """Bounds that cover ``values`` (M, n) widened by ``margin`` x range on each side.
-
-    Rotation values stay within [-1, 1] and joints within their limits; a value with no spread
-    (e.g. a joint never moved) keeps the default range. With no rows, `default_bounds`.
-    """
-    fallback = default_bounds(spec)
-    values = np.asarray(values, dtype=float)
-    if values.size == 0:
-        return fallback
-    if values.ndim != 2 or values.shape[1] != len(fallback.names):
-        raise TokenizerError(f"{spec.name}: expected values of shape (M, {len(fallback.names)}), got {values.shape}")
-    low, high = values.min(axis=0), values.max(axis=0)
-    spread = high - low
-    lower = np.maximum(low - margin * spread, np.where(np.arange(low.size) < 3, -np.inf, fallback.lower))
-    upper = np.minimum(high + margin * spread, np.where(np.arange(low.size) < 3, np.inf, fallback.upper))
-    flat = upper - lower < 1e-6
-    lower[flat], upper[flat] = fallback.lower[flat], fallback.upper[flat]
-    return HandBounds(spec.name, fallback.names, lower, upper)
-
-
-def to_bins(values: np.ndarray, bounds: HandBounds, num_bins: int = NUM_BINS) -> np.ndarray:
-    """Bin index of each value (clipped into [0, num_bins)), as int64."""
-    values = np.asarray(values, dtype=float)
-    if values.shape != bounds.lower.shape:
-        raise TokenizerError(f"{bounds.hand}: expected {bounds.lower.size} values, got {values.shape}")
-    if not np.all(np.isfinite(values)):
-        raise TokenizerError(f"{bounds.hand}: grasp values contain NaN or infinity")
-    width = (bounds.upper - bounds.lower) / num_bins
-    return np.clip(np.floor((values - bounds.lower) / width), 0, num_bins - 1).astype(np.int64)
-
-
-def from_bins(bins: Sequence[int], bounds: HandBounds, num_bins: int = NUM_BINS) -> np.ndarray:
-    """Bin centres of ``bins`` (the inverse of `to_bins` up to half a bin width)."""
-    bins = np.asarray(bins)
-    if bins.shape != bounds.lower.shape:
-        raise TokenizerError(f"{bounds.hand}: a grasp has {bounds.lower.size} bins, got {bins.size}")
-    if not np.issubdtype(bins.dtype, np.integer) or bins.min() < 0 or bins.max() >= num_bins:
-        raise TokenizerError(f"bins must be integers in [0, {num_bins})")
-    width = (bounds.upper - bounds.lower) / num_bins
-    return bounds.lower + (bins + 0.5) * width
-
-
-@dataclass(frozen=True)
-class GraspCodec:
-    """Grasps <-> bins for several hands. ``bounds`` by hand name; ``num_bins`` per value."""
-
-    bounds: Mapping[str, HandBounds]
-    num_bins: int = NUM_BINS
-
-    @property
-    def hands(self) -> tuple[str, ...]:
-        return tuple(sorted(self.bounds))
-
-    def num_values(self, hand: str) -> int:
-        return len(self._bounds(hand).names)
-
-    def _bounds(self, hand: str) -> HandBounds:
-        if hand not in self.bounds:
-            raise TokenizerError(f"the codec has no bounds for hand '{hand}'; it knows {list(self.hands)}")
-        return self.bounds[hand]
-
-    def encode(self, record: GraspRecord, spec) -> np.ndarray:
-        """A record's bins, shape (num_values(hand),)."""
-        return to_bins(grasp_values(record, spec), self._bounds(record.hand), self.num_bins)
-
-    def decode(self, hand: str, bins: Sequence[int], spec, object_ref: ObjectRef, **fields: Any) -> GraspRecord:
-        """Bins back to a record (wrist pose in O, joints within limits)."""
-        return record_from_values(from_bins(bins, self._bounds(hand), self.num_bins), spec, object_ref, **fields)
-
-    def to_json(self) -> dict[str, Any]:
-        return {"version": CODEC_VERSION, "num_bins": self.num_bins,
-                "bounds": [self.bounds[h].to_json() for h in self.hands]}
-
-    @staticmethod
-    def from_json(data: Mapping[str, Any]) -> "GraspCodec":
-        if data.get("version") != CODEC_VERSION:
-            raise TokenizerError(f"grasp codec version {data.get('version')!r} is not {CODEC_VERSION}")
-        bounds = {b["hand"]: HandBounds.from_json(b) for b in data["bounds"]}
-        return GraspCodec(bounds, int(data["num_bins"]))
-
-
-def yaw_matrix(angle_rad: float) -> np.ndarray:
-    """The rotation (3, 3) by ``angle_rad`` about z."""
-    c, s = np.cos(angle_rad), np.sin(angle_rad)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def rotate_about_z(values: np.ndarray, angle_rad: float) -> np.ndarray:
-    """Grasp values of the same grasp on the object turned by ``angle_rad`` about O's z axis
-    (wrist position and both rotation columns turn; joints do not)."""
-    Rz = yaw_matrix(angle_rad)
-    out = np.array(values, dtype=float)
-    for start in (0, 3, 6):
-        out[start:start + 3] = Rz @ out[start:start + 3]
-    return out
-
-
-# Indices of the values that a turn about z mixes: x, y of the position and of both rotation columns.
-_YAW_POSITION = (0, 1)
-_YAW_ROTATION = (3, 4, 6, 7)
-
-
-def yaw_symmetric(bounds: HandBounds, values: np.ndarray, margin: float = 0.05) -> HandBounds:
-    """``bounds`` widened to cover every turn of ``values`` (M, n) about z: x and y get the
-    symmetric range of the largest horizontal wrist distance, the rotations' x/y parts [-1, 1]."""
-    lower, upper = bounds.lower.copy(), bounds.upper.copy()
-    if len(values):
-        radius = float(np.max(np.hypot(values[:, 0], values[:, 1]))) * (1.0 + margin)
-    else:
-        radius = DEFAULT_POSITION_BOUND_M
-    lower[list(_YAW_POSITION)], upper[list(_YAW_POSITION)] = -radius, radius
-    lower[list(_YAW_ROTATION)], upper[list(_YAW_ROTATION)] = -1.0, 1.0
-    return HandBounds(bounds.hand, bounds.names, lower, upper)
-
-
-def fit_codec(records: Iterable[GraspRecord], specs: Mapping[str, Any], num_bins: int = NUM_BINS,
-              margin: float = 0.05, yaw_invariant: bool = False) -> GraspCodec:
-    """A codec whose bounds cover ``records`` (normally the training split); hands in ``specs``
-    without records get `default_bounds`. ``yaw_invariant``: the bounds also cover the grasps
-    turned by any angle about z (training with yaw augmentation, see `rotate_about_z`)."""
-    values: dict[str, list[np.ndarray]] = {hand: [] for hand in specs}
-    for record in records:
-        if record.hand not in specs:
-            raise TokenizerError(f"record {record.record_id} is for hand '{record.hand}', which has no spec here")
-        values[record.hand].append(grasp_values(record, specs[record.hand]))
-    bounds = {}
-    for hand, rows in values.items():
-        table = np.array(rows) if rows else np.empty((0, len(value_names(specs[hand]))))
-        bounds[hand] = fit_bounds(specs[hand], table, margin)
-        if yaw_invariant:
-            bounds[hand] = yaw_symmetric(bounds[hand], table, margin)
-    return GraspCodec(bounds, num_bins)
+# One error type for the codec and the text side: a grasp, bound set or conversation that cannot
+# be tokenized; the message says why.
+TokenizerError = CodecError
 
 
 # ----------------------------------------------------------------------------- scale tokens
@@ -529,7 +282,3 @@ def parse_answer(generated: Sequence[int], ids: SpecialIds, codec: GraspCodec) -
         return hand, np.array(bins, dtype=np.int64)
     raise TokenizerError("answer contains no hand token")
 
-
-def save_codec(codec: GraspCodec) -> str:
-    """JSON text of a codec (stored next to a model)."""
-    return json.dumps(codec.to_json(), indent=1)

@@ -76,7 +76,16 @@ class TrainConfig:
         object_ids: only conversations about these objects (quick experiments, tests); None: all.
         augment_yaw: turn each training example's object and grasps by a random angle about z
             (seeded per step), so the model does not learn one resting yaw per category; the
-            codec's x/y bounds are then symmetric (`tokenizer.yaw_symmetric`).
+            codec's x/y bounds are then symmetric (`codec.yaw_symmetric`).
+        position_frame: where the codec bins the wrist position: "cloud" (in radii of the cloud
+            the encoder reads, `codec.CloudFrame`) or "object" (metres in O; tiny-mini's codec).
+        partial_view_probability: chance (seeded per step and example) that a training example
+            is shown on a single-view partial cloud of its object (`views.partial_view_cloud`)
+            instead of its full cloud; 0 turns the augmentation off.
+        partial_views: seeded partial views made per train and val object (viewpoints to draw from).
+        encoder_init: a pre-trained point encoder (`python -m llm_frontend.pretrain`) to start from;
+            its config is used when ``encoder`` is empty, else must equal it.
+        encoder_lr_scale: the encoder's learning rate as a fraction of each stage's (0 freezes it).
     """
 
     dataset: str = "data/multigraspset_mini"
@@ -102,6 +111,11 @@ class TrainConfig:
     threads: int | None = None
     object_ids: tuple[str, ...] | None = None
     augment_yaw: bool = True
+    position_frame: str = "cloud"
+    partial_view_probability: float = 0.0
+    partial_views: int = 4
+    encoder_init: str | None = None
+    encoder_lr_scale: float = 1.0
 
     def __post_init__(self):
         for stage in self.stages:
@@ -111,6 +125,12 @@ class TrainConfig:
                 raise ValueError(f"stage {stage.name}: epochs and learning_rate must be positive")
         if self.batch_size < 1 or self.num_points < 32:
             raise ValueError("batch_size must be >= 1 and num_points >= 32")
+        if self.position_frame not in ("cloud", "object"):
+            raise ValueError(f"position_frame must be 'cloud' or 'object', got {self.position_frame!r}")
+        if not 0.0 <= self.partial_view_probability <= 1.0 or self.partial_views < 1:
+            raise ValueError("partial_view_probability must be in [0, 1] and partial_views >= 1")
+        if not self.encoder_lr_scale >= 0.0:
+            raise ValueError(f"encoder_lr_scale must be >= 0, got {self.encoder_lr_scale}")
 
 
 def config_from_dict(values: dict[str, Any], where: str = "training config") -> TrainConfig:
@@ -137,24 +157,35 @@ class Corpus:
     clouds: dict
     rows: dict[str, list[dict]]
     records: dict
+    views: dict = field(default_factory=dict)  # object id -> partial-view ObjectClouds
 
 
 def prepare_corpus(config: TrainConfig, progress: bool = True) -> Corpus:
-    """Read the dataset, fit the codec on the training grasps, build or load the tokenizer."""
+    """Read the dataset, make the clouds (and partial views), fit the codec on the training grasps
+    (of ``object_ids`` when given) in every frame they are shown in, build or load the tokenizer."""
     from graspopt import hands
     from graspopt.dataset import load_conversations, load_records
     from llm_frontend import tokenizer as tok
-    from llm_frontend.data import object_clouds
+    from llm_frontend.codec import fit_codec
+    from llm_frontend.data import object_clouds, object_views
 
     dataset = Path(config.dataset)
     records = {r.record_id: r for r in load_records(dataset)}
-    train_records = load_records(dataset, split="train")
+    train_records = [r for r in load_records(dataset, split="train")
+                     if config.object_ids is None or r.object.id in config.object_ids]
     hand_names = sorted({r.hand for r in records.values()})
     specs = {h: hands.load_hand_spec(h) for h in hand_names}
-    codec = tok.fit_codec(train_records, specs, yaw_invariant=config.augment_yaw)
     rows = {split: [row for row in load_conversations(dataset, split=split)
                     if config.object_ids is None or row["object_id"] in config.object_ids]
             for split in ("train", "val")}
+    objects = {row["object_id"] for split_rows in rows.values() for row in split_rows}
+    clouds = object_clouds(objects | {r.object.id for r in train_records}, config.num_points, config.seed, progress)
+    views = (object_views(objects, config.num_points, config.seed, config.partial_views, progress)
+             if config.partial_view_probability > 0 else {})
+    frames = {object_id: [cloud.frame] + [view.frame for view in views.get(object_id, [])]
+              for object_id, cloud in clouds.items()}
+    codec = fit_codec(train_records, specs, yaw_invariant=config.augment_yaw, position_frame=config.position_frame,
+                      frames=frames)
     if config.lm == "tiny":
         corpus = tok.conversation_corpus(row["conversations"] for row in rows["train"])
         tokenizer = tok.train_text_tokenizer(corpus, hand_names, vocab_size=config.tiny.vocab_size)
@@ -164,13 +195,13 @@ def prepare_corpus(config: TrainConfig, progress: bool = True) -> Corpus:
         tokenizer = AutoTokenizer.from_pretrained(config.lm, local_files_only=True)
         tok.add_special_tokens(tokenizer, hand_names)
     ids = tok.special_ids(tokenizer, hand_names)
-    objects = {row["object_id"] for split_rows in rows.values() for row in split_rows}
-    clouds = object_clouds(objects, config.num_points, config.seed, progress)
-    return Corpus(specs, codec, tokenizer, ids, clouds, rows, records)
+    return Corpus(specs, codec, tokenizer, ids, clouds, rows, records, views)
 
 
 def build_model(config: TrainConfig, corpus: Corpus):
-    """A fresh GraspLLM (seeded): the tiny Llama or the pretrained LM, resized for the tokenizer."""
+    """A fresh GraspLLM (seeded): the tiny Llama or the pretrained LM, resized for the tokenizer;
+    the encoder from ``config.encoder_init`` when given."""
+    from llm_frontend.encoder import load_encoder, read_encoder_file
     from llm_frontend.model import GraspLLM, PointEncoderConfig, create_tiny_lm, load_pretrained_lm, resize_for_tokenizer
 
     if config.lm == "tiny":
@@ -181,7 +212,35 @@ def build_model(config: TrainConfig, corpus: Corpus):
     else:
         lm = load_pretrained_lm(config.lm)
         resize_for_tokenizer(lm, len(corpus.tokenizer), seed=config.seed)
-    return GraspLLM.create(lm, corpus.ids.point_cloud, PointEncoderConfig(**config.encoder), seed=config.seed)
+    if config.encoder_init is None:
+        return GraspLLM.create(lm, corpus.ids.point_cloud, PointEncoderConfig(**config.encoder), seed=config.seed)
+    encoder_config = PointEncoderConfig(**config.encoder) if config.encoder else read_encoder_file(config.encoder_init)[0]
+    model = GraspLLM.create(lm, corpus.ids.point_cloud, encoder_config, seed=config.seed)
+    model.encoder.load_state_dict(load_encoder(config.encoder_init, encoder_config).state_dict())
+    return model
+
+
+def optimizer_groups(model, encoder_lr_scale: float) -> list[dict]:
+    """AdamW parameter groups of the trainable parameters: the encoder's at ``encoder_lr_scale`` x
+    the stage's learning rate (frozen at 0), the rest at 1 x (key ``lr_scale``)."""
+    if encoder_lr_scale == 0.0:
+        model.encoder.requires_grad_(False)
+    encoder = {id(p) for p in model.encoder.parameters()}
+    trainable = [p for p in model.parameters() if p.requires_grad]
+    groups = [{"params": [p for p in trainable if id(p) in encoder], "lr_scale": encoder_lr_scale},
+              {"params": [p for p in trainable if id(p) not in encoder], "lr_scale": 1.0}]
+    return [g for g in groups if g["params"]]
+
+
+def view_choice(config: TrainConfig, corpus: Corpus, chosen, stage_index: int, step: int) -> list | None:
+    """Per example of a step's batch: a partial view of its object (probability
+    ``partial_view_probability``, seeded by (seed, stage, step)) or None (its full cloud)."""
+    if config.partial_view_probability <= 0:
+        return None
+    rng = np.random.default_rng([config.seed, stage_index, step, 1])
+    use = rng.random(len(chosen)) < config.partial_view_probability
+    pick = rng.integers(0, config.partial_views, len(chosen))
+    return [corpus.views[e.object_id][k] if u else None for e, u, k in zip(chosen, use, pick)]
 
 
 def stage_examples(config: TrainConfig, corpus: Corpus, split: str, types: tuple[str, ...] | None):
@@ -203,8 +262,9 @@ def learning_rate(step: int, total: int, peak: float, warmup: int) -> float:
     return peak * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(1.0, progress))))
 
 
-def evaluate_loss(model, examples, corpus: Corpus, batch_size: int) -> dict[str, float]:
-    """Teacher-forced validation: mean loss, and accuracy of the grasp-bin tokens (exact and +-2 bins)."""
+def evaluate_loss(model, examples, corpus: Corpus, batch_size: int, partial: bool = False) -> dict[str, float]:
+    """Teacher-forced validation: mean loss, and accuracy of the grasp-bin tokens (exact and +-2
+    bins); ``partial``: every example shown on the first partial view of its object."""
     import torch
 
     from llm_frontend.data import collate
@@ -216,7 +276,9 @@ def evaluate_loss(model, examples, corpus: Corpus, batch_size: int) -> dict[str,
     model.eval()
     with torch.no_grad():
         for start in range(0, len(examples), batch_size):
-            batch = collate(examples[start:start + batch_size], corpus.clouds, corpus.ids.pad)
+            chosen = examples[start:start + batch_size]
+            views = [corpus.views[e.object_id][0] for e in chosen] if partial else None
+            batch = collate(chosen, corpus.clouds, corpus.ids.pad, None, corpus.codec, corpus.ids, views)
             output = model(**batch)
             losses.append(float(output.loss))
             spliced = model.prepare_inputs(batch["input_ids"], batch["attention_mask"], batch["points"], batch["labels"])
@@ -309,8 +371,9 @@ def train(config: TrainConfig, progress: bool = True) -> dict[str, Any]:
         if not examples:
             raise ValueError(f"stage {stage.name}: no training conversations of types {stage.types}")
         set_trainable(model, stage.name)
-        params = [p for p in model.parameters() if p.requires_grad]
-        optimizer = torch.optim.AdamW(params, lr=stage.learning_rate, weight_decay=config.weight_decay)
+        groups = optimizer_groups(model, config.encoder_lr_scale)
+        params = [p for group in groups for p in group["params"]]
+        optimizer = torch.optim.AdamW(groups, lr=stage.learning_rate, weight_decay=config.weight_decay)
         steps_per_epoch = math.ceil(len(examples) / config.batch_size)
         total = max(1, int(round(stage.epochs * steps_per_epoch)))
         if config.max_steps is not None:
@@ -326,9 +389,10 @@ def train(config: TrainConfig, progress: bool = True) -> dict[str, Any]:
             chosen = [examples[i] for i in order[offset * config.batch_size:(offset + 1) * config.batch_size]]
             angles = (np.random.default_rng([config.seed, stage_index, step]).uniform(0, 2 * np.pi, len(chosen))
                       if config.augment_yaw else None)
-            batch = collate(chosen, corpus.clouds, corpus.ids.pad, angles, corpus.codec, corpus.ids)
+            batch = collate(chosen, corpus.clouds, corpus.ids.pad, angles, corpus.codec, corpus.ids,
+                            view_choice(config, corpus, chosen, stage_index, step))
             for group in optimizer.param_groups:
-                group["lr"] = learning_rate(step, total, stage.learning_rate, config.warmup_steps)
+                group["lr"] = learning_rate(step, total, stage.learning_rate, config.warmup_steps) * group["lr_scale"]
             loss = model(**batch).loss
             loss.backward()
             torch.nn.utils.clip_grad_norm_(params, config.grad_clip)
@@ -346,6 +410,9 @@ def train(config: TrainConfig, progress: bool = True) -> dict[str, Any]:
                 _save_checkpoint(out, model, optimizer, corpus, config, stage_index, step + 1)
         bar.close()
         scores = evaluate_loss(model, val, corpus, config.batch_size)
+        if corpus.views:
+            scores.update({f"partial_{k}": v for k, v in
+                           evaluate_loss(model, val, corpus, config.batch_size, partial=True).items()})
         metrics[stage.name] = {"steps": total, "train_examples": len(examples), **scores}
         _log(out, {"stage": stage.name, "validation": scores})
         LOG.info("stage %s: %s", stage.name, scores)

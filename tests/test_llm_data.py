@@ -6,9 +6,10 @@ import pytest
 import graspopt  # noqa: F401
 from graspopt import hands
 from graspopt.objects import make_object
+from llm_frontend import codec as C
 from llm_frontend import tokenizer as T
 from llm_frontend.constants import IGNORE_INDEX
-from llm_frontend.data import ExampleFilter, collate, make_examples, turned, turn_points
+from llm_frontend.data import ExampleFilter, augmented, collate, make_examples, turn_points
 from llm_frontend.pointcloud import cloud_from_object
 from tests.test_llm_tokenizer import random_record
 
@@ -20,7 +21,7 @@ def setup():
     rng = np.random.default_rng(3)
     records = {f"g{i}": random_record(specs[h], rng, mug.object_id).with_updates(record_id=f"g{i}")
                for i, h in enumerate(("barrett", "panda", "barrett"))}
-    codec = T.fit_codec(records.values(), specs, yaw_invariant=True)
+    codec = C.fit_codec(records.values(), specs, yaw_invariant=True)
     tokenizer = T.train_text_tokenizer(["USER: grasp the mug", "ASSISTANT: Here it is:"] * 10, specs, vocab_size=300)
     ids = T.special_ids(tokenizer, specs)
     clouds = {mug.object_id: cloud_from_object(mug, 64, 0)}
@@ -55,13 +56,14 @@ def test_held_out_phrasings_stay_out_unless_asked_for(setup):
 def test_a_turned_example_carries_the_bins_of_the_turned_grasps_in_order(setup):
     specs, records, codec, tokenizer, ids, clouds, rows, examples = setup
     example = examples[1]  # panda then barrett in one dialogue
-    same_ids, same_labels = turned(example, 0.0, codec, ids)
+    frame = clouds[example.object_id].frame
+    same_ids, same_labels = augmented(example, codec, ids, frame, 0.0)
     assert same_ids == list(example.input_ids) and same_labels == list(example.labels)
     angle = 1.1
-    input_ids, labels = turned(example, angle, codec, ids)
+    input_ids, labels = augmented(example, codec, ids, frame, angle)
     bins = [ids.bin_of(t) for t in input_ids if ids.bin_of(t) is not None]
-    expected = np.concatenate([codec.encode(T.record_from_values(
-        T.rotate_about_z(T.grasp_values(records[g], specs[records[g].hand]), angle), specs[records[g].hand],
+    expected = np.concatenate([codec.encode(C.record_from_values(
+        C.rotate_about_z(C.grasp_values(records[g], specs[records[g].hand]), angle), specs[records[g].hand],
         records[g].object), specs[records[g].hand]) for g in ("g1", "g2")])
     assert np.abs(np.array(bins) - expected).max() <= 1  # re-encoding a decoded grasp may move one bin
     assert all(l == IGNORE_INDEX or l == t for t, l in zip(input_ids, labels))

@@ -8,9 +8,9 @@ import torch.nn.functional as F
 from safetensors.torch import load_file, save_file
 
 from llm_frontend.constants import IGNORE_INDEX
+from llm_frontend.encoder import PointEncoder, PointEncoderConfig, farthest_point_sample
 from llm_frontend.model import (
-    GraspLLM, PointEncoder, PointEncoderConfig, create_tiny_lm, farthest_point_sample, load_pretrained_lm,
-    resize_for_tokenizer, set_trainable, splice_point_features)
+    GraspLLM, create_tiny_lm, load_pretrained_lm, resize_for_tokenizer, set_trainable, splice_point_features)
 
 # A toy vocabulary standing in for the tokenizer's: specials, hand tokens, bin tokens, words.
 PAD, BOS, EOS, POINT = 0, 1, 2, 3

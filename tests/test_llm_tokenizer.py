@@ -6,6 +6,7 @@ import pytest
 import graspopt  # noqa: F401
 from graspopt import hands
 from graspopt.record import ObjectRef, vector_to_record
+from llm_frontend import codec as C
 from llm_frontend import tokenizer as T
 from llm_frontend.constants import IGNORE_INDEX, NUM_BINS
 
@@ -35,7 +36,7 @@ def records(specs):
 
 @pytest.fixture(scope="module")
 def codec(records, specs):
-    return T.fit_codec(records, specs)
+    return C.fit_codec(records, specs)
 
 
 @pytest.fixture(scope="module")
@@ -50,20 +51,20 @@ def test_six_d_rotation_round_trips_and_projects_noise_to_a_rotation():
     rng = np.random.default_rng(1)
     q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     R = q * np.sign(np.linalg.det(q))
-    assert np.allclose(T.rotation_from_6d(T.rotation_to_6d(R)), R, atol=1e-12)
-    noisy = T.rotation_from_6d(T.rotation_to_6d(R) + rng.normal(scale=0.01, size=6))
+    assert np.allclose(C.rotation_from_6d(C.rotation_to_6d(R)), R, atol=1e-12)
+    noisy = C.rotation_from_6d(C.rotation_to_6d(R) + rng.normal(scale=0.01, size=6))
     assert np.allclose(noisy.T @ noisy, np.eye(3), atol=1e-12) and np.isclose(np.linalg.det(noisy), 1.0)
-    parallel = T.rotation_from_6d([1, 0, 0, 2, 0, 0])  # degenerate answers still decode to a rotation
+    parallel = C.rotation_from_6d([1, 0, 0, 2, 0, 0])  # degenerate answers still decode to a rotation
     assert np.allclose(parallel.T @ parallel, np.eye(3), atol=1e-12) and np.allclose(parallel[:, 0], [1, 0, 0])
     with pytest.raises(T.TokenizerError, match="zero first column"):
-        T.rotation_from_6d([0, 0, 0, 1, 0, 0])
+        C.rotation_from_6d([0, 0, 0, 1, 0, 0])
 
 
 def test_grasp_values_are_wrist_position_rotation_and_independent_joints(specs, records):
     spec = specs["barrett"]
     record = next(r for r in records if r.hand == "barrett")
-    values = T.grasp_values(record, spec)
-    assert T.value_names(spec)[:3] == ("x_m", "y_m", "z_m")
+    values = C.grasp_values(record, spec)
+    assert C.value_names(spec)[:3] == ("x_m", "y_m", "z_m")
     assert values.shape == (9 + spec.num_independent,) and spec.num_independent < spec.num_joints
     assert np.allclose(values[:3], record.position_m)
 
@@ -86,27 +87,27 @@ def test_bins_round_trip_within_half_a_bin(codec, specs, records):
 def test_bounds_cover_the_data_stay_inside_joint_limits_and_survive_json(codec, specs, records):
     for hand in HANDS:
         bounds, spec = codec.bounds[hand], specs[hand]
-        values = np.array([T.grasp_values(r, spec) for r in records if r.hand == hand])
+        values = np.array([C.grasp_values(r, spec) for r in records if r.hand == hand])
         assert np.all(values >= bounds.lower) and np.all(values <= bounds.upper)
         ind = [spec.joint_names.index(n) for n in spec.independent_joint_names]
         assert np.all(bounds.lower[9:] >= spec.lower[ind]) and np.all(bounds.upper[9:] <= spec.upper[ind])
-    again = T.GraspCodec.from_json(codec.to_json())
+    again = C.GraspCodec.from_json(codec.to_json())
     assert all(np.array_equal(again.bounds[h].lower, codec.bounds[h].lower) for h in HANDS)
 
 
 def test_values_outside_the_bounds_clip_to_the_end_bins_and_nan_is_refused(codec):
     bounds = codec.bounds["panda"]
     far = bounds.upper + 10.0
-    assert np.all(T.to_bins(far, bounds) == NUM_BINS - 1)
-    assert np.all(T.to_bins(bounds.lower - 10.0, bounds) == 0)
+    assert np.all(C.to_bins(far, bounds) == NUM_BINS - 1)
+    assert np.all(C.to_bins(bounds.lower - 10.0, bounds) == 0)
     with pytest.raises(T.TokenizerError, match="NaN"):
-        T.to_bins(np.full(bounds.lower.shape, np.nan), bounds)
+        C.to_bins(np.full(bounds.lower.shape, np.nan), bounds)
     with pytest.raises(T.TokenizerError, match="integers"):
-        T.from_bins(np.full(bounds.lower.shape, NUM_BINS), bounds)
+        C.from_bins(np.full(bounds.lower.shape, NUM_BINS), bounds)
 
 
 def test_a_hand_without_data_gets_joint_limit_bounds_and_unknown_hands_are_named(specs):
-    codec = T.fit_codec([], specs)
+    codec = C.fit_codec([], specs)
     spec = specs["panda"]
     assert np.allclose(codec.bounds["panda"].upper[9:], spec.upper[:1])
     with pytest.raises(T.TokenizerError, match="no bounds for hand 'shadow'"):
@@ -207,18 +208,18 @@ def test_turning_values_about_z_turns_the_wrist_pose_and_keeps_the_joints(specs,
     record = next(r for r in records if r.hand == "allegro")
     spec = specs["allegro"]
     angle = 0.7
-    turned = T.record_from_values(T.rotate_about_z(T.grasp_values(record, spec), angle), spec, record.object)
+    turned = C.record_from_values(C.rotate_about_z(C.grasp_values(record, spec), angle), spec, record.object)
     expected = RigidTransform(RotationMatrix.MakeZRotation(angle), np.zeros(3)) @ record.X_OH()
     assert np.allclose(turned.X_OH().GetAsMatrix4(), expected.GetAsMatrix4(), atol=1e-9)
     assert all(np.isclose(turned.joints[n], record.joints[n]) for n in spec.joint_names)
 
 
 def test_yaw_invariant_bounds_cover_the_data_turned_by_any_angle(specs, records):
-    codec = T.fit_codec(records, specs, yaw_invariant=True)
+    codec = C.fit_codec(records, specs, yaw_invariant=True)
     for hand in HANDS:
         bounds, spec = codec.bounds[hand], specs[hand]
         for record in (r for r in records if r.hand == hand):
             for angle in np.linspace(0, 2 * np.pi, 13):
-                values = T.rotate_about_z(T.grasp_values(record, spec), angle)
+                values = C.rotate_about_z(C.grasp_values(record, spec), angle)
                 assert np.all(values >= bounds.lower - 1e-12) and np.all(values <= bounds.upper + 1e-12)
         assert np.isclose(bounds.lower[0], -bounds.upper[0]) and np.isclose(bounds.upper[0], bounds.upper[1])
