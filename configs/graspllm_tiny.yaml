@@ -6,6 +6,7 @@ out: runs/graspllm-tiny
 lm: tiny                 # or a local Hugging Face causal-LM folder (Vicuna, Qwen, ...): lm: /models/vicuna-7b
 tiny: {hidden_size: 128, num_layers: 4, num_heads: 4, intermediate_size: 384, vocab_size: 4096}
 encoder: {num_groups: 32, group_size: 32, width: 128, depth: 2, heads: 4}
+position_frame: object   # tiny-mini bins the wrist position in metres (codec.json version 1)
 num_points: 1024         # per object; the seed paper uses 8,192
 batch_size: 16
 max_length: 320

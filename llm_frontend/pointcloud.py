@@ -78,13 +78,18 @@ def check_points(points: np.ndarray, what: str = "point cloud", scale: float | N
     return points
 
 
+def resample_indices(count: int, num_points: int, seed: int) -> np.ndarray:
+    """Indices of exactly ``num_points`` of ``count`` rows: a seeded subset, or every row plus
+    seeded repeats if fewer."""
+    rng = np.random.default_rng(seed)
+    if count >= num_points:
+        return np.sort(rng.choice(count, num_points, replace=False))
+    return np.concatenate([np.arange(count), rng.choice(count, num_points - count, replace=True)])
+
+
 def resample(points: np.ndarray, num_points: int, seed: int) -> np.ndarray:
     """Exactly ``num_points`` rows: a seeded subset, or all rows plus seeded repeats if fewer."""
-    rng = np.random.default_rng(seed)
-    n = len(points)
-    if n >= num_points:
-        return points[np.sort(rng.choice(n, num_points, replace=False))]
-    return np.concatenate([points, points[rng.choice(n, num_points - n, replace=True)]])
+    return points[resample_indices(len(points), num_points, seed)]
 
 
 def cloud_from_points(points_S: np.ndarray, num_points: int, seed: int = 0, scale: float | None = None,

@@ -81,3 +81,24 @@ def test_batches_pad_right_and_turn_the_points_with_the_grasps(setup):
     cloud = clouds[examples[1].object_id].normalised
     assert np.allclose(turned_batch["points"][1].numpy(), turn_points(cloud, 2.0), atol=1e-6)
     assert np.allclose(np.linalg.norm(turned_batch["points"][1].numpy(), axis=1), np.linalg.norm(cloud, axis=1), atol=1e-6)
+
+
+def test_an_example_shown_on_a_partial_view_carries_the_bins_of_its_grasps_in_that_views_frame(setup):
+    from llm_frontend.views import partial_view_cloud
+
+    specs, records, _, tokenizer, ids, clouds, rows, _ = setup
+    mug = make_object("mug", 0)
+    view = partial_view_cloud(mug, 64, seed=2)
+    frames = {mug.object_id: [clouds[mug.object_id].frame, view.frame]}
+    codec = C.fit_codec(records.values(), specs, yaw_invariant=True, position_frame="cloud", frames=frames)
+    example = make_examples(rows, records, specs, codec, tokenizer, ids, clouds)[1]
+    batch = collate([example], clouds, ids.pad, [0.0], codec, ids, views=[view])
+    assert np.allclose(batch["points"][0].numpy(), view.normalised, atol=1e-6)
+    bins = [ids.bin_of(int(t)) for t in batch["input_ids"][0] if ids.bin_of(int(t)) is not None]
+    n = codec.num_values("panda")
+    for grasp_id, chunk in (("g1", bins[:n]), ("g2", bins[n:])):
+        record = records[grasp_id]
+        back = codec.decode(record.hand, np.array(chunk), specs[record.hand], record.object, view.frame)
+        bounds = codec.bounds[record.hand]
+        half_m = (bounds.upper[:3] - bounds.lower[:3]) / (2 * codec.num_bins) * view.radius_m
+        assert np.all(np.abs(back.position_m - record.position_m) <= half_m + 1e-9)

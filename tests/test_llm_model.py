@@ -341,3 +341,18 @@ def test_resizing_for_new_tokens_keeps_the_existing_embedding_rows():
     assert lm.get_output_embeddings().weight.shape == (VOCAB + 10, 32)
     assert torch.equal(lm.get_input_embeddings().weight[:VOCAB], before)
     assert not resize_for_tokenizer(lm, VOCAB)  # a smaller tokenizer never shrinks the matrix
+
+
+def test_a_saved_encoder_loads_with_its_config_and_refuses_another(tmp_path):
+    from llm_frontend.encoder import load_encoder, save_encoder
+
+    torch.manual_seed(3)
+    encoder = PointEncoder(ENCODER)
+    path = save_encoder(encoder, tmp_path / "enc.safetensors", {"note": "test"})
+    loaded = load_encoder(path, ENCODER)
+    points = unit_sphere_points(2, 64)
+    assert torch.equal(loaded(points), encoder(points))
+    with pytest.raises(ValueError, match="the model asks for"):
+        load_encoder(path, PointEncoderConfig(num_groups=8, group_size=8, width=32, depth=2, heads=2))
+    with pytest.raises(ValueError, match="not found"):
+        load_encoder(tmp_path / "missing.safetensors")

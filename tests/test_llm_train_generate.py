@@ -88,6 +88,22 @@ def test_a_run_folder_refuses_another_configuration(trained):
         train.train(tiny_config(out, seed=1), progress=False)
 
 
+def test_a_pretrained_frozen_encoder_and_partial_views_train_in_the_cloud_frame(tmp_path):
+    from llm_frontend.encoder import PointEncoder, PointEncoderConfig, save_encoder
+
+    torch.manual_seed(7)
+    init = PointEncoder(PointEncoderConfig(num_groups=8, group_size=8, width=32, depth=1, heads=2))
+    path = save_encoder(init, tmp_path / "enc.safetensors")
+    config = tiny_config(tmp_path / "run", object_ids=OBJECTS[:1] + OBJECTS[2:], encoder_init=str(path),
+                         encoder_lr_scale=0.0, partial_view_probability=0.5, partial_views=2, max_steps=4)
+    metrics = train.train(config, progress=False)
+    bundle = load_bundle(tmp_path / "run" / "model")
+    assert bundle.codec.position_frame == "cloud"
+    assert json.loads((tmp_path / "run" / "model" / "codec.json").read_text())["version"] == 2
+    assert all(torch.equal(v, init.state_dict()[k]) for k, v in bundle.model.encoder.state_dict().items())
+    assert np.isfinite(metrics["instruct"]["partial_val_loss"])
+
+
 def test_unknown_config_keys_are_named():
     with pytest.raises(ValueError, match=r"training config: unknown keys \['learning_rate'\]"):
         train.config_from_dict({"learning_rate": 1e-3})
