@@ -16,8 +16,10 @@ partial_views: 4                 # seeded viewpoints per object
 num_points: 1024
 batch_size: 16
 max_length: 320
+# A quarter of tiny-mini's steps (240 + 990 instead of 961 + 3,962): on the shared machine a step took
+# 1.5 s (tiny-mini had 0.55 s), so this is what fits in about 45 minutes of one thread there.
 stages:
-  - {name: align, epochs: 1, learning_rate: 1.0e-3, types: [single_round]}
-  - {name: instruct, epochs: 2, learning_rate: 5.0e-4}
+  - {name: align, epochs: 0.25, learning_rate: 1.0e-3, types: [single_round]}
+  - {name: instruct, epochs: 0.5, learning_rate: 5.0e-4}
 seed: 0
 checkpoint_every: 250

@@ -88,3 +88,14 @@ def test_the_shipped_version_1_codec_reads_as_metres_in_the_object_frame_and_dec
     offset = np.array([0.1, -0.2, 0.3])  # a raw cloud centred at `offset` in its source frame
     moved = codec.decode("allegro", bins, spec, ObjectRef("x"), C.CloudFrame(offset, 0.07))
     assert np.allclose(moved.position_m, expected[:3] + offset, atol=1e-12)  # the radius plays no part
+
+
+def test_the_codec_imports_neither_torch_nor_the_text_tokenizer():
+    import subprocess
+    import sys
+
+    code = ("import sys, llm_frontend.codec, llm_frontend.views; "
+            "print(sorted(m for m in ('torch', 'transformers', 'tokenizers', 'llm_frontend.tokenizer') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=Path(__file__).resolve().parents[1])
+    assert out.stdout.strip() == "[]"
