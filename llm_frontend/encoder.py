@@ -15,7 +15,7 @@ from pathlib import Path
 
 import torch
 from safetensors import SafetensorError
-from safetensors.torch import load_file, save_file
+from safetensors.torch import load_file
 from torch import nn
 
 CONFIG_KEY = "point_encoder_config"
@@ -155,13 +155,15 @@ class PointEncoder(nn.Module):
 
 def save_encoder(encoder: PointEncoder, path: str | Path, metadata: dict | None = None) -> Path:
     """Write an encoder's weights and config (and ``metadata``, JSON) to one safetensors file, atomically."""
+    from safetensors.torch import save
+
+    from graspopt.fileio import atomic_write
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     header = {CONFIG_KEY: json.dumps(dataclasses.asdict(encoder.config)), "metadata": json.dumps(metadata or {})}
-    tmp = path.with_name(path.name + ".tmp")
-    save_file({k: v.detach().contiguous().cpu() for k, v in encoder.state_dict().items()}, tmp, metadata=header)
-    tmp.replace(path)
-    return path
+    return atomic_write(path, save({k: v.detach().contiguous().cpu() for k, v in encoder.state_dict().items()},
+                                   metadata=header))
 
 
 def read_encoder_file(path: str | Path) -> tuple[PointEncoderConfig, dict, dict]:

@@ -403,7 +403,8 @@ def train(config: TrainConfig, progress: bool = True) -> dict[str, Any]:
             bar.set_postfix(loss=f"{np.mean(window[-20:]):.3f}")
             if (step + 1) % 50 == 0 or step + 1 == total:
                 _log(out, {"stage": stage.name, "step": step + 1, "of": total, "epoch": epoch,
-                           "loss": float(np.mean(window)), "lr": optimizer.param_groups[0]["lr"],
+                           "loss": float(np.mean(window)),
+                           "lr": learning_rate(step, total, stage.learning_rate, config.warmup_steps),
                            "seconds": time.perf_counter() - started})
                 window = []
             if (step + 1) % config.checkpoint_every == 0 and step + 1 < total:
