@@ -162,3 +162,13 @@ def test_rehash_refuses_to_bless_a_changed_file_unless_forced(copy, capsys):
     assert err.count("\n") == 1 and "model.safetensors" in err
     assert bundles.main([str(copy), "--rehash", "--force"]) == 0
     load_bundle(copy)  # the changed byte is a valid float: the bundle loads, with the new hash
+
+
+def test_the_tiny_cloud_bundle_records_its_hashes_and_bins_positions_in_the_cloud_frame():
+    directory = SHIPPED.parent / "tiny-cloud-mini"
+    info = check_bundle_files(directory)
+    assert info[bundles.HASHES_KEY] == {k: v for k, v in bundles.file_hashes(directory).items()
+                                        if k != "train_log.jsonl"}
+    codec = json.loads((directory / "codec.json").read_text())
+    assert codec["version"] == 2 and codec["position_frame"] == "cloud"
+    assert info["train_config"]["encoder_init"] and info["train_config"]["partial_view_probability"] > 0
