@@ -4,7 +4,7 @@ One `Example` per conversation row of a Multi-GraspSet folder (`graspopt.dataset
 and labels (`tokenizer.encode_conversation`, grasps as bins of the codec, positions in the frame
 of the object's full cloud) and the id of its object, whose point cloud
 (`pointcloud.cloud_from_object`, seeded) is shared by all its conversations. A batch can show an
-example on another cloud of its object (a partial view, `views.partial_view_cloud`) and turned
+example on another cloud of its object (a partial view, `pointcloud.partial_view_cloud`) and turned
 about z; its bins are then re-encoded in that cloud's frame (`augmented`).
 """
 
@@ -16,7 +16,7 @@ from typing import Iterable, Mapping, Sequence
 import numpy as np
 
 from llm_frontend.constants import IGNORE_INDEX
-from llm_frontend.pointcloud import ObjectCloud, cloud_from_object
+from llm_frontend.pointcloud import ObjectCloud, cloud_from_object, partial_view_cloud
 from llm_frontend.codec import CloudFrame, GraspCodec, grasp_values, rotate_about_z, to_bins, to_frame, yaw_matrix
 from llm_frontend.tokenizer import SpecialIds, encode_conversation
 
@@ -87,11 +87,10 @@ def object_clouds(object_ids: Iterable[str], num_points: int, seed: int = 0, pro
 def object_views(object_ids: Iterable[str], num_points: int, seed: int, count: int,
                  progress: bool = False) -> dict[str, list[ObjectCloud]]:
     """``count`` single-view partial clouds of each library object, by id (view k of an object is
-    seeded by (seed, k); `views.partial_view_cloud`)."""
+    seeded by (seed, k); `pointcloud.partial_view_cloud`)."""
     from tqdm import tqdm
 
     from graspopt.objects import load_object
-    from llm_frontend.views import partial_view_cloud
 
     ids = sorted(set(object_ids))
     out = {}

@@ -109,6 +109,30 @@ def cloud_from_object(obj, num_points: int, seed: int = 0) -> ObjectCloud:
     return ObjectCloud(points_O, float(np.linalg.norm(points_O, axis=1).max()), np.zeros(3))
 
 
+def partial_view_cloud(obj, num_points: int, seed: int, camera=None) -> ObjectCloud:
+    """The single-view partial cloud of ``obj`` seen from the viewpoint of ``seed``, resampled to
+    ``num_points`` and centred on its own bounding box (``origin_S`` = that centre in O, metres).
+    The simulated depth camera is `views.DepthCamera` (``camera`` None: its defaults; `views`).
+
+    Raises:
+        CloudError: the camera saw fewer than MIN_POINTS points (raise ``camera.resolution``).
+    """
+    from llm_frontend.views import DepthCamera, depth_view
+
+    view = depth_view(obj, seed, camera or DepthCamera())
+    return cloud_from_view(view.points_O, num_points, seed)
+
+
+def cloud_from_view(points_O: np.ndarray, num_points: int, seed: int) -> ObjectCloud:
+    """An `ObjectCloud` of visible points (metres in O), centred on their bounding box."""
+    if len(points_O) < MIN_POINTS:
+        raise CloudError(f"the depth camera saw {len(points_O)} points; at least {MIN_POINTS} are needed "
+                         "(raise DepthCamera.resolution)")
+    origin = 0.5 * (points_O.min(axis=0) + points_O.max(axis=0))
+    centred = resample(points_O - origin, num_points, seed)
+    return ObjectCloud(centred, float(np.linalg.norm(centred, axis=1).max()), origin)
+
+
 def read_points(path: str | Path) -> np.ndarray:
     """Points from ``.npy`` (N, >=3), whitespace/comma text (``.xyz``, ``.txt``, ``.pts``, ``.csv``)
     or ASCII ``.pcd``; a ``.ply`` holding only vertices is read too.

@@ -80,7 +80,7 @@ class TrainConfig:
         position_frame: where the codec bins the wrist position: "cloud" (in radii of the cloud
             the encoder reads, `codec.CloudFrame`) or "object" (metres in O; tiny-mini's codec).
         partial_view_probability: chance (seeded per step and example) that a training example
-            is shown on a single-view partial cloud of its object (`views.partial_view_cloud`)
+            is shown on a single-view partial cloud of its object (`pointcloud.partial_view_cloud`)
             instead of its full cloud; 0 turns the augmentation off.
         partial_views: seeded partial views made per train and val object (viewpoints to draw from).
         encoder_init: a pre-trained point encoder (`python -m llm_frontend.pretrain`) to start from;

@@ -5,8 +5,8 @@ camera at a seeded random viewpoint (azimuth uniform, elevation in `DepthCamera.
 looking at O's origin from ``distance_radii`` bounding radii away, image plane fitted to the
 object's projection) casts ``resolution x resolution`` rays; the first hit of each is a depth pixel
 (optionally with Gaussian depth noise along the ray). The visible points are resampled to N and
-centred on their own bounding box, as a raw cloud from a sensor would be
-(`pointcloud.cloud_from_points`): the returned `ObjectCloud`'s ``origin_S`` is that centre in O,
+centred on their own bounding box, as a raw cloud from a sensor would be, by
+`pointcloud.partial_view_cloud`: the returned `ObjectCloud`'s ``origin_S`` is that centre in O,
 so grasps decoded on it come back in O. Ray casting is plain numpy (`first_hits`).
 """
 
@@ -16,7 +16,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from llm_frontend.pointcloud import MIN_POINTS, CloudError, ObjectCloud, resample
 
 
 @dataclass(frozen=True)
@@ -122,24 +121,3 @@ def first_hits(eye_O: np.ndarray, directions: np.ndarray, triangles: np.ndarray,
         depth[start:start + chunk] = t[rows, best]
         face[start:start + chunk] = np.where(np.isfinite(t[rows, best]), best, -1)
     return depth, face
-
-
-def partial_view_cloud(obj, num_points: int, seed: int, camera: DepthCamera = DepthCamera()) -> ObjectCloud:
-    """The single-view partial cloud of ``obj`` seen from the viewpoint of ``seed``, resampled to
-    ``num_points`` and centred on its own bounding box (``origin_S`` = that centre in O, metres).
-
-    Raises:
-        CloudError: the camera saw fewer than MIN_POINTS points (raise ``camera.resolution``).
-    """
-    view = depth_view(obj, seed, camera)
-    return cloud_from_view(view.points_O, num_points, seed)
-
-
-def cloud_from_view(points_O: np.ndarray, num_points: int, seed: int) -> ObjectCloud:
-    """An `ObjectCloud` of visible points (metres in O), centred on their bounding box."""
-    if len(points_O) < MIN_POINTS:
-        raise CloudError(f"the depth camera saw {len(points_O)} points; at least {MIN_POINTS} are needed "
-                         "(raise DepthCamera.resolution)")
-    origin = 0.5 * (points_O.min(axis=0) + points_O.max(axis=0))
-    centred = resample(points_O - origin, num_points, seed)
-    return ObjectCloud(centred, float(np.linalg.norm(centred, axis=1).max()), origin)

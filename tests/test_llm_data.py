@@ -84,7 +84,7 @@ def test_batches_pad_right_and_turn_the_points_with_the_grasps(setup):
 
 
 def test_an_example_shown_on_a_partial_view_carries_the_bins_of_its_grasps_in_that_views_frame(setup):
-    from llm_frontend.views import partial_view_cloud
+    from llm_frontend.pointcloud import partial_view_cloud
 
     specs, records, _, tokenizer, ids, clouds, rows, _ = setup
     mug = make_object("mug", 0)

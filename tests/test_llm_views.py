@@ -6,7 +6,8 @@ import pytest
 import graspopt  # noqa: F401
 from graspopt.objects import make_object
 from llm_frontend.pointcloud import cloud_from_object
-from llm_frontend.views import DepthCamera, depth_view, first_hits, partial_view_cloud
+from llm_frontend.pointcloud import partial_view_cloud
+from llm_frontend.views import DepthCamera, depth_view, first_hits
 
 
 @pytest.fixture(scope="module")
