@@ -1,14 +1,15 @@
 """Synthesis benchmark: per hand over library objects, how many attempts give verified grasps, at what cost.
 
     python benchmarks/synthesis.py [--categories 10 | --objects mug,can,box] [--num 3] [--workers 2]
-        [--starts surface|antipodal] [--dexgraspbench 10] [--profile] [--out benchmarks/out/synthesis]
+        [--starts surface|antipodal] [--quality none|wrench] [--dexgraspbench 10] [--profile]
+        [--out benchmarks/out/synthesis]
 
 For each hand and each object (library category, instance seed 0) it runs `graspopt.synthesize`
 (resumable: a second run with the same options reuses the shards; the default --out names the
 options) and reports attempts, verified grasps, yield with its 95 % Wilson interval, CPU seconds
 per verified grasp (all attempts' CPU time, verification included: total over objects, and the
 median over objects), the largest penetration of a kept grasp, the fraction and median of kept
-grasps with Ferrari-Canny epsilon > 0, and how many of the objects' parts a kept grasp touched.
+grasps with Ferrari-Canny epsilon > 0 (and its quartiles), and how many of the objects' parts a kept grasp touched.
 
 ``--objects pybullet-random`` uses a seeded subset (``--random-count``, rng seed 0) of pybullet's
 ``random_urdfs`` meshes instead: real meshes made by nobody here, with no parts and no category.
@@ -52,6 +53,7 @@ STAGES = (
     ("start: score (contacts + force-closure QP)", "graspopt/attempt.py", "score", None),
     ("contact targets", "graspopt/synthesis.py", "contact_targets", None),
     ("NLP solve (SNOPT projection)", "graspopt/synthesis.py", "project", None),
+    ("NLP: quality energy callbacks", "graspopt/quality.py", "__call__", None),
     ("measure (all)", "graspopt/evaluate.py", "measure", None),
     ("measure: penetration check (two-sided)", "graspopt/evaluate.py", "penetration", "measure"),
     ("measure: force-closure QP + epsilon", "graspopt/force_closure.py", "evaluate_force_closure", "measure"),
@@ -83,6 +85,16 @@ def stage_table(profile: pstats.Stats) -> str:
         seconds, calls = cumulative(suffix, name, caller)
         rows.append([label, calls, seconds, f"{100 * seconds / attempts_total:.1f}%"])
     return table(["stage", "calls", "CPU s", "share of attempts"], rows)
+
+
+def quartiles(values: list[float]) -> str:
+    """'p25/p75/max' of ``values`` (3 decimals), '-' for none."""
+    if not values:
+        return "-"
+    import numpy as np
+
+    low, high = np.percentile(values, [25, 75])
+    return f"{low:.3f}/{high:.3f}/{max(values):.3f}"
 
 
 def dexgraspbench_pass(grasps: list[dict], limit: int) -> tuple[int, int]:
@@ -139,6 +151,9 @@ def main() -> int:
     parser.add_argument("--advance", action="store_true", help="antipodal starts: sphere-trace the hand in first")
     parser.add_argument("--ranked-starts", type=int, default=1, metavar="K",
                         help="antipodal starts: close K and keep the best by the start score")
+    parser.add_argument("--quality", choices=("none", "wrench"), default="none",
+                        help="grasp quality inside the NLP (graspopt.quality; ProgramConfig.quality)")
+    parser.add_argument("--quality-weight", type=float, default=1.0, help="ProgramConfig.quality_weight")
     parser.add_argument("--dexgraspbench", type=int, default=0, metavar="N",
                         help="re-verify up to N kept grasps per hand with the dexgraspbench protocol")
     parser.add_argument("--profile", action="store_true", help="profile CPU time per stage (runs with 1 worker)")
@@ -157,16 +172,22 @@ def main() -> int:
         print("error: --objects pybullet-random needs --pybullet-data DIR with random_urdfs/ in it", file=sys.stderr)
         return 2
     variant = args.starts + ("-advance" if args.advance else "") + (f"-ranked{args.ranked_starts}" if args.ranked_starts > 1 else "")
+    if args.quality != "none":
+        variant += f"-quality-{args.quality}" + (f"{args.quality_weight:g}" if args.quality_weight != 1.0 else "")
     out = args.out or Path(f"benchmarks/out/synthesis-{variant}")
     refs = [objects.make_object(category, 0).object_id for category in categories]
     if random_set:
         refs = pybullet_random_meshes(args.pybullet_data, args.random_count, out)
         categories = [Path(ref).stem for ref in refs]
     options = {}
-    if variant != "surface":  # a baseline run also works on a commit without `starts`
+    if args.starts != "surface" or args.advance or args.ranked_starts > 1:  # a baseline also runs on a commit without `starts`
         from graspopt.starts import AntipodalConfig
 
         options = {"starts": args.starts, "antipodal": AntipodalConfig(advance=args.advance, ranked_starts=args.ranked_starts)}
+    if args.quality != "none":
+        from graspopt.synthesis import ProgramConfig
+
+        options["program"] = ProgramConfig(quality=args.quality, quality_weight=args.quality_weight)
     config = SynthesisConfig(attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches, **options)
     profiler = cProfile.Profile(time.process_time) if args.profile else None
     if profiler:
@@ -191,7 +212,7 @@ def main() -> int:
         row = [
             hand, len(refs), attempts, verified, f"{100 * verified / max(1, attempts):.1f}% [{100 * low:.0f}-{100 * high:.0f}]",
             cpu / verified if verified else float("nan"), median(per_grasp),
-            f"{sum(e > 0 for e in epsilon)}/{len(epsilon)}", median(epsilon),
+            f"{sum(e > 0 for e in epsilon)}/{len(epsilon)}", median(epsilon), quartiles(epsilon),
             max((g["metrics"]["penetration_cm"] for g in kept), default=float("nan")),
             f"{len(parts_touched)}/{parts_total}",
         ]
@@ -203,7 +224,8 @@ def main() -> int:
           f"{args.attempts_per_batch} attempts x <= {args.max_batches} batches per (hand, object), {args.num} wanted; "
           f"{1 if profiler else args.workers} workers; {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
     header = ["hand", "objects", "attempts", "verified", "yield [95% CI]", "CPU s / verified (total)",
-              "median CPU s / verified (objects)", "kept eps > 0", "median epsilon", "max pen cm", "parts touched"]
+              "median CPU s / verified (objects)", "kept eps > 0", "median epsilon", "eps p25/p75/max", "max pen cm",
+              "parts touched"]
     if args.dexgraspbench:
         header.append("dexgraspbench pass")
     print(table(header, rows))

@@ -327,6 +327,10 @@ class SceneQuery:
         plant = self.scene.plant
         plant.SetPositions(self.plant_context, self.scene.plant_positions(X_OH, q_hand, base=plant.GetPositions(self.plant_context)))
 
+    def query_object(self):
+        """The scene graph's QueryObject at the positions now in ``plant_context``."""
+        return self._query_port.Eval(self.scene_graph_context)
+
     def min_hand_object_distance(self, X_OH: RigidTransform, q_hand: np.ndarray, max_distance_m: float = 0.5) -> float:
         """Smallest hand-geometry / object-piece signed distance (m), capped at ``max_distance_m``:
         the minimum over `hand_object_distances` without building a `PairDistance` per pair."""

@@ -17,8 +17,10 @@ root floating). It offers the three steps every grasp goes through:
 3. acceptance (in `graspopt.synthesize`/`refine`): penetration on the real mesh, the force-closure
    QP residual (Clarabel) as a cheap necessary test, then simulated verification.
 
-Force closure is an acceptance test rather than a cost because its QP has no useful gradient
-through contact-set changes; the simulation that follows is the real judge.
+The force-closure QP stays an acceptance test (its residual is flat 0 inside the wrench hull and
+has no gradient across contact-set changes); with ``ProgramConfig.quality="wrench"`` the NLP also
+minimises a smooth force-closure energy of the chosen contacts (`graspopt.quality`). The
+simulation that follows is the real judge.
 """
 
 from __future__ import annotations
@@ -56,6 +58,17 @@ class ProgramConfig:
         optimality_tolerance / feasibility_tolerance: SNOPT's major tolerances. Distance constraints
             on convex pieces are only piecewise smooth; SNOPT's defaults (1e-6) make it chase the
             optimum for seconds, 1e-3 / 1e-5 (10 micrometres) solves in milliseconds.
+        quality: grasp quality inside the NLP: "none" (the projection only stays near the start)
+            or "wrench" (`graspopt.quality.WrenchCost`: plus ``quality_weight`` times the squared
+            net wrench of unit pushes at the contacts, DexGraspNet's force-closure energy).
+        quality_weight: weight of the quality energy (dimensionless; the change cost charges 0.01
+            for a 1 cm wrist move, the energy is about 1 for fingers pushing from one side).
+        normal_sigma_m: length scale of the smooth object normal field the energy reads.
+        quality_step_limit: SNOPT's "Major step limit" with a quality cost (relative change of the
+            variables per major iteration; SNOPT's default 2 lets the first step, taken before it
+            has any curvature, fly far from the start).
+        quality_max_iterations: SNOPT major iteration limit of the quality NLP; a feasible point
+            it stops at is kept (the energy falls most in the first iterations).
     """
 
     standoff_m: float = 0.12
@@ -71,6 +84,18 @@ class ProgramConfig:
     max_iterations: int = 300
     optimality_tolerance: float = 1e-3
     feasibility_tolerance: float = 1e-5
+    quality: str = "none"
+    quality_weight: float = 1.0
+    normal_sigma_m: float = 0.004
+    quality_step_limit: float = 0.1
+    quality_max_iterations: int = 40
+
+    def __post_init__(self) -> None:
+        from graspopt.quality import check_method
+
+        check_method(self.quality)
+        if not self.quality_weight >= 0:
+            raise ValueError(f"quality_weight must be >= 0, got {self.quality_weight}")
 
 
 @dataclass(frozen=True)
@@ -147,6 +172,7 @@ class GraspProgram:
         self._finger_of_independent = self._independent_joint_fingers()
         self._closing_axis_H: np.ndarray | None = None
         self._candidate_links = {candidate.link for candidate in self.spec.contact_candidates}
+        self._normal_field = None
 
     # --- kinematic helpers -------------------------------------------------------------------
     def _independent_joint_fingers(self) -> list[str | None]:
@@ -267,6 +293,25 @@ class GraspProgram:
         return touching
 
     # --- step 2: projection ----------------------------------------------------------------
+    def normal_field(self):
+        """The object's smooth normal field (`graspopt.quality.NormalField`) on the same 4096
+        seeded surface samples synthesis starts from (built once)."""
+        if self._normal_field is None:
+            from graspopt.objects import sample_surface
+            from graspopt.quality import NormalField
+
+            surface = sample_surface(self.object, 4096, seed=0)
+            self._normal_field = NormalField(surface.points_O, surface.normals_O, self.config.normal_sigma_m)
+        return self._normal_field
+
+    def quality_cost(self, targets: list[ContactTarget]):
+        """The NLP's quality cost for ``targets`` at the positions now in the plant context
+        (`graspopt.quality.WrenchCost`; torques about the object's centre of mass)."""
+        from graspopt.quality import WrenchCost
+
+        return WrenchCost(self.query, targets, self.normal_field(), np.asarray(self.object.com_O, float),
+                          self.config.quality_weight)
+
     def contact_targets(
         self, pose: HandPose, fingers_to_parts: dict[str, str] | None = None, max_distance_m: float = 0.03
     ) -> list[ContactTarget]:
@@ -288,7 +333,22 @@ class GraspProgram:
         return [target for _, target in best.values()]
 
     def project(self, start: HandPose, targets: list[ContactTarget]) -> HandPose | ProgramFailure:
-        """Nearest (weighted) pose to ``start`` with no penetration and the targets in contact."""
+        """Nearest (weighted) pose to ``start`` with no penetration and the targets in contact.
+
+        With ``config.quality`` set, a second NLP starts from that pose and also minimises the
+        quality energy (`graspopt.quality`), the change still measured from ``start``; if SNOPT
+        ends it at a point that violates a constraint, the first pose is returned.
+        """
+        projected = self._solve(start, targets, None)
+        if self.config.quality == "none" or isinstance(projected, ProgramFailure) or not targets:
+            return projected
+        improved = self._solve(start, targets, projected)
+        return projected if isinstance(improved, ProgramFailure) else improved
+
+    def _solve(self, start: HandPose, targets: list[ContactTarget], guess: HandPose | None) -> HandPose | ProgramFailure:
+        """One SNOPT solve: without ``guess`` the plain projection from ``start``; with it, the
+        quality NLP from ``guess`` (a point SNOPT stops at without proving optimality is kept
+        when it satisfies every constraint)."""
         plant, config, spec = self.scene.plant, self.config, self.spec
         ik = InverseKinematics(plant, self.plant_context, with_joint_limits=True)
         prog = ik.get_mutable_prog()
@@ -317,15 +377,25 @@ class GraspProgram:
         weights[floating.start + 4 : floating.stop] = config.wrist_translation_weight
         cost = prog.AddQuadraticErrorCost(np.diag(weights), q_start, q)
         cost.evaluator().set_description("weighted change from the start pose")
+        q_guess = q_start
+        if guess is not None:
+            q_guess = self.scene.plant_positions(guess.X_OH, guess.q, base=q_start)
+            plant.SetPositions(self.plant_context, q_guess)
+            quality = prog.AddCost(self.quality_cost(targets), q)
+            quality.evaluator().set_description(f"grasp quality ({config.quality})")
         options = SolverOptions()
         options.SetOption(SnoptSolver.id(), "Major iterations limit", config.max_iterations)
         options.SetOption(SnoptSolver.id(), "Major optimality tolerance", config.optimality_tolerance)
         options.SetOption(SnoptSolver.id(), "Major feasibility tolerance", config.feasibility_tolerance)
+        if guess is not None:  # the energy's gradient at the guess would make SNOPT's first step huge
+            options.SetOption(SnoptSolver.id(), "Major step limit", config.quality_step_limit)
+            options.SetOption(SnoptSolver.id(), "Major iterations limit", config.quality_max_iterations)
         try:
-            result = SnoptSolver().Solve(prog, q_start, options)
+            result = SnoptSolver().Solve(prog, q_guess, options)
         except RuntimeError as error:  # e.g. a distance query Drake cannot evaluate for this pair
             return ProgramFailure("project", f"SNOPT raised: {error}")
-        if not result.is_success():
+        stalled_feasible = guess is not None and not result.GetInfeasibleConstraintNames(prog)
+        if not result.is_success() and not stalled_feasible:
             return ProgramFailure(
                 "project", f"SNOPT: {result.get_solution_result()}", list(result.GetInfeasibleConstraintNames(prog))
             )
