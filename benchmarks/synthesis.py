@@ -154,6 +154,7 @@ def main() -> int:
     parser.add_argument("--quality", choices=("none", "wrench"), default="none",
                         help="grasp quality inside the NLP (graspopt.quality; ProgramConfig.quality)")
     parser.add_argument("--quality-weight", type=float, default=1.0, help="ProgramConfig.quality_weight")
+    parser.add_argument("--quality-judge", action="store_true", help="ProgramConfig.quality_judge")
     parser.add_argument("--dexgraspbench", type=int, default=0, metavar="N",
                         help="re-verify up to N kept grasps per hand with the dexgraspbench protocol")
     parser.add_argument("--profile", action="store_true", help="profile CPU time per stage (runs with 1 worker)")
@@ -174,6 +175,7 @@ def main() -> int:
     variant = args.starts + ("-advance" if args.advance else "") + (f"-ranked{args.ranked_starts}" if args.ranked_starts > 1 else "")
     if args.quality != "none":
         variant += f"-quality-{args.quality}" + (f"{args.quality_weight:g}" if args.quality_weight != 1.0 else "")
+        variant += "-judge" if args.quality_judge else ""
     out = args.out or Path(f"benchmarks/out/synthesis-{variant}")
     refs = [objects.make_object(category, 0).object_id for category in categories]
     if random_set:
@@ -187,7 +189,8 @@ def main() -> int:
     if args.quality != "none":
         from graspopt.synthesis import ProgramConfig
 
-        options["program"] = ProgramConfig(quality=args.quality, quality_weight=args.quality_weight)
+        options["program"] = ProgramConfig(quality=args.quality, quality_weight=args.quality_weight,
+                                           quality_judge=args.quality_judge)
     config = SynthesisConfig(attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches, **options)
     profiler = cProfile.Profile(time.process_time) if args.profile else None
     if profiler:

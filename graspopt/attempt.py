@@ -169,7 +169,9 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
     if len(targets) < needed:
         stats["too_few_contacts"] += 1
         return None
-    projected = bench.program.project(closed, targets)
+    from graspopt.quality import static_judge
+
+    projected = bench.program.project(closed, targets, static_judge(bench.analyzer) if config.program.quality_judge else None)
     if isinstance(projected, ProgramFailure):
         stats["projection_failed"] += 1
         LOG.debug("attempt %d: %s", attempt_index, projected)

@@ -201,6 +201,17 @@ class WrenchCost:
         return AutoDiffXd(value, gradient @ ExtractGradient(x))
 
 
+def static_judge(analyzer):
+    """A ``judge(pose)`` for `GraspProgram.project`: (Ferrari-Canny epsilon, -QP residual) of the
+    pose as `graspopt.evaluate.GraspAnalyzer.measure` computes them (higher is better)."""
+
+    def judge(pose) -> tuple[float, float]:
+        measured = analyzer.measure(pose.X_OH, pose.q)
+        return (measured["epsilon"], -measured["fc_residual"])
+
+    return judge
+
+
 def check_method(name: str) -> str:
     """``name`` if it is a known quality method, else a ValueError naming the known ones."""
     if name not in QUALITY_METHODS:

@@ -69,6 +69,9 @@ class ProgramConfig:
             has any curvature, fly far from the start).
         quality_max_iterations: SNOPT major iteration limit of the quality NLP; a feasible point
             it stops at is kept (the energy falls most in the first iterations).
+        quality_judge: synthesis keeps the quality pose only if the exact static measure
+            (`graspopt.quality.static_judge`: Ferrari-Canny epsilon, then the QP residual) does
+            not rate the plain projection higher.
     """
 
     standoff_m: float = 0.12
@@ -89,6 +92,7 @@ class ProgramConfig:
     normal_sigma_m: float = 0.004
     quality_step_limit: float = 0.1
     quality_max_iterations: int = 40
+    quality_judge: bool = False
 
     def __post_init__(self) -> None:
         from graspopt.quality import check_method
@@ -332,18 +336,22 @@ class GraspProgram:
                 best[finger] = (distance, ContactTarget(link, finger, pair.hand_geometry, pair.object_geometry, part))
         return [target for _, target in best.values()]
 
-    def project(self, start: HandPose, targets: list[ContactTarget]) -> HandPose | ProgramFailure:
+    def project(self, start: HandPose, targets: list[ContactTarget], judge=None) -> HandPose | ProgramFailure:
         """Nearest (weighted) pose to ``start`` with no penetration and the targets in contact.
 
         With ``config.quality`` set, a second NLP starts from that pose and also minimises the
         quality energy (`graspopt.quality`), the change still measured from ``start``; if SNOPT
-        ends it at a point that violates a constraint, the first pose is returned.
+        ends it at a point that violates a constraint, the first pose is returned. ``judge(pose)``
+        (higher is better, e.g. `graspopt.quality.static_judge`), if given, picks between the two
+        (ties keep the quality pose).
         """
         projected = self._solve(start, targets, None)
         if self.config.quality == "none" or isinstance(projected, ProgramFailure) or not targets:
             return projected
         improved = self._solve(start, targets, projected)
-        return projected if isinstance(improved, ProgramFailure) else improved
+        if isinstance(improved, ProgramFailure):
+            return projected
+        return projected if judge is not None and judge(projected) > judge(improved) else improved
 
     def _solve(self, start: HandPose, targets: list[ContactTarget], guess: HandPose | None) -> HandPose | ProgramFailure:
         """One SNOPT solve: without ``guess`` the plain projection from ``start``; with it, the
