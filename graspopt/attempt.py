@@ -88,7 +88,7 @@ def _start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[str, HandPo
     normal (over a rim or an edge straight-on approaches meet a wall with the fingertips).
     """
     spec, obj, surface, bench = tools
-    program, config = bench.program, task.config
+    program, config = bench.program_for(task.config.program), task.config
     labels = np.asarray(surface.part_names)[surface.labels]
     parts = [config.part] if config.part else sorted(set(obj.part_names) & set(labels))
     part = parts[(task.batch * config.attempts_per_batch + attempt_index) % len(parts)]
@@ -119,7 +119,7 @@ def _antipodal_start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[s
     labels = np.asarray(surface.part_names)[surface.labels]
     parts = [config.part] if config.part else sorted(set(obj.part_names) & set(labels))
     part = parts[(task.batch * config.attempts_per_batch + attempt_index) % len(parts)]
-    program = bench.program
+    program = bench.program_for(config.program)
     found = antipodal_starts(bench.hand_frame(config.antipodal.hand_samples), surface, labels == part, obj.mesh, rng, config.antipodal,
                              count=config.antipodal.ranked_starts)
     if not found:
@@ -165,13 +165,14 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
         stats["no_surface_on_part" if closed is None else "approach_failed"] += 1
         return None
     needed = config.acceptance.needed_fingers(len(spec.fingers))
-    targets = bench.program.contact_targets(closed, wanted_contacts(spec, config))
+    program = bench.program_for(config.program)
+    targets = program.contact_targets(closed, wanted_contacts(spec, config))
     if len(targets) < needed:
         stats["too_few_contacts"] += 1
         return None
     from graspopt.quality import static_judge
 
-    projected = bench.program.project(closed, targets, static_judge(bench.analyzer) if config.program.quality_judge else None)
+    projected = program.project(closed, targets, static_judge(bench.analyzer) if config.program.quality_judge else None)
     if isinstance(projected, ProgramFailure):
         stats["projection_failed"] += 1
         LOG.debug("attempt %d: %s", attempt_index, projected)

@@ -17,17 +17,24 @@ from graspopt.scenecache import SceneCache, get_scene_cache
 class Workbench(SceneCache):
     """A `SceneCache` with the grasp program on its scene."""
 
-    _program: Any = None
+    _programs: dict = field(default_factory=dict)
     _hand_frames: dict = field(default_factory=dict)
 
     @property
     def program(self):
-        """The grasp program (`graspopt.synthesis.GraspProgram`) on the shared scene."""
-        if self._program is None:
-            from graspopt.synthesis import GraspProgram
+        """The grasp program (`graspopt.synthesis.GraspProgram`) on the shared scene, default config."""
+        return self.program_for(None)
 
-            self._program = GraspProgram(self.spec, self.object, query=self.query, kinematics=self.kinematics)
-        return self._program
+    def program_for(self, config):
+        """The grasp program with ``config`` (a `graspopt.synthesis.ProgramConfig`; None: the
+        default) on the shared scene, one per config (cached)."""
+        from graspopt.synthesis import GraspProgram, ProgramConfig
+
+        config = config or ProgramConfig()
+        if config not in self._programs:
+            self._programs[config] = GraspProgram(self.spec, self.object, config, query=self.query,
+                                                  kinematics=self.kinematics)
+        return self._programs[config]
 
     def hand_frame(self, samples: int):
         """The hand's `graspopt.starts.HandFrame` with ``samples`` open-hand surface points (cached)."""
