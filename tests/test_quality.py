@@ -137,3 +137,25 @@ def test_quality_switch_adds_the_energy_and_lowers_it(panda_mug_start, monkeypat
         assert bench.analyzer.measure(improved.X_OH, improved.q)["penetration_cm"] <= 0.1
     finally:
         program.config = original
+
+
+def test_a_judge_that_prefers_the_plain_projection_keeps_it(panda_mug_start):
+    bench, start, targets = panda_mug_start
+    program = bench.program_for(ProgramConfig(quality="wrench"))
+    plain = bench.program_for(ProgramConfig()).project(start, targets)
+    ratings = iter([1.0, 0.0])  # project asks for the plain pose first, then the quality pose
+    kept = program.project(start, targets, judge=lambda pose: next(ratings))
+    assert np.allclose(kept.X_OH.GetAsMatrix4(), plain.X_OH.GetAsMatrix4()) and np.allclose(kept.q, plain.q)
+
+
+def test_synthesis_runs_the_program_with_its_program_config(monkeypatch):
+    from graspopt import objects
+    from graspopt.synthesis import GraspProgram
+    from graspopt.synthesize import BatchTask, SynthesisConfig, run_batch
+
+    seen = []
+    original = GraspProgram.project
+    monkeypatch.setattr(GraspProgram, "project", lambda self, *a, **k: seen.append(self.config) or original(self, *a, **k))
+    config = SynthesisConfig(attempts_per_batch=2, program=ProgramConfig(quality="wrench", quality_weight=0.5))
+    run_batch(BatchTask("barrett", objects.make_object("can", 0).object_id, 0, 0, config))
+    assert seen and all(c == config.program for c in seen)
