@@ -234,8 +234,8 @@ def best_of_n_summary(best: BestOfN, num: int, protocol: str, decode_s: float) -
     """What a user reads after ``generate --refine``: refined and verified counts, the time to
     the verified grasp (decoding included), or plainly that none verified."""
     seconds = decode_s + best.refine_s + best.verify_s
-    head = (f"best-of-{num}: {best.refined} of {num} proposals refined, {best.verifications} verified under "
-            f"{protocol} in rank order")
+    head = (f"best-of-{num}: {best.refined} of {num} proposals refined, {best.verifications} of them simulated "
+            f"under {protocol} in rank order")
     if not best.verified:
         return (head + f": NONE VERIFIED ({seconds:.2f} s); the grasps listed are not verified successes. Try a "
                 "larger --num, another --seed or another instruction")
