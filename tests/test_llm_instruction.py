@@ -407,7 +407,7 @@ def test_generate_does_not_target_an_excluded_part(tmp_path, capsys):
     from llm_frontend import generate
 
     out = tmp_path / "g.jsonl"
-    assert generate.main(["--object", "mug-s0-188d427e", "--quiet", "--out", str(out), "--instruction",
+    assert generate.main(["--object", "mug-s0-188d427e", "--num", "1", "--quiet", "--out", str(out), "--instruction",
                           "Allegro hand: thumb and index on the body, but not on the handle or the spout."]) == 0
     assert "warning: the mug has no part 'spout'; nothing to avoid" in capsys.readouterr().err
     ((_, record),), errors = read_records(out)
