@@ -293,8 +293,8 @@ def refine_record(record, bench, config: RefineConfig = RefineConfig(), protocol
     contacts, part = instructed_targets(record, spec)
     accept = _acceptance(bench, config, part=part, contacts=contacts)
     before = bench.analyzer.measure(record.X_OH(), q)
-    outcome = refine_pose(bench.program, HandPose(record.X_OH(), q), instructed_contacts(record, spec), config,
-                          accept=accept, surface=bench.surface)
+    outcome = refine_pose(bench.program_for(config.program), HandPose(record.X_OH(), q),
+                          instructed_contacts(record, spec), config, accept=accept, surface=bench.surface)
     reason = outcome.reason
     if outcome.success:
         X_read, position, quaternion = stored_pose(outcome.pose.X_OH)  # judged as it will read back

@@ -151,3 +151,17 @@ def test_an_in_memory_record_with_the_old_provenance_keys_still_tells_refinement
     typed = base.with_updates(instruction_target=InstructionTarget("handle"))
     assert instructed_targets(legacy, spec) == instructed_targets(typed, spec) == (None, "handle")
     assert instructed_targets(base, spec) == (None, None)
+
+
+def test_the_refine_configs_program_settings_reach_the_post_solver(grasp):
+    from graspopt.record import GraspRecord, ObjectRef, pose_fields
+    from graspopt.refine import refine_record
+    from graspopt.synthesis import ProgramConfig
+
+    bench, X_OH, q, contacts = grasp
+    position, quaternion = pose_fields(X_OH)
+    record = GraspRecord(hand=bench.spec.name, object=ObjectRef(id="can"), position_m=position,
+                         quaternion_wxyz=quaternion, joints=dict(zip(bench.spec.joint_names, q)), contacts=contacts)
+    starved = ProgramConfig(max_iterations=1)
+    refine_record(record, bench, RefineConfig(program=starved))
+    assert starved in bench._programs, "refine built its program without the config's program settings"
