@@ -15,6 +15,7 @@ import argparse
 import logging
 import sys
 import time
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,6 +42,11 @@ class RefineConfig:
     backoff_step_m: step of the back-off along the approach axis.
     restarts: how many restarts (rolled about the approach axis by +-restart_roll_rad, +-2x, ...,
         then backed off and re-approached) after the direct attempts fail.
+    part_starts: starts tried on each instructed part when the proposal's own fail: the part's
+        surface sample nearest the proposal's palm, then samples spread over the part (farthest
+        point order), each approached at four rolls and the best closed start kept (`part_points`).
+    antipodal_starts: before those, open-hand starts around this many antipodal pairs on each
+        instructed part (`graspopt.starts.antipodal_starts`), closed as they are placed.
     acceptance: the shared acceptance rule (`graspopt.acceptance`, the same limits synthesis
         keeps grasps by); its ``min_contact_fingers`` is also the number of contact targets below
         which a start is re-approached.
@@ -52,6 +58,8 @@ class RefineConfig:
     backoff_step_m: float = 0.01
     restarts: int = 4
     restart_roll_rad: float = 0.35
+    part_starts: int = 4
+    antipodal_starts: int = 2
     acceptance: AcceptanceConfig = field(default_factory=AcceptanceConfig)
 
 
@@ -102,37 +110,84 @@ def aim_at_object(program: GraspProgram, X_OH: RigidTransform) -> RigidTransform
     return RigidTransform(R_OH, palm_new - R_OH.matrix() @ np.asarray(program.spec.palm_point_H, float))
 
 
-def aim_at_part(program: GraspProgram, X_OH: RigidTransform, part: str, surface) -> RigidTransform | None:
-    """A synthesis-style start on the instructed ``part``: the palm at the approach standoff above
-    the part's surface point nearest to the proposal's palm, approaching along its inward normal,
-    the hand's closing axis lined up with the part's grip direction. None if the object has no
-    such part.
+def part_points(surface, part_index: int, palm_O: np.ndarray, count: int) -> np.ndarray:
+    """Indices of up to ``count`` surface samples on the part: the one nearest ``palm_O`` (O,
+    metres), then each next the sample farthest from those already picked, so the starts spread
+    over the whole part. Deterministic; empty if the part has no samples."""
+    candidates = np.flatnonzero(surface.labels == part_index)
+    if len(candidates) == 0 or count <= 0:
+        return candidates[:0]
+    points = surface.points_O[candidates]
+    picked = [int(np.argmin(np.linalg.norm(points - palm_O, axis=1)))]
+    nearest = np.linalg.norm(points - points[picked[0]], axis=1)
+    while len(picked) < min(count, len(candidates)):
+        picked.append(int(np.argmax(nearest)))
+        nearest = np.minimum(nearest, np.linalg.norm(points - points[picked[-1]], axis=1))
+    return candidates[picked]
+
+
+def part_starts(program: GraspProgram, X_OH: RigidTransform, part: str, surface, count: int, score=None):
+    """Closed synthesis-style starts on the instructed ``part``, nearest the proposal first
+    (`part_points`): the palm at the approach standoff above the sample, approaching along its
+    inward normal, the closing axis lined up with the part's grip direction, at four rolls (0,
+    180, +-90 deg); ``score(pose)`` (higher is better) keeps the best roll. Yields (label,
+    closed pose); nothing if the object has no such part.
 
     Args:
         surface: the object's `graspopt.objects.SurfaceSamples` (the workbench's cached ones).
     """
-    from graspopt.geometry import approach_pose
     from graspopt.synthesis import grip_direction
 
     if part not in program.object.part_names:
-        return None
-    on_part = surface.labels == program.object.part_names.index(part)
-    if not on_part.any():
-        return None
-    points, normals = surface.points_O[on_part], surface.normals_O[on_part]
+        return
+    index = program.object.part_names.index(part)
     palm_O = X_OH @ np.asarray(program.spec.palm_point_H, float)
-    nearest = int(np.argmin(np.linalg.norm(points - palm_O, axis=1)))
-    p_O, n_O = points[nearest], normals[nearest]
-    grip = grip_direction(surface.points_O, p_O, n_O, normals_O=surface.normals_O)
-    return approach_pose(program.spec, p_O, n_O, 0.0, program.config.standoff_m, program.closing_axis_H(), grip)
+    on_part = surface.labels == index
+    rolls = (0.0, np.pi, np.pi / 2, -np.pi / 2)
+    for rank, pick in enumerate(part_points(surface, index, palm_O, count)):
+        p_O, n_O = surface.points_O[pick], surface.normals_O[pick]
+        grip = grip_direction(surface.points_O[on_part], p_O, n_O, normals_O=surface.normals_O[on_part])
+        closed = program.initialise(p_O, n_O, rolls, grip, score=score)
+        if not isinstance(closed, ProgramFailure):
+            where = "nearest the proposal" if rank == 0 else f"spread {rank}"
+            yield f"started on the {part} ({where}) and approached", closed
+
+
+def instructed_part_starts(bench, program: GraspProgram, config: RefineConfig, wanted: dict[str, str]):
+    """``on_part(X_OH, part)`` for `refine_pose`: closed starts on ``part``, first around
+    ``config.antipodal_starts`` antipodal pairs on it (the pairs drawn with a generator seeded by
+    the proposal's palm position to the millimetre, so a proposal always gets the same ones and
+    different proposals different ones), then ``config.part_starts`` surface starts spread over
+    it (`part_starts`), their rolls ranked by the wanted contacts (`graspopt.attempt.start_score`).
+    """
+    from graspopt.attempt import start_score
+    from graspopt.starts import AntipodalConfig, antipodal_starts
+
+    score = start_score(bench, program.config.close_contact_m, wanted)
+    antipodal = AntipodalConfig()
+
+    def on_part(X_OH: RigidTransform, part: str):
+        if part not in program.object.part_names:
+            return
+        palm_O = X_OH @ np.asarray(program.spec.palm_point_H, float)
+        seed = zlib.crc32(np.round(palm_O * 1000.0).astype(np.int64).tobytes() + part.encode())
+        mask = bench.surface.labels == program.object.part_names.index(part)
+        found = antipodal_starts(bench.hand_frame(antipodal.hand_samples), bench.surface, mask, program.object.mesh,
+                                 np.random.default_rng(seed), antipodal, count=config.antipodal_starts)
+        for rank, X_start in enumerate(found):
+            yield f"antipodal pair {rank} on the {part}, closed", program.close(HandPose(X_start, program.spec.open_pose.copy()))
+        yield from part_starts(program, X_OH, part, bench.surface, config.part_starts, score)
+
+    return on_part
 
 
 def _starts(program: GraspProgram, proposal: HandPose, config: RefineConfig, parts: tuple[str, ...] = (),
-            surface=None):
+            on_part=None):
     """Start poses for the projection, nearest first: the proposal itself (backed off if deep,
     re-approached if far), then its wrist with the fingers re-closed from the open pose, then
-    the wrist aimed at the nearest surface point and re-approached, then rolled, backed off and
-    re-approached along the approach axis."""
+    the wrist aimed at the nearest surface point and re-approached, then ``on_part(X_OH, part)``'s
+    starts on each instructed part (`instructed_part_starts`), then rolled, backed off and re-approached along the approach
+    axis."""
     distance = program.min_distance(proposal, max_distance_m=0.5)
     if distance < -config.deep_penetration_m:
         yield f"back off ({distance * 1000:.1f} mm inside)", program.close(back_off(program, proposal, config))
@@ -148,12 +203,8 @@ def _starts(program: GraspProgram, proposal: HandPose, config: RefineConfig, par
     aimed = program.approach(HandPose(aim_at_object(program, proposal.X_OH), program.spec.open_pose.copy()))
     if not isinstance(aimed, ProgramFailure):
         yield "aimed at the nearest surface point and re-approached", program.close(aimed)
-    for part in parts if surface is not None else ():  # the instruction's part, for a wrist far from it
-        X_part = aim_at_part(program, proposal.X_OH, part, surface)
-        if X_part is not None:
-            approached = program.approach(HandPose(X_part, program.spec.open_pose.copy()))
-            if not isinstance(approached, ProgramFailure):
-                yield f"started on the {part} and approached", program.close(approached)
+    for part in parts if on_part is not None else ():  # the instruction's part, for a wrist far from it
+        yield from on_part(proposal.X_OH, part)
     for restart in range(config.restarts):
         roll = config.restart_roll_rad * (restart // 2 + 1) * (1 if restart % 2 == 0 else -1)
         backed = back_off(program, HandPose(_rolled(program, proposal.X_OH, roll), proposal.q), config)
@@ -179,7 +230,7 @@ def refine_pose(
     contacts: dict[str, str] | None,
     config: RefineConfig = RefineConfig(),
     accept=None,
-    surface=None,
+    on_part=None,
 ) -> RefineOutcome:
     """Refine one proposal: the first start (see `_starts`) whose projection is accepted.
 
@@ -189,18 +240,18 @@ def refine_pose(
         contacts: finger -> part contacts to keep; None keeps the fingers already near the surface.
         accept: optional ``accept(pose) -> str`` returning "" if the projected pose is good enough
             (e.g. the force-closure residual test), else why not; by default every projection is.
-        surface: the object's surface samples; with them, a start on each instructed part is
-            tried too (`aim_at_part`).
+        on_part: optional ``on_part(X_OH, part)`` yielding (label, closed start) on an instructed
+            part (`instructed_part_starts`), tried after the proposal's own starts.
     """
     began = time.perf_counter()
     steps: list[str] = []
     needed = config.acceptance.needed_fingers(len(program.spec.fingers))
     reason = "no start reached the object"
     seen = 0
-    parts = tuple(sorted(set(contacts.values()))) if contacts and surface is not None else ()
-    for label, pose in _starts(program, start, config, parts, surface):
+    parts = tuple(sorted(set(contacts.values()))) if contacts and on_part is not None else ()
+    for label, pose in _starts(program, start, config, parts, on_part):
         seen += 1
-        if seen > config.restarts + 3 + len(parts):
+        if seen > config.restarts + 3 + len(parts) * (config.part_starts + config.antipodal_starts):
             break
         targets = program.contact_targets(pose, contacts, max_distance_m=0.03)
         if len(targets) < needed:
@@ -293,8 +344,10 @@ def refine_record(record, bench, config: RefineConfig = RefineConfig(), protocol
     contacts, part = instructed_targets(record, spec)
     accept = _acceptance(bench, config, part=part, contacts=contacts)
     before = bench.analyzer.measure(record.X_OH(), q)
-    outcome = refine_pose(bench.program_for(config.program), HandPose(record.X_OH(), q),
-                          instructed_contacts(record, spec), config, accept=accept, surface=bench.surface)
+    wanted = instructed_contacts(record, spec)
+    program = bench.program_for(config.program)
+    on_part = instructed_part_starts(bench, program, config, wanted) if wanted else None
+    outcome = refine_pose(program, HandPose(record.X_OH(), q), wanted, config, accept=accept, on_part=on_part)
     reason = outcome.reason
     if outcome.success:
         X_read, position, quaternion = stored_pose(outcome.pose.X_OH)  # judged as it will read back

@@ -106,21 +106,27 @@ def test_a_part_named_by_the_instruction_is_kept_when_no_finger_is():
     assert instructed_contacts(record_from_dict(legacy), spec) == {finger: "body" for finger in spec.fingers}
 
 
-def test_a_restart_on_the_instructed_part_starts_above_that_part_facing_it():
-    from graspopt.metrics import closest_surface_points
-    from graspopt.refine import aim_at_part
+def test_starts_on_the_instructed_part_begin_nearest_the_proposal_and_spread_over_the_part():
+    from graspopt.refine import part_points, part_starts
 
     bench = get_workbench("barrett", "mug-s0-188d427e")
-    program, obj = bench.program, bench.object
-    far = RigidTransform(np.array([0.0, 0.0, 0.5]))  # half a metre above the mug, facing anywhere
-    X_OH = aim_at_part(program, far, "handle", bench.surface)
-    palm_O = X_OH @ np.asarray(bench.spec.palm_point_H, float)
-    approach_O = X_OH.rotation().matrix() @ bench.spec.approach_axis_H
-    # Follow the approach axis from the palm: it meets the handle after the standoff.
-    hit = palm_O + program.config.standoff_m * approach_O
-    _, _, face = closest_surface_points(hit[None], obj.mesh)
-    assert obj.part_names[obj.face_labels[face[0]]] == "handle"
-    assert aim_at_part(program, far, "spout", bench.surface) is None  # a part the mug does not have
+    program, obj, surface = bench.program, bench.object, bench.surface
+    handle = obj.part_names.index("handle")
+    palm_O = np.array([0.0, 0.0, 0.5])  # half a metre above the mug
+    picks = part_points(surface, handle, palm_O, 4)
+    assert len(picks) == 4 and len(set(picks.tolist())) == 4
+    assert (surface.labels[picks] == handle).all()
+    on_handle = surface.points_O[surface.labels == handle]
+    assert np.isclose(np.linalg.norm(surface.points_O[picks[0]] - palm_O),
+                      np.linalg.norm(on_handle - palm_O, axis=1).min())
+    # Spread: the later picks are far apart, not clustered at the first.
+    gaps = [np.linalg.norm(surface.points_O[a] - surface.points_O[b]) for a in picks for b in picks if a < b]
+    assert min(gaps) > 0.01
+    starts = list(part_starts(program, RigidTransform(palm_O), "handle", surface, 2))
+    assert 1 <= len(starts) <= 2 and "handle" in starts[0][0]
+    touched = {a.part for a in bench.analyzer.contacts(starts[0][1].X_OH, starts[0][1].q, 0.01)}
+    assert "handle" in touched
+    assert list(part_starts(program, RigidTransform(palm_O), "spout", surface, 2)) == []  # no such part
 
 
 def test_refine_config_file_reaches_the_post_solver(tmp_path, monkeypatch):
