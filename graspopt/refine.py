@@ -47,6 +47,8 @@ class RefineConfig:
         point order), each approached at four rolls and the best closed start kept (`part_points`).
     antipodal_starts: before those, open-hand starts around this many antipodal pairs on each
         instructed part (`graspopt.starts.antipodal_starts`), closed as they are placed.
+    release_off_part: on a mid-level instruction (a part, no per-finger contacts), open the
+        fingers of each start that touch mostly another part before projecting (`release_off_part`).
     acceptance: the shared acceptance rule (`graspopt.acceptance`, the same limits synthesis
         keeps grasps by); its ``min_contact_fingers`` is also the number of contact targets below
         which a start is re-approached.
@@ -58,8 +60,9 @@ class RefineConfig:
     backoff_step_m: float = 0.01
     restarts: int = 4
     restart_roll_rad: float = 0.35
-    part_starts: int = 4
+    part_starts: int = 1
     antipodal_starts: int = 2
+    release_off_part: bool = True
     acceptance: AcceptanceConfig = field(default_factory=AcceptanceConfig)
 
 
@@ -181,6 +184,24 @@ def instructed_part_starts(bench, program: GraspProgram, config: RefineConfig, w
     return on_part
 
 
+def release_off_part(bench, program: GraspProgram, part: str):
+    """``prepare(pose)`` for `refine_pose` on a mid-level instruction (every finger on ``part``):
+    the fingers whose contacts lie mostly on another part (`graspopt.metrics.finger_part_map`,
+    as the acceptance rule reads them) are opened, so the projection keeps only the fingers on
+    the part; a pose whose opened fingers would penetrate is returned unchanged."""
+    from graspopt.metrics import finger_part_map
+
+    def prepare(pose: HandPose) -> HandPose:
+        touched = finger_part_map(bench.analyzer.contacts(pose.X_OH, pose.q))
+        off = {finger for finger, where in touched.items() if where != part and finger in program.spec.fingers}
+        if not off:
+            return pose
+        released = program.opened(pose, off)
+        return released if program.min_distance(released, max_distance_m=0.01) >= 0.0 else pose
+
+    return prepare
+
+
 def _starts(program: GraspProgram, proposal: HandPose, config: RefineConfig, parts: tuple[str, ...] = (),
             on_part=None):
     """Start poses for the projection, nearest first: the proposal itself (backed off if deep,
@@ -231,6 +252,7 @@ def refine_pose(
     config: RefineConfig = RefineConfig(),
     accept=None,
     on_part=None,
+    prepare=None,
 ) -> RefineOutcome:
     """Refine one proposal: the first start (see `_starts`) whose projection is accepted.
 
@@ -242,6 +264,8 @@ def refine_pose(
             (e.g. the force-closure residual test), else why not; by default every projection is.
         on_part: optional ``on_part(X_OH, part)`` yielding (label, closed start) on an instructed
             part (`instructed_part_starts`), tried after the proposal's own starts.
+        prepare: optional ``prepare(pose) -> pose`` applied to every closed start before its
+            contact targets are chosen (`release_off_part`).
     """
     began = time.perf_counter()
     steps: list[str] = []
@@ -253,24 +277,31 @@ def refine_pose(
         seen += 1
         if seen > config.restarts + 3 + len(parts) * (config.part_starts + config.antipodal_starts):
             break
+        if prepare is not None:
+            pose = prepare(pose)
         targets = program.contact_targets(pose, contacts, max_distance_m=0.03)
         if len(targets) < needed:
             reason = f"{label}: too few contact targets ({len(targets)} < {needed})"
-            steps.append(reason)
+            steps.append(_timed(reason, began))
             continue
         projected = program.project(pose, targets)
         if isinstance(projected, ProgramFailure):
             reason = f"{label}: {projected}"
-            steps.append(reason)
+            steps.append(_timed(reason, began))
             continue
         verdict = accept(projected) if accept else ""
         if verdict:
             reason = f"{label}: {verdict}"
-            steps.append(reason)
+            steps.append(_timed(reason, began))
             continue
-        steps.append(f"{label}: projected with {len(targets)} contacts")
+        steps.append(_timed(f"{label}: projected with {len(targets)} contacts", began))
         return RefineOutcome(projected, True, "", steps, time.perf_counter() - began)
     return RefineOutcome(start, False, reason, steps, time.perf_counter() - began)
+
+
+def _timed(step: str, began: float) -> str:
+    """``step`` with the refinement's elapsed wall time, for the record's ``refine.steps``."""
+    return f"{step} [{time.perf_counter() - began:.2f} s]"
 
 
 # --- command line -----------------------------------------------------------------------------
@@ -347,7 +378,9 @@ def refine_record(record, bench, config: RefineConfig = RefineConfig(), protocol
     wanted = instructed_contacts(record, spec)
     program = bench.program_for(config.program)
     on_part = instructed_part_starts(bench, program, config, wanted) if wanted else None
-    outcome = refine_pose(program, HandPose(record.X_OH(), q), wanted, config, accept=accept, on_part=on_part)
+    prepare = release_off_part(bench, program, part) if part and config.release_off_part else None
+    outcome = refine_pose(program, HandPose(record.X_OH(), q), wanted, config, accept=accept, on_part=on_part,
+                          prepare=prepare)
     reason = outcome.reason
     if outcome.success:
         X_read, position, quaternion = stored_pose(outcome.pose.X_OH)  # judged as it will read back

@@ -237,6 +237,16 @@ class GraspProgram:
             self._closing_axis_H = kinematics.closing_axis_H()
         return self._closing_axis_H
 
+    def opened(self, pose: HandPose, fingers: set[str]) -> HandPose:
+        """``pose`` with the independent joints of ``fingers`` at the open pose (their couplings
+        follow); the wrist and the other fingers are kept."""
+        u = self.spec.reduce(pose.q)
+        u_open = self.spec.reduce(self.spec.open_pose)
+        for index, finger in enumerate(self._finger_of_independent):
+            if finger in fingers:
+                u[index] = u_open[index]
+        return HandPose(pose.X_OH, np.clip(self.spec.expand(u), self.spec.lower, self.spec.upper))
+
     def close(self, pose: HandPose) -> HandPose:
         """Close each finger from ``pose.q`` toward the closed pose until it touches."""
         spec, config = self.spec, self.config

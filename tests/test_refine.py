@@ -129,6 +129,39 @@ def test_starts_on_the_instructed_part_begin_nearest_the_proposal_and_spread_ove
     assert list(part_starts(program, RigidTransform(palm_O), "spout", surface, 2)) == []  # no such part
 
 
+def test_opening_fingers_moves_only_their_joints():
+    bench = get_workbench("allegro", "mug-s0-188d427e")
+    program, spec = bench.program, bench.spec
+    closed = HandPose(RigidTransform(), spec.closed_pose.copy())
+    opened = program.opened(closed, {"index"})
+    moved = [k for k in range(spec.num_joints) if opened.q[k] != closed.q[k]]
+    assert 0 < len(moved) < spec.num_joints
+    assert np.allclose(opened.q[moved], spec.open_pose[moved])
+    # Opening another finger leaves these joints where they are.
+    assert np.allclose(program.opened(opened, {"thumb"}).q[moved], opened.q[moved])
+
+
+def test_a_mid_level_start_releases_the_fingers_that_hold_another_part():
+    from graspopt.metrics import finger_part_map
+    from graspopt.refine import part_starts, release_off_part
+
+    bench = get_workbench("barrett", "mug-s0-188d427e")
+    program = bench.program
+    (_, start), = part_starts(program, RigidTransform(np.array([0.0, 0.0, 0.5])), "handle", bench.surface, 1)
+    before = finger_part_map(bench.analyzer.contacts(start.X_OH, start.q))
+    held = set(before.values())
+    assert held and "body" not in held
+    released = release_off_part(bench, program, "body")(start)
+    after = finger_part_map(bench.analyzer.contacts(released.X_OH, released.q))
+    assert set(after.values()) <= {"body"}  # no finger holds another part now
+    assert np.allclose(released.X_OH.GetAsMatrix4(), start.X_OH.GetAsMatrix4())  # the wrist stays
+    assert program.min_distance(released, max_distance_m=0.01) >= 0.0
+    # Asked for the part the fingers already hold, the start is kept as it is.
+    (only,) = held if len(held) == 1 else (None,)
+    if only:
+        assert release_off_part(bench, program, only)(start) is start
+
+
 def test_refine_config_file_reaches_the_post_solver(tmp_path, monkeypatch):
     """``refine --config`` builds a RefineConfig from YAML and hands it to every worker task."""
     from graspopt import refine
