@@ -17,6 +17,13 @@ Only the data files are read (``--pybullet-data``: the ``pybullet_data`` folder,
 from ``pip download pybullet==3.2.7 --no-deps``); each mesh is scaled by the URDFs' 0.015 and
 imported like a user's mesh. pybullet itself is not needed.
 
+``--objects unseen`` uses our own unseen set (`unseen_set`: ten part-labelled meshes made from
+seed 0 by perturbing library meshes and by manifold3d CSG, each imported with
+``python -m graspopt.objects --import`` into ``OUT/objects``), so the program sees user meshes.
+
+Every (hand, object) pair that kept no grasp is listed after the table with the reason the
+summary gives (`graspopt.feasibility.zero_yield_reason`).
+
 ``--dexgraspbench N`` re-verifies up to N kept grasps per hand with the `dexgraspbench` protocol.
 ``--profile`` runs in this process under cProfile with a CPU-time clock (time.process_time) and
 prints where the CPU time goes, per stage of the attempt (the profiler's overhead inflates the
@@ -139,7 +146,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--categories", type=int, default=10, help="the first N library categories")
     parser.add_argument("--objects", help="comma list of library categories (overrides --categories), "
-                                          "or pybullet-random")
+                                          "or pybullet-random, or unseen (benchmarks/unseen_set.py)")
     parser.add_argument("--random-count", type=int, default=6, help="meshes of --objects pybullet-random")
     parser.add_argument("--pybullet-data", type=Path, help="pybullet_data folder (with --objects pybullet-random)")
     parser.add_argument("--num", type=int, default=3, help="verified grasps wanted per (hand, object)")
@@ -164,7 +171,8 @@ def main() -> int:
     hand_names = hands.list_hands() if args.hands == "all" else args.hands.split(",")
     unknown = sorted(set(hand_names) - set(hands.list_hands()))
     random_set = args.objects == "pybullet-random"
-    categories = [] if random_set else (args.objects.split(",") if args.objects else objects.list_categories()[: args.categories])
+    unseen_set = args.objects == "unseen"
+    categories = [] if random_set or unseen_set else (args.objects.split(",") if args.objects else objects.list_categories()[: args.categories])
     unknown_categories = sorted(set(categories) - set(objects.list_categories()))
     if unknown or unknown_categories:
         print(f"error: unknown hands {unknown} or categories {unknown_categories}", file=sys.stderr)
@@ -181,6 +189,10 @@ def main() -> int:
     if random_set:
         refs = pybullet_random_meshes(args.pybullet_data, args.random_count, out)
         categories = [Path(ref).stem for ref in refs]
+    if unseen_set:
+        from unseen_set import unseen_objects
+
+        categories, refs = map(list, zip(*unseen_objects(out)))
     options = {}
     if args.starts != "surface" or args.advance or args.ranked_starts > 1:  # a baseline also runs on a commit without `starts`
         from graspopt.starts import AntipodalConfig
@@ -232,6 +244,14 @@ def main() -> int:
     if args.dexgraspbench:
         header.append("dexgraspbench pass")
     print(table(header, rows))
+    zeros = [row for row in summary["rows"] if not row["kept"]]
+    if zeros:
+        names = dict(zip(refs, categories))
+        print()
+        print(f"## pairs with no verified grasp ({len(zeros)} of {len(summary['rows'])}) and the summary's reason")
+        print(table(["hand", "object", "attempts", "reason"],
+                    [[row["hand"], names.get(row["object"], row["object"]), row["attempts"], row.get("reason", "-")]
+                     for row in zeros]))
     if profiler:
         print()
         print("## CPU time per stage (cProfile, process_time clock)")
