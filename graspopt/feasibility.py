@@ -1,8 +1,10 @@
 """Why a (hand, object) pair got no grasp: reasons a user can act on, never a silent zero.
 
 `zero_yield_reason` looks at what is true of the pair before any attempt (is every convex piece
-of the object wider than the hand opens?) and at what the attempts met (their most frequent
-rejection), and says it in one sentence. Widths and openings are in metres, masses in kg.
+of the object wider than the hand opens? is the load of the verification more than a fingertip
+grip at the hand's effort limits holds by friction?) and at what the attempts met (the count of
+rejections at each stage), and says it in one sentence. Widths and openings are in metres,
+masses in kg, forces in N.
 """
 
 from __future__ import annotations
@@ -11,7 +13,11 @@ from collections.abc import Mapping
 
 import numpy as np
 from pydrake.math import RigidTransform
+from pydrake.multibody.tree import JacobianWrtVariable
 
+from graspopt.acceptance import FRICTION
+
+_CLOSURES = (0.25, 0.5, 0.75)  # fractions of the way from the open to the closed pose for the grip estimate
 _DIRECTIONS = 2000  # seeded unit directions (plus each hull's face normals) for the caliper widths
 _WIDE_MARGIN = 1.05  # claim "too wide" only beyond 5 % more than the opening (the widths are estimates)
 _REJECTIONS = {
@@ -62,13 +68,75 @@ def narrowest_piece(obj) -> tuple[float, str]:
     return best
 
 
-def zero_yield_reason(spec, kinematics, obj, stats: Mapping[str, float]) -> str:
+def fingertip_squeeze_N(kinematics, closure: float) -> float:
+    """The largest total force the fingertips press toward their centroid at one pose, with every
+    actuated joint within its effort limit and the pushes balancing (no net force on the object).
+
+    The pose is ``closure`` of the way from the open to the closed pose (H at the origin). Each
+    fingertip pushes with F_f >= 0 along the unit direction d_f to the fingertips' centroid; the
+    independent joints (couplings as in `HandSpec.coupling_matrix`) must supply
+    tau = sum_f F_f A^T J_f^T d_f (J_f the fingertip's translational Jacobian), |tau_j| <= effort_j
+    (0 for a joint without an actuator). A linear programme: maximise sum_f F_f.
+    """
+    from scipy.optimize import linprog
+
+    spec, plant, model = kinematics.spec, kinematics.plant, kinematics.model
+    effort = {}
+    for index in plant.GetJointActuatorIndices(model):
+        actuator = plant.get_joint_actuator(index)
+        effort[actuator.joint().name()] = actuator.effort_limit()
+    limits = np.array([effort.get(name, 0.0) for name in spec.independent_joint_names])
+    A, _ = spec.coupling_matrix()  # (num_joints, num_independent)
+    q = spec.open_pose + closure * (spec.closed_pose - spec.open_pose)
+    tips = kinematics.fingertip_positions(RigidTransform(), q)  # sets the pose in kinematics.context
+    centre = np.mean(list(tips.values()), axis=0)
+    columns = [plant.GetJointByName(name, model).velocity_start() for name in spec.joint_names]
+    torque_per_newton, push = [], []  # per fingertip: (num_independent,), (3,)
+    for finger, (link, p_L) in spec.fingertips.items():
+        J = plant.CalcJacobianTranslationalVelocity(
+            kinematics.context, JacobianWrtVariable.kV, plant.GetBodyByName(link, model).body_frame(),
+            np.asarray(p_L, float), plant.world_frame(), plant.world_frame())  # (3, nv)
+        d = (centre - tips[finger]) / max(np.linalg.norm(centre - tips[finger]), 1e-9)
+        torque_per_newton.append(d @ J[:, columns] @ A)
+        push.append(d)
+    G = np.array(torque_per_newton).T  # (num_independent, fingertips)
+    result = linprog(-np.ones(G.shape[1]), A_ub=np.vstack([G, -G]), b_ub=np.concatenate([limits, limits]),
+                     A_eq=np.array(push).T, b_eq=np.zeros(3), bounds=(0, None), method="highs")
+    return float(-result.fun) if result.status == 0 else float("nan")  # nan: said as such, not hidden
+
+
+def fingertip_hold_N(kinematics, friction: float = FRICTION) -> float:
+    """What a fingertip grip at the hand's effort limits holds by friction: ``friction`` times the
+    largest `fingertip_squeeze_N` over a few closures (`_CLOSURES`). An estimate, not a bound: it
+    leaves out the palm and the inner links, which an enveloping grasp also presses with."""
+    return friction * max(fingertip_squeeze_N(kinematics, closure) for closure in _CLOSURES)
+
+
+def peak_load_N(mass_kg: float, protocol: str = "lift") -> float:
+    """The largest load the verification protocol puts on the object: mass times the largest
+    |gravity + disturbance| of its phases (the wrist's own lift acceleration, < 1 m/s^2, left out)."""
+    from graspopt.protocols import get_protocol
+    from graspopt.verification import GRAVITY_W
+
+    phases = [phase for trial in get_protocol(protocol).trials for phase in trial]
+    return mass_kg * max(np.linalg.norm(np.asarray(phase.accel_W, float) + (GRAVITY_W if phase.gravity else 0.0))
+                         for phase in phases)
+
+
+def rejection_counts(stats: Mapping[str, float]) -> dict[str, int]:
+    """Rejections by stage (the `_REJECTIONS` keys present in ``stats``), most frequent first."""
+    counts = {key: int(stats.get(key, 0)) for key in _REJECTIONS if stats.get(key)}
+    return dict(sorted(counts.items(), key=lambda item: (-item[1], item[0])))
+
+
+def zero_yield_reason(spec, kinematics, obj, stats: Mapping[str, float], protocol: str = "lift") -> str:
     """One sentence on why no grasp of ``spec``'s hand on ``obj`` was kept.
 
     Args:
         spec: the hand spec; kinematics: its `graspopt.hands.HandKinematics`.
         obj: the object (its convex pieces and mass).
         stats: the attempt statistics of the pair (attempts and rejection counts).
+        protocol: the verification protocol the grasps had to pass (for its peak load).
     """
     opening = opening_m(kinematics)
     width, part = narrowest_piece(obj)
@@ -76,10 +144,17 @@ def zero_yield_reason(spec, kinematics, obj, stats: Mapping[str, float]) -> str:
         return (f"every part of the object is wider than the {spec.name}'s {opening * 100:.1f} cm opening "
                 f"(narrowest: the {part}, about {width * 100:.1f} cm)")
     attempts = int(stats.get("attempts", 0))
-    counts = {key: int(stats.get(key, 0)) for key in _REJECTIONS if stats.get(key)}
+    counts = rejection_counts(stats)
     if not attempts or not counts:
         return f"no attempt was made ({attempts} attempts)"
-    key = max(counts, key=lambda k: (counts[k], k))
+    key = next(iter(counts))
+    load, hold = peak_load_N(obj.mass_kg, protocol), fingertip_hold_N(kinematics)
+    payload = (f"the {protocol} protocol's peak load ({load:.1f} N for {obj.mass_kg:.3f} kg) is more than the "
+               f"{hold:.1f} N a fingertip grip at the {spec.name}'s effort limits holds at friction {FRICTION:g} "
+               f"(estimate; palm and inner links left out)" if load > hold else
+               f"the object weighs {obj.mass_kg:.3f} kg ({protocol} peak load {load:.1f} N, "
+               f"fingertip grip estimate {hold:.1f} N)")
+    breakdown = ", ".join(f"{count} {name}" for name, count in counts.items())
     return (f"{attempts} attempts, none kept; most often {_REJECTIONS[key]} ({counts[key]} of {attempts}); "
-            f"the object weighs {obj.mass_kg:.3f} kg and its narrowest part ({part}) is about "
-            f"{width * 100:.1f} cm across, against a {opening * 100:.1f} cm opening")
+            f"rejections by stage: {breakdown}; {payload}; its narrowest convex piece (of the {part}) "
+            f"is about {width * 100:.1f} cm across, against a {opening * 100:.1f} cm opening")

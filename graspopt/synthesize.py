@@ -201,7 +201,7 @@ def _write_outputs(found, limits, seed, num, out, config, per_hand, hand_dirs: t
                 stats[key] = stats.get(key, 0) + value
         stats.update(hand=hand, object=ref, kept=len(grasps))
         if not grasps:
-            stats["reason"] = _zero_yield_reason(hand, ref, stats, hand_dirs)
+            stats["reason"] = _zero_yield_reason(hand, ref, stats, hand_dirs, config.protocol)
         summary_rows.append(stats)
     write_records(out / "grasps.jsonl", kept)
     summary = {"seed": seed, "num": num, "per_hand": per_hand or {}, "config": asdict(config), "rows": summary_rows}
@@ -209,7 +209,7 @@ def _write_outputs(found, limits, seed, num, out, config, per_hand, hand_dirs: t
     return summary
 
 
-def _zero_yield_reason(hand: str, ref: str, stats: dict, hand_dirs: tuple[str, ...] = ()) -> str:
+def _zero_yield_reason(hand: str, ref: str, stats: dict, hand_dirs: tuple[str, ...] = (), protocol: str = "lift") -> str:
     """Why the pair got no grasp (`graspopt.feasibility.zero_yield_reason`), or why that is unknown."""
     from graspopt.feasibility import zero_yield_reason
     from graspopt.scenecache import get_scene_cache
@@ -218,7 +218,7 @@ def _zero_yield_reason(hand: str, ref: str, stats: dict, hand_dirs: tuple[str, .
         scene = get_scene_cache(hand, ref, None, hand_dirs)
     except (ValueError, FileNotFoundError) as error:
         return f"no grasp kept; the hand or object could not be loaded to say why ({error})"
-    return zero_yield_reason(scene.spec, scene.kinematics, scene.object, stats)
+    return zero_yield_reason(scene.spec, scene.kinematics, scene.object, stats, protocol)
 
 
 def hand_limits(

@@ -4,7 +4,8 @@ import pytest
 import trimesh
 
 from graspopt import hands
-from graspopt.feasibility import narrowest_piece, opening_m, zero_yield_reason
+from graspopt.feasibility import (
+    fingertip_hold_N, fingertip_squeeze_N, narrowest_piece, opening_m, peak_load_N, zero_yield_reason)
 from graspopt.objects import load_object
 
 
@@ -41,3 +42,45 @@ def test_an_object_that_fits_gets_the_attempts_most_frequent_rejection(panda, tm
                                {"attempts": 16, "failed_verification": 9, "not_force_closure": 5})
     assert "most often the grasps slipped in the simulated lift (9 of 16)" in reason
     assert "about 3.0 cm across" in reason
+
+
+@pytest.fixture(scope="module")
+def allegro():
+    spec = hands.load_hand_spec("allegro")
+    return spec, hands.HandKinematics(spec)
+
+
+def test_the_panda_squeezes_with_its_one_100_newton_actuator_shared_by_both_fingers(panda):
+    spec, kinematics = panda
+    # One actuator (effort 100 N) drives both fingers through the coupler: 50 N per pad, 100 N in total.
+    assert fingertip_squeeze_N(kinematics, 0.5) == pytest.approx(100.0, rel=1e-6)
+    assert fingertip_hold_N(kinematics) == pytest.approx(0.6 * 100.0, rel=1e-6)
+
+
+def test_the_lift_protocol_peaks_at_gravity_plus_its_10_m_per_s2_disturbance():
+    assert peak_load_N(1.0, "lift") == pytest.approx(9.81 + 10.0)
+    assert peak_load_N(1.0, "dexgraspbench") == pytest.approx(10.0)  # gravity off
+
+
+def test_a_weak_hand_lifting_a_heavy_object_is_told_it_is_beyond_its_effort_limits(allegro, tmp_path):
+    spec, kinematics = allegro
+    heavy = load_object(trimesh_box(tmp_path, 0.06), density_kg_m3=1.5 / 0.06**3)
+    stats = {"attempts": 16, "failed_verification": 12, "projection_failed": 4}
+    reason = zero_yield_reason(spec, kinematics, heavy, stats)
+    assert heavy.mass_kg == pytest.approx(1.5, rel=1e-3)
+    assert "peak load (29.7 N for 1.500 kg) is more than the" in reason
+    assert "rejections by stage: 12 failed_verification, 4 projection_failed" in reason
+    light = load_object(trimesh_box(tmp_path, 0.06), density_kg_m3=0.1 / 0.06**3)
+    assert "is more than the" not in zero_yield_reason(spec, kinematics, light, stats)
+
+
+def test_the_allegro_grip_estimate_is_below_a_kilogram_under_the_lift_load(allegro):
+    # 16 joints at 0.7 N m with ~5-10 cm levers: a fingertip grip holds far less than 1 kg x 19.8 m/s^2.
+    spec, kinematics = allegro
+    assert 5.0 < fingertip_hold_N(kinematics) < peak_load_N(1.0)
+
+
+def trimesh_box(tmp_path, side):
+    path = tmp_path / f"cube_{side}.obj"
+    trimesh.creation.box((side, side, side)).export(path)
+    return path
