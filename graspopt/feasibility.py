@@ -152,8 +152,8 @@ def zero_yield_reason(spec, kinematics, obj, stats: Mapping[str, float], protoco
     payload = (f"the {protocol} protocol's peak load ({load:.1f} N for {obj.mass_kg:.3f} kg) is more than the "
                f"{hold:.1f} N a fingertip grip at the {spec.name}'s effort limits holds at friction {FRICTION:g} "
                f"(estimate; palm and inner links left out)" if load > hold else
-               f"the object weighs {obj.mass_kg:.3f} kg ({protocol} peak load {load:.1f} N, "
-               f"fingertip grip estimate {hold:.1f} N)")
+               f"the object weighs {obj.mass_kg:.3f} kg ({protocol} peak load {load:.1f} N; a best-case "
+               f"fingertip grip at the effort limits holds about {hold:.1f} N)")
     breakdown = ", ".join(f"{count} {name}" for name, count in counts.items())
     return (f"{attempts} attempts, none kept; most often {_REJECTIONS[key]} ({counts[key]} of {attempts}); "
             f"rejections by stage: {breakdown}; {payload}; its narrowest convex piece (of the {part}) "
