@@ -157,29 +157,49 @@ def part_starts(program: GraspProgram, X_OH: RigidTransform, part: str, surface,
 
 
 def instructed_part_starts(bench, program: GraspProgram, config: RefineConfig, wanted: dict[str, str]):
-    """``on_part(X_OH, part)`` for `refine_pose`: closed starts on ``part``, first around
-    ``config.antipodal_starts`` antipodal pairs on it (the pairs drawn with a generator seeded by
-    the proposal's palm position to the millimetre, so a proposal always gets the same ones and
-    different proposals different ones), then ``config.part_starts`` surface starts spread over
-    it (`part_starts`), their rolls ranked by the wanted contacts (`graspopt.attempt.start_score`).
+    """``on_part(X_OH, parts)`` for `refine_pose`: closed starts on the instructed parts.
+
+    When the wanted contacts name two parts (a high-level instruction such as "thumb on the lid,
+    the fingers on the body"), first ``config.antipodal_starts`` open-hand starts around
+    antipodal pairs with one point on each part, the hand turned so that the fingers on each
+    side of its closing axis (`graspopt.starts.HandFrame.finger_sides`) face the part they are
+    asked to touch. Then, for each part, as many around antipodal pairs whose first point is on
+    it, then ``config.part_starts`` surface starts spread over it (`part_starts`), their rolls
+    ranked by the wanted contacts (`graspopt.attempt.start_score`). The pairs are drawn with a
+    generator seeded by the proposal's palm position to the millimetre, so a proposal always gets
+    the same ones and different proposals different ones.
     """
     from graspopt.attempt import start_score
     from graspopt.starts import AntipodalConfig, antipodal_starts
 
     score = start_score(bench, program.config.close_contact_m, wanted)
     antipodal = AntipodalConfig()
+    frame = bench.hand_frame(antipodal.hand_samples)
+    names = program.object.part_names
 
-    def on_part(X_OH: RigidTransform, part: str):
-        if part not in program.object.part_names:
-            return
-        palm_O = X_OH @ np.asarray(program.spec.palm_point_H, float)
-        seed = zlib.crc32(np.round(palm_O * 1000.0).astype(np.int64).tobytes() + part.encode())
-        mask = bench.surface.labels == program.object.part_names.index(part)
-        found = antipodal_starts(bench.hand_frame(antipodal.hand_samples), bench.surface, mask, program.object.mesh,
-                                 np.random.default_rng(seed), antipodal, count=config.antipodal_starts)
+    def closed(found, label):
         for rank, X_start in enumerate(found):
-            yield f"antipodal pair {rank} on the {part}, closed", program.close(HandPose(X_start, program.spec.open_pose.copy()))
-        yield from part_starts(program, X_OH, part, bench.surface, config.part_starts, score)
+            yield f"{label} {rank}, closed", program.close(HandPose(X_start, program.spec.open_pose.copy()))
+
+    def on_part(X_OH: RigidTransform, parts: tuple[str, ...]):
+        parts = tuple(part for part in parts if part in names)
+        palm_O = X_OH @ np.asarray(program.spec.palm_point_H, float)
+        seed = zlib.crc32(np.round(palm_O * 1000.0).astype(np.int64).tobytes() + "|".join(parts).encode())
+        rng = np.random.default_rng(seed)
+        masks = {part: bench.surface.labels == names.index(part) for part in parts}
+        if len(parts) == 2:
+            first, second = parts
+            sides = dict(frame.finger_sides)
+            agreement = sum(sides.get(f, 0.0) * ((part == second) - (part == first)) for f, part in wanted.items())
+            signs = (1.0, -1.0) if agreement == 0 else (float(np.sign(agreement)),)
+            found = antipodal_starts(frame, bench.surface, masks[first], program.object.mesh, rng, antipodal,
+                                     count=config.antipodal_starts, second_mask=masks[second], signs=signs)
+            yield from closed(found, f"antipodal pair across the {first} and {second}")
+        for part in parts:
+            found = antipodal_starts(frame, bench.surface, masks[part], program.object.mesh, rng, antipodal,
+                                     count=config.antipodal_starts)
+            yield from closed(found, f"antipodal pair on the {part}")
+            yield from part_starts(program, X_OH, part, bench.surface, config.part_starts, score)
 
     return on_part
 
@@ -206,8 +226,8 @@ def _starts(program: GraspProgram, proposal: HandPose, config: RefineConfig, par
             on_part=None):
     """Start poses for the projection, nearest first: the proposal itself (backed off if deep,
     re-approached if far), then its wrist with the fingers re-closed from the open pose, then
-    the wrist aimed at the nearest surface point and re-approached, then ``on_part(X_OH, part)``'s
-    starts on each instructed part (`instructed_part_starts`), then rolled, backed off and re-approached along the approach
+    the wrist aimed at the nearest surface point and re-approached, then ``on_part(X_OH, parts)``'s
+    starts on the instructed parts (`instructed_part_starts`), then rolled, backed off and re-approached along the approach
     axis."""
     distance = program.min_distance(proposal, max_distance_m=0.5)
     if distance < -config.deep_penetration_m:
@@ -224,8 +244,8 @@ def _starts(program: GraspProgram, proposal: HandPose, config: RefineConfig, par
     aimed = program.approach(HandPose(aim_at_object(program, proposal.X_OH), program.spec.open_pose.copy()))
     if not isinstance(aimed, ProgramFailure):
         yield "aimed at the nearest surface point and re-approached", program.close(aimed)
-    for part in parts if on_part is not None else ():  # the instruction's part, for a wrist far from it
-        yield from on_part(proposal.X_OH, part)
+    if parts and on_part is not None:  # the instruction's parts, for a wrist far from them
+        yield from on_part(proposal.X_OH, parts)
     for restart in range(config.restarts):
         roll = config.restart_roll_rad * (restart // 2 + 1) * (1 if restart % 2 == 0 else -1)
         backed = back_off(program, HandPose(_rolled(program, proposal.X_OH, roll), proposal.q), config)
@@ -262,8 +282,8 @@ def refine_pose(
         contacts: finger -> part contacts to keep; None keeps the fingers already near the surface.
         accept: optional ``accept(pose) -> str`` returning "" if the projected pose is good enough
             (e.g. the force-closure residual test), else why not; by default every projection is.
-        on_part: optional ``on_part(X_OH, part)`` yielding (label, closed start) on an instructed
-            part (`instructed_part_starts`), tried after the proposal's own starts.
+        on_part: optional ``on_part(X_OH, parts)`` yielding (label, closed start) on the
+            instructed parts (`instructed_part_starts`), tried after the proposal's own starts.
         prepare: optional ``prepare(pose) -> pose`` applied to every closed start before its
             contact targets are chosen (`release_off_part`).
     """
@@ -275,7 +295,7 @@ def refine_pose(
     parts = tuple(sorted(set(contacts.values()))) if contacts and on_part is not None else ()
     for label, pose in _starts(program, start, config, parts, on_part):
         seen += 1
-        if seen > config.restarts + 3 + len(parts) * (config.part_starts + config.antipodal_starts):
+        if seen > config.restarts + 3 + (len(parts) + 1) * (config.part_starts + config.antipodal_starts):
             break
         if prepare is not None:
             pose = prepare(pose)

@@ -65,8 +65,9 @@ class AntipodalConfig:
 @dataclass(frozen=True)
 class HandFrame:
     """What antipodal starts need of a hand, in H (m): closing and approach axes (unit,
-    orthogonal), grasp centre, open and closed aperture along the closing axis, and open-hand
-    surface samples (N, 3)."""
+    orthogonal), grasp centre, open and closed aperture along the closing axis, open-hand
+    surface samples (N, 3), and each finger's side of the centre along the closing axis (+1 or
+    -1: where its open fingertip lies; 0 on the centre)."""
 
     closing_H: np.ndarray
     approach_H: np.ndarray
@@ -74,6 +75,7 @@ class HandFrame:
     aperture_open_m: float
     aperture_closed_m: float
     open_points_H: np.ndarray
+    finger_sides: tuple[tuple[str, float], ...] = ()
 
 
 def hand_frame(kinematics, samples: int) -> HandFrame:
@@ -97,6 +99,8 @@ def hand_frame(kinematics, samples: int) -> HandFrame:
         aperture_open_m=float(along_open.max() - along_open.min()),
         aperture_closed_m=float(along_closed.max() - along_closed.min()),
         open_points_H=np.asarray(kinematics.sample_surface_points(identity, spec.open_pose, samples, seed=0)),
+        finger_sides=tuple((finger, float(np.sign(np.round((tip - centre) @ closing, 4))))
+                           for finger, tip in kinematics.fingertip_positions(identity, spec.open_pose).items()),
     )
 
 
@@ -123,8 +127,9 @@ def antipodal_pairs(points_O: np.ndarray, normals_O: np.ndarray, first: np.ndarr
 
 
 def pair_poses(frame: HandFrame, p_i: np.ndarray, p_j: np.ndarray, approach_directions: int,
-               phase_rad: float) -> list[RigidTransform]:
-    """X_OH candidates for one pair: the closing axis along p_j - p_i (both ways), the grasp
+               phase_rad: float, signs: tuple[float, ...] = (1.0, -1.0)) -> list[RigidTransform]:
+    """X_OH candidates for one pair: the closing axis along p_j - p_i (both ways, or the
+    ``signs`` given: +1 puts the fingers of side +1 (`HandFrame.finger_sides`) at p_j), the grasp
     centre at the pair's midpoint, the approach at ``approach_directions`` evenly spaced angles
     (offset by ``phase_rad``) about the axis."""
     axis = (p_j - p_i) / np.linalg.norm(p_j - p_i)
@@ -135,7 +140,7 @@ def pair_poses(frame: HandFrame, p_i: np.ndarray, p_j: np.ndarray, approach_dire
     for k in range(approach_directions):
         angle = phase_rad + 2.0 * math.pi * k / approach_directions
         approach_O = math.cos(angle) * u + math.sin(angle) * v
-        for sign in (1.0, -1.0):
+        for sign in signs:
             closing_O = sign * axis
             frame_O = frame_from_xy(closing_O, approach_O)
             R_OH = frame_O @ frame_H.T
@@ -155,9 +160,12 @@ def clearances(frame: HandFrame, poses: list[RigidTransform], mesh) -> np.ndarra
 
 
 def antipodal_starts(frame: HandFrame, surface, part_mask: np.ndarray, mesh, rng: np.random.Generator,
-                     config: AntipodalConfig = AntipodalConfig(), count: int = 1) -> list[RigidTransform]:
+                     config: AntipodalConfig = AntipodalConfig(), count: int = 1,
+                     second_mask: np.ndarray | None = None, signs: tuple[float, ...] = (1.0, -1.0)
+                     ) -> list[RigidTransform]:
     """Up to ``count`` collision-free open-hand poses X_OH, each around a different antipodal pair
-    whose first point is on ``part_mask`` (bool over the surface samples); [] if there is none.
+    whose first point is on ``part_mask`` (bool over the surface samples), and whose second
+    point is on ``second_mask`` if given; [] if there is none. ``signs`` as in `pair_poses`.
 
     Among up to ``max_pairs`` random valid pairs, most antipodal first (ties: the order drawn),
     each pair contributes its first collision-free approach direction.
@@ -169,14 +177,17 @@ def antipodal_starts(frame: HandFrame, surface, part_mask: np.ndarray, mesh, rng
     i, j, quality = antipodal_pairs(surface.points_O, surface.normals_O, first,
                                     frame.aperture_closed_m, frame.aperture_open_m - config.aperture_margin_m,
                                     config.cone_half_angle_rad)
+    if second_mask is not None:
+        on_second = np.asarray(second_mask, bool)[j]
+        i, j, quality = i[on_second], j[on_second], quality[on_second]
     if len(i) == 0:
         return []
     keep = rng.permutation(len(i))[: config.max_pairs]
     keep = keep[np.argsort(-quality[keep], kind="stable")]
     phase = float(rng.uniform(0.0, 2.0 * math.pi))
-    per_pair = 2 * config.approach_directions
+    per_pair = len(signs) * config.approach_directions
     poses = [X for index in keep for X in pair_poses(frame, surface.points_O[i[index]], surface.points_O[j[index]],
-                                                      config.approach_directions, phase)]
+                                                      config.approach_directions, phase, signs)]
     free = (clearances(frame, poses, mesh) >= config.min_gap_m).reshape(len(keep), per_pair)
     chosen = [poses[rank * per_pair + int(np.argmax(row))] for rank, row in enumerate(free) if row.any()]
     return chosen[:count]

@@ -101,3 +101,32 @@ def test_antipodal_starts_give_the_panda_verified_grasps_the_same_for_the_same_s
 
 def test_surface_starts_stay_the_default():
     assert SynthesisConfig().starts == "surface"
+
+
+def test_the_allegro_thumb_and_its_fingers_sit_on_opposite_sides_of_the_closing_axis():
+    from graspopt.hands import HandKinematics, load_hand_spec
+
+    sides = dict(starts.hand_frame(HandKinematics(load_hand_spec("allegro")), 64).finger_sides)
+    assert set(sides) == {"thumb", "index", "middle", "ring"}
+    assert sides["thumb"] != 0 and all(sides[f] == -sides["thumb"] for f in ("index", "middle"))
+
+
+def test_a_pair_across_two_faces_puts_the_side_asked_for_on_the_second_face(imported_box):
+    """Pairs restricted to first point on -x and second on +x; with one sign, the +1 side of the
+    hand's closing axis faces the +x face."""
+    from graspopt.hands import HandKinematics, load_hand_spec
+
+    frame = starts.hand_frame(HandKinematics(load_hand_spec("panda")), 256)
+    surface = objects.sample_surface(imported_box, 2048, seed=0)
+    minus_x = surface.points_O[:, 0] < -0.0149
+    plus_x = surface.points_O[:, 0] > 0.0149
+    for sign in (1.0, -1.0):
+        found = starts.antipodal_starts(frame, surface, minus_x, imported_box.mesh, np.random.default_rng(0),
+                                        count=3, second_mask=plus_x, signs=(sign,))
+        assert found
+        for X in found:
+            closing_O = X.rotation().matrix() @ frame.closing_H
+            assert sign * closing_O[0] > math.cos(0.35)
+    # No pair has both points on the same face: restricted to -x and -x, there is none.
+    assert starts.antipodal_starts(frame, surface, minus_x, imported_box.mesh, np.random.default_rng(0),
+                                   second_mask=minus_x) == []
