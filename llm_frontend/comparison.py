@@ -17,8 +17,9 @@ Methods (`METHODS`):
   its part accuracy the chance level;
 * ``lm_raw`` / ``lm_refined``: the model's greedy answer as decoded / refined (a failed
   refinement delivers nothing);
-* ``lm_best``: best-of-N (`llm_frontend.generate.best_of_n`), what ``generate --refine`` gives
-  (its refinement success: at least one of the N proposals refined);
+* ``lm_best``: best-of-N (`llm_frontend.best_of_n.best_of_n`, in ``best_of_n_order``), the same
+  call ``generate --refine`` makes, so it measures what a user receives (its refinement success:
+  at least one of the proposals tried refined);
 * ``split_raw`` / ``split_best``: the same with one model per hand (``split_models``);
 * ``lm_raw@partial`` / ``lm_best@partial``: from a single-view partial cloud.
 """
@@ -57,6 +58,8 @@ class ComparisonConfig:
         cache_dir: where synthesis builds are kept across runs.
         extra_protocols: (method, protocol) pairs also verified beyond ``lift``.
         split_models: (hand, bundle folder) pairs of the one-model-per-hand rows.
+        best_of_n_order: `llm_frontend.best_of_n.BestOfNConfig.order` of the best-of-N rows
+            ("lazy", generate's default, or "refine_all").
     """
 
     model: str
@@ -71,6 +74,7 @@ class ComparisonConfig:
     cache_dir: str = "benchmarks/out/frontend/cache"
     extra_protocols: tuple[tuple[str, str], ...] = (("gt", "dexgraspbench"), ("lm_best", "dexgraspbench"))
     split_models: tuple[tuple[str, str], ...] = ()
+    best_of_n_order: str = "lazy"
 
     def identity(self) -> dict[str, Any]:
         """What results depend on (a resumed run must match it); the model by its bundle.json."""
@@ -81,7 +85,8 @@ class ComparisonConfig:
         return {"model": self.model, "model_crc32": digest(self.model), "dataset": self.dataset, "split": self.split,
                 "seed": self.seed, "num_samples": self.num_samples, "temperature": self.temperature,
                 "synthesis": [self.synthesis_grasps, self.synthesis_attempts, self.synthesis_batches],
-                "split_models": {hand: [folder, digest(folder)] for hand, folder in self.split_models}}
+                "split_models": {hand: [folder, digest(folder)] for hand, folder in self.split_models},
+                "best_of_n_order": self.best_of_n_order}
 
 
 @dataclass(frozen=True)
@@ -324,18 +329,20 @@ def lm_refined(ctx: Context, request: Request, folder: str | None = None, partia
 
 
 def lm_best(ctx: Context, request: Request, folder: str | None = None, partial: bool = False) -> Delivery:
-    """Best-of-N as ``generate --refine`` runs it; the time counts decoding, refining and verifying."""
+    """Best-of-N as ``generate --refine`` runs it (`llm_frontend.best_of_n.best_of_n` with the
+    config's order, lift); the time counts decoding, ranking, refining and verifying."""
     from graspopt.record import ObjectRef
-    from llm_frontend.generate import best_of_n, propose
+    from llm_frontend.best_of_n import BestOfNConfig, best_of_n
+    from llm_frontend.generate import propose
 
     bundle = ctx.bundle(folder or ctx.config.model)
     cloud = ctx.cloud(request, bundle.num_points, partial)
     started = time.perf_counter()
     records = propose(bundle, cloud, _lm_request(request, ctx.config.num_samples, ctx.config.temperature),
                       ObjectRef(id=request.object_id), ctx.parsed(request))
-    best = best_of_n(records)
-    info = {"refined": best.refined, "verifications": best.verifications, "refine_s": best.refine_s,
-            "verify_s": best.verify_s}
+    best = best_of_n(records, BestOfNConfig(order=ctx.config.best_of_n_order))
+    info = {"refined": best.refined, "verifications": best.verifications, "tried": best.tried,
+            "order": best.order, "rank_s": best.rank_s, "refine_s": best.refine_s, "verify_s": best.verify_s}
     return Delivery(best.results[0] if best.verified else None, best.refined > 0, time.perf_counter() - started, info)
 
 

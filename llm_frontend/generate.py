@@ -9,10 +9,11 @@ model samples ``--num`` answers (8 by default) with the hand token and that hand
 under constrained decoding (always a complete grasp), which the codec turns into wrist poses in
 the object frame (metres, wxyz) and joint angles. ``--refine`` is best-of-N: each proposal is
 projected to the nearest penetration-free, force-closure grasp that keeps the instructed
-contacts (`graspopt.refine`), the refined ones are ranked cheaply (accepted, instruction met,
-least penetration) and simulated in that order until one passes the lift; that verified grasp
-comes first, and the command says plainly when none verified. ``--verify`` verifies proposals
-as they are, best first.
+contacts (`graspopt.refine`) and simulated (`llm_frontend.best_of_n`): by default lazily, the
+raw proposals ranked by a cheap distance score, then refined and verified one at a time until
+one passes the lift (``--order refine_all``: refine all, then verify in rank order). The
+verified grasp comes first, and the command says plainly when none verified. ``--verify``
+verifies proposals as they are, best first.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ from typing import Sequence
 import numpy as np
 
 from graspopt.cli import check_output_path, non_negative_float, positive_float, positive_int, run_main
+from llm_frontend.best_of_n import (ORDERS, BestOfN, BestOfNConfig, BestOfNError, best_of_n,  # noqa: F401
+                                    best_of_n_summary, rank_key)
 
 LOG = logging.getLogger("llm_frontend.generate")
 SHIPPED_MODEL = Path(__file__).resolve().parents[1] / "models" / "graspllm" / "tiny-mini"
@@ -160,87 +163,20 @@ def post_process(records: Sequence, refine: bool, verify: bool, protocol: str = 
     return out
 
 
-@dataclass
-class BestOfN:
-    """What best-of-N refinement delivers for one request.
-
-    Attributes:
-        results: JSON records, best first: the verified grasp (if any), then the other refined
-            grasps in rank order (those verified and failed carry their ``verification``, the
-            rest are unverified), then the proposals whose refinement failed (never verified).
-        verified: whether ``results[0]`` passed verification (the grasp a user receives).
-        refined: how many proposals met the refinement's acceptance rule.
-        verifications: how many simulations ran before one passed (or all refined failed).
-        refine_s / verify_s: wall time spent refining all proposals / verifying, seconds.
-    """
-
-    results: list[dict]
-    verified: bool
-    refined: int
-    verifications: int
-    refine_s: float
-    verify_s: float
-
-
-def rank_key(data: dict, part: str | None, contacts: dict[str, str]) -> tuple:
-    """Cheap ranking of a refined proposal (no simulation): refinement accepted, then the
-    instruction met (touches the instructed ``part`` and makes the instructed finger -> part
-    ``contacts``, `evaluate.meets_instruction`), then least penetration."""
-    from llm_frontend.evaluate import meets_instruction
-
+def describe_result(data: dict, protocol: str = "lift") -> str:
+    """One printed line per returned grasp: its id, hand, wrist position and what best-of-N did
+    with it (`llm_frontend.best_of_n` outcomes), or its refinement and verification."""
     metrics = data.get("metrics", {})
-    return (not metrics.get("refine", {}).get("success", False), not meets_instruction(data, part, contacts),
-            metrics.get("penetration_cm", float("inf")))
-
-
-def best_of_n(records: Sequence, protocol: str = "lift", refine_config=None, hand_dirs: Sequence[str] = (),
-              progress: bool = False) -> BestOfN:
-    """Refine every proposal, rank the refined ones cheaply (`rank_key`) and verify them in that
-    order under ``protocol``, stopping at the first that passes: what ``generate --refine`` gives.
-
-    A proposal whose refinement failed is never verified or returned in place of a refined grasp.
-    """
-    from graspopt.verify import verify_one
-
-    started = time.perf_counter()
-    refined = post_process(records, refine=True, verify=False, protocol=protocol, progress=progress,
-                           refine_config=refine_config, hand_dirs=hand_dirs)
-    refine_s = time.perf_counter() - started
-    # What each proposal was asked for (refinement may fill a record's contacts with its own).
-    keys = [rank_key(data, record.instruction_target.part if record.instruction_target else None,
-                     dict(record.contacts or {}))
-            for data, record in zip(refined, records)]
-    ranked = [refined[i] for i in sorted(range(len(refined)), key=keys.__getitem__)]
-    accepted = [data for data in ranked if data["metrics"]["refine"]["success"]]
-    started = time.perf_counter()
-    tried: list[dict] = []
-    verified = False
-    for data in accepted:
-        _, result, error = verify_one((0, data, protocol, tuple(hand_dirs)))
-        if result is None:
-            raise GenerateError(f"grasp {data.get('id')}: verification failed to run: {error}")
-        tried.append(result)
-        if result["metrics"]["verification"]["passed"]:
-            verified = True
-            break
-    verify_s = time.perf_counter() - started
-    first = [tried[-1]] if verified else []
-    rest = tried[:-1] if verified else tried
-    results = first + rest + accepted[len(tried):] + [data for data in ranked if not data["metrics"]["refine"]["success"]]
-    return BestOfN(results, verified, len(accepted), len(tried), refine_s, verify_s)
-
-
-def best_of_n_summary(best: BestOfN, num: int, protocol: str, decode_s: float) -> str:
-    """What a user reads after ``generate --refine``: refined and verified counts, the time to
-    the verified grasp (decoding included), or plainly that none verified."""
-    seconds = decode_s + best.refine_s + best.verify_s
-    head = (f"best-of-{num}: {best.refined} of {num} proposals refined, {best.verifications} of them simulated "
-            f"under {protocol} in rank order")
-    if not best.verified:
-        return (head + f": NONE VERIFIED ({seconds:.2f} s); the grasps listed are not verified successes. Try a "
-                "larger --num, another --seed or another instruction")
-    return (head + f"; the first listed ({best.results[0]['id']}) passed: {seconds:.2f} s for this verified grasp "
-            f"(decode {decode_s:.2f} s, refine {best.refine_s:.2f} s, verify {best.verify_s:.2f} s)")
+    passed = metrics.get("verification", {}).get("passed")
+    refine = metrics.get("refine", {})
+    head = f"{data['id']}: hand {data['hand']}, position_m {np.round(data['X_OH']['position_m'], 3).tolist()}"
+    if refine and not refine.get("success"):
+        return head + f", refinement failed ({refine.get('reason')}); not verified"
+    outcome = metrics.get("best_of_n", {}).get("outcome")
+    if outcome is not None and passed is None:
+        return head + f", {outcome}"
+    return head + (", refined" if refine else "") + (f", {protocol}: {'pass' if passed else 'fail'}"
+                                                      if passed is not None else "")
 
 
 def best_first(results: Sequence[dict]) -> list[dict]:
@@ -345,6 +281,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--refine", action="store_true", help="project each proposal with the Drake post-solver and verify it")
     parser.add_argument("--verify", action="store_true", help="verify proposals (without --refine: as they are)")
     parser.add_argument("--protocol", default="lift", choices=protocol_names(), help="verification protocol")
+    parser.add_argument("--order", default="lazy", choices=ORDERS,
+                        help="best-of-N with --refine: lazy (default: rank the raw proposals by a cheap distance "
+                             "score, refine and verify one at a time, stop at the first verified) or refine_all "
+                             "(refine every proposal, then verify in rank order); both verify the same requests")
     parser.add_argument("--allow-unrecognised", action="store_true",
                         help="answer an instruction of which the parser understands nothing but the hand (e.g. not "
                              "in English); the model still reads the raw text")
@@ -389,10 +329,11 @@ def main(argv: list[str] | None = None) -> int:
         started = time.perf_counter()
         records = propose(bundle, cloud, request, ref, parsed)
         decode_s = time.perf_counter() - started
-        best = best_of_n(records, args.protocol, progress=not args.quiet) if args.refine else None
+        config = BestOfNConfig(order=args.order, protocol=args.protocol)
+        best = best_of_n(records, config, progress=not args.quiet) if args.refine else None
         results = best.results if best else best_first(post_process(records, False, args.verify, args.protocol,
                                                                     not args.quiet))
-    except (GenerateError, BundleError, CloudError, ObjectError, InstructionError, TokenizerError) as error:
+    except (GenerateError, BestOfNError, BundleError, CloudError, ObjectError, InstructionError, TokenizerError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     if args.out:
@@ -404,15 +345,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.html:
         write_view(args.html, obj, results)
     for data in results:
-        metrics = data.get("metrics", {})
-        passed = metrics.get("verification", {}).get("passed")
-        refine = metrics.get("refine", {})
-        failed = refine and not refine.get("success")
-        print(f"{data['id']}: hand {data['hand']}, position_m {np.round(data['X_OH']['position_m'], 3).tolist()}"
-              + (f", refinement failed ({refine.get('reason')}); not verified" if failed else
-                 (", refined" if refine else ""))
-              + (" (not simulated: ranked after the verified grasp)" if refine and not failed and passed is None else "")
-              + (f", lift: {'pass' if passed else 'fail'}" if passed is not None else ""))
+        print(describe_result(data, args.protocol))
     if best is not None:
         print(best_of_n_summary(best, len(records), args.protocol, decode_s))
     elif args.verify:

@@ -1,0 +1,273 @@
+"""Best-of-N: from N decoded proposals to the one verified grasp a user receives.
+
+``generate --refine`` and the comparison table's ``lm_best`` row both call `best_of_n`. What
+counts as verified is the same in every order: a proposal whose refinement (`graspopt.refine`)
+is accepted and whose refined grasp then passes the simulation (`graspopt.verify.verify_one`).
+The order only decides how much work is done before the first such grasp is found:
+
+* ``lazy`` (default): the raw proposals are ranked by a cheap geometric score
+  (`proposal_gap_m`, one signed-distance query each), then refined and verified one at a time
+  in that order, stopping at the first that passes; the rest are never touched.
+* ``refine_all`` (the former behaviour): every proposal is refined, the refined ones are ranked
+  (`rank_key`) and verified in that order until one passes.
+
+Both orders verify a request iff the other does (when nothing passes, both have refined every
+proposal and simulated every refined one); they may return different verified grasps.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Literal, Sequence
+
+import numpy as np
+
+ORDERS = ("lazy", "refine_all")
+# What happened to each proposal (``metrics.best_of_n.outcome`` of its returned record).
+VERIFIED = "verified"
+FAILED_VERIFICATION = "refined, failed verification"
+REFINE_FAILED = "refinement failed; not verified"
+NOT_SIMULATED = "refined, not simulated (ranked after the verified grasp)"
+NOT_TRIED = "not tried (an earlier one verified)"
+
+
+class BestOfNError(ValueError):
+    """A proposal that does not fit its hand or object, or a simulation that failed to run."""
+
+
+@dataclass(frozen=True)
+class BestOfNConfig:
+    """How best-of-N spends its work; none of it changes what counts as verified.
+
+    Attributes:
+        order: "lazy" (rank raw proposals cheaply, then refine and verify each in turn, stop at
+            the first verified) or "refine_all" (refine all, rank refined, verify in order).
+        protocol: the verification protocol (`graspopt.protocols.protocol_names`).
+        gap_radius_m: the cheap score's query radius (m); fingers farther than this from their
+            target part count as this far.
+    """
+
+    order: Literal["lazy", "refine_all"] = "lazy"
+    protocol: str = "lift"
+    gap_radius_m: float = 0.2
+
+    def __post_init__(self):
+        if self.order not in ORDERS:
+            raise ValueError(f"best-of-N order must be one of {', '.join(ORDERS)}, got {self.order!r}")
+        if not self.gap_radius_m > 0:
+            raise ValueError(f"gap_radius_m must be > 0, got {self.gap_radius_m}")
+
+
+@dataclass
+class BestOfN:
+    """What best-of-N delivers for one request.
+
+    Attributes:
+        results: JSON records of all N proposals, best first: the verified grasp (if any), then
+            the others tried in the order tried (those that failed verification, then those whose
+            refinement failed), then those never tried or never simulated. Each carries
+            ``metrics.best_of_n = {"rank", "outcome"[, "gap_m"]}``; a proposal whose refinement
+            failed is never verified.
+        verified: whether ``results[0]`` passed verification (the grasp a user receives).
+        refined: how many proposals were refined and accepted (lazy: of those tried).
+        verifications: how many simulations ran before one passed (or all refined failed).
+        tried: how many proposals were refined (N for refine_all).
+        refine_s / verify_s / rank_s: wall time refining / verifying / scoring the raw
+            proposals, seconds.
+        order: the `BestOfNConfig.order` used.
+    """
+
+    results: list[dict]
+    verified: bool
+    refined: int
+    verifications: int
+    refine_s: float
+    verify_s: float
+    tried: int = 0
+    rank_s: float = 0.0
+    order: str = "refine_all"
+
+
+def proposal_gap_m(record, bench, radius_m: float = 0.2) -> float:
+    """The cheap pre-refinement score of one raw proposal (lower is better), metres.
+
+    The mean, over the fingers refinement will try to place (`graspopt.refine.instructed_contacts`:
+    the instructed finger -> part contacts, every finger on the instructed part, else every
+    finger on any part), of the signed distance from the finger's nearest contact-candidate link
+    to its target part, clipped to [0, ``radius_m``]: one batched signed-distance query on the
+    workbench's scene at the proposal's pose (joints clipped to their limits, as refinement
+    clips them). Penetration counts as touching (distance 0): on the validation split,
+    penetrating proposals refine no less often than ones just off the surface.
+
+    Args:
+        record: a `graspopt.record.GraspRecord` (object frame O).
+        bench: the `graspopt.workbench.Workbench` of its hand and object.
+    """
+    from graspopt.refine import instructed_contacts
+
+    spec = bench.spec
+    q = np.clip(spec.joint_vector(record.joints), spec.lower, spec.upper)
+    wanted = instructed_contacts(record, spec)  # finger -> part, or None: every finger, any part
+    nearest = dict.fromkeys(wanted or spec.fingers, radius_m)
+    candidates = {candidate.link for candidate in spec.contact_candidates}
+    for pair in bench.query.hand_object_distances(record.X_OH(), q, radius_m):
+        finger = spec.finger_of_link(pair.link)
+        if pair.link not in candidates or finger not in nearest or (wanted and wanted[finger] != pair.part):
+            continue
+        nearest[finger] = min(nearest[finger], max(pair.distance_m, 0.0))
+    return float(np.mean(list(nearest.values())))
+
+
+def rank_key(data: dict, part: str | None, contacts: dict[str, str]) -> tuple:
+    """Cheap ranking of a refined proposal (no simulation), for ``refine_all``: refinement
+    accepted, then the instruction met (touches the instructed ``part`` and makes the instructed
+    finger -> part ``contacts``, `evaluate.meets_instruction`), then least penetration."""
+    from llm_frontend.evaluate import meets_instruction
+
+    metrics = data.get("metrics", {})
+    return (not metrics.get("refine", {}).get("success", False), not meets_instruction(data, part, contacts),
+            metrics.get("penetration_cm", float("inf")))
+
+
+def _bench(record, hand_dirs: Sequence[str]):
+    from graspopt.workbench import get_workbench
+
+    return get_workbench(record.hand, record.object, None, tuple(hand_dirs))
+
+
+def refine_proposal(record, refine_config=None, hand_dirs: Sequence[str] = ()) -> dict:
+    """One proposal refined (`graspopt.refine.refine_record`, not verified), as a JSON record."""
+    from graspopt.record import RecordError, record_to_dict
+    from graspopt.refine import RefineConfig, refine_record
+
+    try:
+        return record_to_dict(refine_record(record, _bench(record, hand_dirs), refine_config or RefineConfig()))
+    except (RecordError, ValueError, FileNotFoundError) as error:
+        raise BestOfNError(f"grasp {record.record_id}: {error}") from error
+
+
+def verify_refined(data: dict, protocol: str, hand_dirs: Sequence[str] = ()) -> dict:
+    """A refined JSON record verified under ``protocol`` (`graspopt.verify.verify_one`)."""
+    from graspopt.verify import verify_one
+
+    _, result, error = verify_one((0, data, protocol, tuple(hand_dirs)))
+    if result is None:
+        raise BestOfNError(f"grasp {data.get('id')}: verification failed to run: {error}")
+    return result
+
+
+def _marked(data: dict, rank: int, outcome: str, **extra) -> dict:
+    return {**data, "metrics": {**data.get("metrics", {}), "best_of_n": {"rank": rank, "outcome": outcome, **extra}}}
+
+
+def _passed(data: dict) -> bool:
+    return bool(data.get("metrics", {}).get("verification", {}).get("passed", False))
+
+
+def _refine_ok(data: dict) -> bool:
+    return bool(data["metrics"]["refine"]["success"])
+
+
+def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None, hand_dirs: Sequence[str] = (),
+                   progress: bool = False) -> BestOfN:
+    """Rank the raw proposals by `proposal_gap_m` (ties keep decoding order), then refine and
+    verify each in that order and stop at the first verified grasp."""
+    from graspopt.record import RecordError, record_to_dict
+    from tqdm import tqdm
+
+    started = time.perf_counter()
+    try:
+        gaps = [proposal_gap_m(record, _bench(record, hand_dirs), config.gap_radius_m) for record in records]
+    except (RecordError, ValueError, FileNotFoundError) as error:
+        raise BestOfNError(f"a proposal does not fit its hand or object: {error}") from error
+    order = sorted(range(len(records)), key=gaps.__getitem__)
+    rank_s = time.perf_counter() - started
+    refine_s = verify_s = 0.0
+    tried: list[dict] = []
+    verified = False
+    for rank, index in enumerate(tqdm(order, desc="refine + verify", disable=not progress)):
+        started = time.perf_counter()
+        data = refine_proposal(records[index], refine_config, hand_dirs)
+        refine_s += time.perf_counter() - started
+        if _refine_ok(data):
+            started = time.perf_counter()
+            data = verify_refined(data, config.protocol, hand_dirs)
+            verify_s += time.perf_counter() - started
+        outcome = (VERIFIED if _passed(data) else FAILED_VERIFICATION) if _refine_ok(data) else REFINE_FAILED
+        tried.append(_marked(data, rank, outcome, gap_m=gaps[index]))
+        if outcome == VERIFIED:
+            verified = True
+            break
+    untried = [_marked(record_to_dict(records[index]), rank, NOT_TRIED, gap_m=gaps[index])
+               for rank, index in enumerate(order) if rank >= len(tried)]
+    first = tried[-1:] if verified else []
+    others = tried[:-1] if verified else tried
+    simulated = [d for d in others if _refine_ok(d)]
+    results = first + simulated + [d for d in others if not _refine_ok(d)] + untried
+    return BestOfN(results, verified, len(first) + len(simulated), len(first) + len(simulated), refine_s, verify_s,
+                   len(tried), rank_s, "lazy")
+
+
+def refine_all_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None, hand_dirs: Sequence[str] = (),
+                         progress: bool = False) -> BestOfN:
+    """Refine every proposal, rank the refined ones (`rank_key`) and verify them in that order,
+    stopping at the first that passes (the behaviour before the lazy order)."""
+    from tqdm import tqdm
+
+    started = time.perf_counter()
+    refined = [refine_proposal(record, refine_config, hand_dirs)
+               for record in tqdm(records, desc="refine", disable=not progress)]
+    refine_s = time.perf_counter() - started
+    # What each proposal was asked for (refinement may fill a record's contacts with its own).
+    keys = [rank_key(data, record.instruction_target.part if record.instruction_target else None,
+                     dict(record.contacts or {}))
+            for data, record in zip(refined, records)]
+    ranked = [refined[i] for i in sorted(range(len(refined)), key=keys.__getitem__)]
+    accepted = [(rank, data) for rank, data in enumerate(ranked) if _refine_ok(data)]
+    started = time.perf_counter()
+    tried: list[dict] = []
+    for rank, data in accepted:
+        result = verify_refined(data, config.protocol, hand_dirs)
+        tried.append(_marked(result, rank, VERIFIED if _passed(result) else FAILED_VERIFICATION))
+        if _passed(result):
+            break
+    verify_s = time.perf_counter() - started
+    verified = bool(tried) and _passed(tried[-1])
+    first = tried[-1:] if verified else []
+    rest = tried[:-1] if verified else tried
+    results = (first + rest + [_marked(data, rank, NOT_SIMULATED) for rank, data in accepted[len(tried):]]
+               + [_marked(data, rank, REFINE_FAILED) for rank, data in enumerate(ranked) if not _refine_ok(data)])
+    return BestOfN(results, verified, len(accepted), len(tried), refine_s, verify_s, len(records), 0.0, "refine_all")
+
+
+def best_of_n(records: Sequence, config: BestOfNConfig = BestOfNConfig(), refine_config=None,
+              hand_dirs: Sequence[str] = (), progress: bool = False) -> BestOfN:
+    """Best-of-N over ``records`` (decoded proposals, `graspopt.record.GraspRecord`s in the
+    object frame) in ``config.order``: what ``generate --refine`` gives.
+
+    Raises:
+        BestOfNError: a proposal does not fit its hand or object, or a simulation failed to run.
+    """
+    if not records:
+        raise BestOfNError("best-of-N needs at least one proposal")
+    run = lazy_best_of_n if config.order == "lazy" else refine_all_best_of_n
+    return run(records, config, refine_config, hand_dirs, progress)
+
+
+def best_of_n_summary(best: BestOfN, num: int, protocol: str, decode_s: float) -> str:
+    """What a user reads after ``generate --refine``: what was tried, refined and simulated, the
+    time to the verified grasp (decoding included), or plainly that none verified."""
+    seconds = decode_s + best.rank_s + best.refine_s + best.verify_s
+    if best.order == "lazy":
+        head = (f"best-of-{num} (lazy): {best.tried} of {num} proposals tried in rank order, {best.refined} refined, "
+                f"{best.verifications} simulated under {protocol}")
+    else:
+        head = (f"best-of-{num}: {best.refined} of {num} proposals refined, {best.verifications} of them simulated "
+                f"under {protocol} in rank order")
+    if not best.verified:
+        return (head + f": NONE VERIFIED ({seconds:.2f} s); the grasps listed are not verified successes. Try a "
+                "larger --num, another --seed or another instruction")
+    return (head + f"; the first listed ({best.results[0]['id']}) passed: {seconds:.2f} s for this verified grasp "
+            f"(decode {decode_s:.2f} s, rank {best.rank_s:.2f} s, refine {best.refine_s:.2f} s, "
+            f"verify {best.verify_s:.2f} s)")
