@@ -8,6 +8,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -91,39 +92,125 @@ def _refined(name, success, penetration_cm=0.0, part="handle"):
 
 
 class _Record:
-    def __init__(self):
+    """A stand-in proposal: its refinement gives ``refined`` and its cheap score is ``gap_m``."""
+
+    def __init__(self, refined: dict, gap_m: float = 0.0):
         from graspopt.record import InstructionTarget
 
         self.instruction_target = InstructionTarget("handle")
         self.provenance = {}
         self.contacts = {}
+        self.record_id = refined["id"]
+        self.refined = refined
+        self.gap_m = gap_m
 
 
-def test_best_of_n_verifies_in_rank_order_and_never_returns_a_failed_refinement(monkeypatch):
-    from llm_frontend import generate
+def _fake_pipeline(monkeypatch, passing: set[str]) -> tuple[list[str], list[str]]:
+    """Stand-ins for refinement, simulation and the cheap score; returns (refined, simulated) ids
+    in call order."""
+    from llm_frontend import best_of_n
 
-    refined = [_refined("failed", False), _refined("deep", True, 0.05), _refined("off-part", True, 0.0, part="body"),
-               _refined("clean", True, 0.01), _refined("passes", True, 0.02)]
-    passing = {"passes", "off-part"}
-    simulated = []
+    refined, simulated = [], []
 
-    def verify_one(task):
-        data = task[1]
+    def refine_proposal(record, refine_config=None, hand_dirs=()):
+        refined.append(record.record_id)
+        return record.refined
+
+    def verify_refined(data, protocol, hand_dirs=()):
         simulated.append(data["id"])
-        return 0, {**data, "metrics": {**data["metrics"], "verification": {"passed": data["id"] in passing}}}, None
+        return {**data, "metrics": {**data["metrics"], "verification": {"passed": data["id"] in passing}}}
 
-    monkeypatch.setattr(generate, "post_process", lambda records, **_: refined)
-    monkeypatch.setattr("graspopt.verify.verify_one", verify_one)
-    best = generate.best_of_n([_Record() for _ in refined])
-    # Ranked: on the instructed part first (least penetration first), then off it; failures last.
-    assert simulated == ["clean", "passes"]
+    monkeypatch.setattr(best_of_n, "refine_proposal", refine_proposal)
+    monkeypatch.setattr(best_of_n, "verify_refined", verify_refined)
+    monkeypatch.setattr(best_of_n, "_bench", lambda record, hand_dirs: None)
+    monkeypatch.setattr(best_of_n, "proposal_gap_m", lambda record, bench, radius_m: record.gap_m)
+    monkeypatch.setattr("graspopt.record.record_to_dict", lambda record: {"id": record.record_id, "metrics": {}})
+    return refined, simulated
+
+
+def _proposals():
+    """Decoding order; the cheap gaps rank them clean, passes, failed, deep, off-part."""
+    return [_Record(_refined("failed", False), 0.03), _Record(_refined("deep", True, 0.05), 0.04),
+            _Record(_refined("off-part", True, 0.0, part="body"), 0.05), _Record(_refined("clean", True, 0.01), 0.01),
+            _Record(_refined("passes", True, 0.02), 0.02)]
+
+
+def test_refine_all_verifies_in_rank_order_and_never_returns_a_failed_refinement(monkeypatch):
+    from llm_frontend.best_of_n import BestOfNConfig, best_of_n, best_of_n_summary
+
+    passing = {"passes", "off-part"}
+    refined, simulated = _fake_pipeline(monkeypatch, passing)
+    config = BestOfNConfig(order="refine_all")
+    best = best_of_n(_proposals(), config)
+    # Every proposal refined; ranked: on the instructed part first (least penetration first), then off it.
+    assert len(refined) == 5 and simulated == ["clean", "passes"]
     assert best.verified and best.results[0]["id"] == "passes" and best.refined == 4 and best.verifications == 2
     assert [r["id"] for r in best.results] == ["passes", "clean", "deep", "off-part", "failed"]
+    assert [r["metrics"]["best_of_n"]["outcome"] for r in best.results[2:]] == [
+        "refined, not simulated (ranked after the verified grasp)"] * 2 + ["refinement failed; not verified"]
     passing.clear()
     simulated.clear()
-    best = generate.best_of_n([_Record() for _ in refined])
+    best = best_of_n(_proposals(), config)
     assert not best.verified and simulated == ["clean", "passes", "deep", "off-part"]
-    assert "NONE VERIFIED" in generate.best_of_n_summary(best, 5, "lift", 0.1)
+    assert "NONE VERIFIED" in best_of_n_summary(best, 5, "lift", 0.1)
+
+
+def test_lazy_refines_in_cheap_rank_order_and_stops_at_the_first_verified(monkeypatch):
+    from llm_frontend.best_of_n import NOT_TRIED, BestOfNConfig, best_of_n, best_of_n_summary
+
+    refined, simulated = _fake_pipeline(monkeypatch, {"passes", "off-part"})
+    best = best_of_n(_proposals(), BestOfNConfig())
+    assert refined == ["clean", "passes"] and simulated == ["clean", "passes"]
+    assert best.verified and best.order == "lazy" and best.tried == 2 and best.verifications == 2
+    # All five come back: the verified one, the one that failed its simulation, then the untried.
+    assert [r["id"] for r in best.results] == ["passes", "clean", "failed", "deep", "off-part"]
+    assert [r["metrics"]["best_of_n"]["outcome"] for r in best.results[2:]] == [NOT_TRIED] * 3
+    assert [r["metrics"]["best_of_n"]["rank"] for r in best.results] == [1, 0, 2, 3, 4]
+    text = best_of_n_summary(best, 5, "lift", 0.1)
+    assert "2 of 5 proposals tried" in text and "the first listed (passes) passed" in text
+
+
+def test_lazy_never_verifies_a_failed_refinement_and_verifies_exactly_when_refine_all_does(monkeypatch):
+    from llm_frontend.best_of_n import BestOfNConfig, best_of_n
+
+    for passing in ({"deep"}, set()):
+        refined, simulated = _fake_pipeline(monkeypatch, passing)
+        lazy = best_of_n(_proposals(), BestOfNConfig(order="lazy"))
+        assert "failed" not in simulated and "failed" in refined  # ranked third: tried, never simulated
+        eager = best_of_n(_proposals(), BestOfNConfig(order="refine_all"))
+        assert lazy.verified == eager.verified == bool(passing)
+        assert all(not r["metrics"].get("verification", {}).get("passed") for r in lazy.results[1:])
+    assert lazy.tried == 5 and lazy.refined == 4 and [r["id"] for r in lazy.results][-1] == "failed"
+
+
+def test_best_of_n_config_rejects_an_unknown_order():
+    from llm_frontend.best_of_n import BestOfNConfig
+
+    with pytest.raises(ValueError, match="lazy, refine_all"):
+        BestOfNConfig(order="greedy")
+
+
+def test_the_cheap_score_prefers_fingers_on_the_instructed_part(monkeypatch):
+    """On a real plant: a dataset grasp on its part scores near 0; the same grasp 15 cm away
+    scores more; a part the grasp does not touch scores more than the one it touches."""
+    from graspopt.record import InstructionTarget
+    from graspopt.workbench import get_workbench
+    from llm_frontend import comparison
+    from llm_frontend.best_of_n import proposal_gap_m
+
+    monkeypatch.chdir(ROOT)
+    config = comparison.ComparisonConfig(str(MODEL), str(DATASET))
+    request = comparison.sample_requests(DATASET, "test", 1, 0)[PICKS[2]]  # jaco mid
+    reference = comparison.get_context(config).references[request.reference]
+    bench = get_workbench(reference.hand, reference.object)
+    touched = sorted({d["part"] for d in reference.contact_details or []})
+    other = next(p for p in bench.object.part_names if p not in touched)
+    on_part = reference.with_updates(contacts={}, instruction_target=InstructionTarget(touched[0]))
+    position = list(np.asarray(reference.position_m) + [0.0, 0.0, 0.15])
+    assert proposal_gap_m(on_part, bench) < 0.02
+    assert proposal_gap_m(on_part.with_updates(position_m=position), bench) > proposal_gap_m(on_part, bench) + 0.05
+    assert proposal_gap_m(on_part.with_updates(instruction_target=InstructionTarget(other)), bench) > \
+        proposal_gap_m(on_part, bench)
 
 
 def test_the_results_log_resumes_past_a_torn_line_and_refuses_another_run(tmp_path):

@@ -17,6 +17,7 @@ from graspopt import hands
 from graspopt.record import read_records, validate_record
 from llm_frontend import generate, train
 from llm_frontend.bundle import BundleError, load_bundle
+from llm_frontend.best_of_n import NOT_TRIED
 from llm_frontend.generate import GenerateError, GenerateRequest, propose
 from llm_frontend.pointcloud import cloud_from_object
 
@@ -151,7 +152,7 @@ def test_cli_refines_and_verifies_and_writes_jsonl(trained, tmp_path, capsys):
     assert not errors and record[1].hand == "barrett"
     metrics = record[1].metrics
     assert "refine" in metrics and "verification" in metrics and "penetration_cm" in metrics
-    assert "best-of-1: 1 of 1 proposals refined" in capsys.readouterr().out
+    assert "best-of-1 (lazy): 1 of 1 proposals tried in rank order, 1 refined" in capsys.readouterr().out
 
 
 def test_cli_by_default_is_best_of_8_with_the_verified_grasp_first(trained, tmp_path, capsys):
@@ -165,9 +166,23 @@ def test_cli_by_default_is_best_of_8_with_the_verified_grasp_first(trained, tmp_
     metrics = [r.metrics for _, r in records]
     passed = [m.get("verification", {}).get("passed") for m in metrics]
     assert passed.count(True) <= 1 and True not in passed[1:]  # verification stops at the first pass
-    assert all("verification" not in m for m in metrics if not m["refine"]["success"])
+    assert all("verification" not in m for m in metrics if not m.get("refine", {}).get("success"))
+    untried = [m for m in metrics if m["best_of_n"]["outcome"] == NOT_TRIED]
+    assert all("refine" not in m for m in untried) and (passed[0] or not untried)  # lazy: untried only after a pass
     text = capsys.readouterr().out
-    assert "best-of-8" in text and (("passed:" in text) if passed[0] else ("NONE VERIFIED" in text))
+    assert "best-of-8 (lazy)" in text and (("passed:" in text) if passed[0] else ("NONE VERIFIED" in text))
+    assert text.count(NOT_TRIED) == len(untried)
+
+
+def test_cli_refine_all_order_refines_every_proposal(trained, tmp_path, capsys):
+    out = tmp_path / "grasps.jsonl"
+    code = generate.main(["--model", str(trained[0] / "model"), "--object", "mug-s0-188d427e", "--num", "3",
+                          "--instruction", "Grasp the mug with the Barrett hand.", "--refine", "--order", "refine_all",
+                          "--out", str(out), "--quiet"])
+    assert code == 0
+    records, errors = read_records(out)
+    assert not errors and len(records) == 3 and all("refine" in r.metrics for _, r in records)
+    assert "best-of-3: " in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("arguments, message", [
@@ -202,6 +217,18 @@ def test_evaluation_scores_every_sampled_request_before_and_after_refinement(bun
         assert result["hand"] == "panda" and result["raw"]["cd_cm"] > 0 and np.isfinite(result["raw"]["pen_cm"])
         assert "refined" in result or "refine_error" in result
     assert "| all | 2 |" in table(results, "raw", "hand")
+
+
+def test_each_printed_line_says_what_best_of_n_did_with_the_grasp():
+    from llm_frontend.generate import describe_result
+
+    pose = {"X_OH": {"position_m": [0.1, 0.0, 0.2]}, "hand": "panda"}
+    lines = [describe_result({"id": "a", **pose, "metrics": {"best_of_n": {"outcome": NOT_TRIED}}}),
+             describe_result({"id": "b", **pose, "metrics": {"refine": {"success": False, "reason": "far"}}}),
+             describe_result({"id": "c", **pose, "metrics": {"refine": {"success": True},
+                                                             "verification": {"passed": True}}}, "lift")]
+    assert lines[0].endswith("not tried (an earlier one verified)")
+    assert lines[1].endswith("refinement failed (far); not verified") and lines[2].endswith("refined, lift: pass")
 
 
 def test_results_come_best_first():
