@@ -72,10 +72,21 @@ def run_request(ctx, request, index: int) -> list[dict]:
     return out
 
 
+def bootstrap_interval(values, statistic, resamples: int = 1000, seed: int = 0) -> tuple[float, float]:
+    """Seeded bootstrap 95 % interval of ``statistic`` over ``values`` (resampling requests)."""
+    values = np.asarray(values, float)
+    if len(values) == 0:
+        return float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    draws = [statistic(values[rng.integers(len(values), size=len(values))]) for _ in range(resamples)]
+    return tuple(float(v) for v in np.percentile(draws, [2.5, 97.5]))
+
+
 def table(results: list[dict]) -> str:
-    """Markdown: per order, n, verified, intent-success, median (and quartiles of) seconds per
-    verified grasp, mean seconds per request, total seconds / verified, mean proposals tried."""
-    lines = ["| order | n | verified | intent-success | median s per verified grasp [q25, q75] | "
+    """Markdown: per order, n, verified, intent-success (%), the median seconds per verified
+    grasp, mean seconds per request, total seconds / verified, mean proposals refined; rates and
+    medians with seeded bootstrap 95 % intervals over the requests."""
+    lines = ["| order | n | verified | intent-success % | median s per verified grasp | "
              "mean s / request | total s / verified | proposals refined / request |",
              "|---|---|---|---|---|---|---|---|"]
     for order in ORDERS:
@@ -83,26 +94,30 @@ def table(results: list[dict]) -> str:
         if not rows:
             continue
         times = [r["time_s"] for r in rows if r["verified"]]
-        verified = len(times)
-        quartiles = np.percentile(times, [25, 50, 75]) if times else [np.nan] * 3
-        lines.append(f"| {order} | {len(rows)} | {verified} | {sum(r['intent'] for r in rows)} | "
-                     f"{quartiles[1]:.2f} [{quartiles[0]:.2f}, {quartiles[2]:.2f}] | "
+        intent = [100.0 * r["intent"] for r in rows]
+        median = f"{np.median(times):.2f} [%.2f, %.2f]" % bootstrap_interval(times, np.median) if times else "-"
+        lines.append(f"| {order} | {len(rows)} | {len(times)} | {np.mean(intent):.0f} "
+                     "[%.0f, %.0f] | " % bootstrap_interval(intent, np.mean) + f"{median} | "
                      f"{np.mean([r['time_s'] for r in rows]):.2f} | "
-                     f"{sum(r['time_s'] for r in rows) / max(verified, 1):.2f} | "
+                     f"{sum(r['time_s'] for r in rows) / max(len(times), 1):.2f} | "
                      f"{np.mean([r['tried'] for r in rows]):.2f} |")
     return "\n".join(lines)
 
 
 def agreement(results: list[dict]) -> str:
-    """How often the two orders agree on whether a request verified and on the grasp delivered."""
+    """How often the two orders agree on whether a request verified and on the grasp delivered,
+    and the paired time ratio lazy / refine_all on the verified requests."""
     by = {}
     for r in results:
         by.setdefault(r["conversation"], {})[r["order"]] = r
     pairs = [v for v in by.values() if len(v) == 2]
     same_verdict = sum(v["lazy"]["verified"] == v["refine_all"]["verified"] for v in pairs)
     same_grasp = sum(v["lazy"]["delivered_id"] == v["refine_all"]["delivered_id"] for v in pairs)
+    ratios = [v["lazy"]["time_s"] / v["refine_all"]["time_s"] for v in pairs if v["lazy"]["verified"]]
+    paired = (f"; on the {len(ratios)} verified requests lazy takes a median {np.median(ratios):.2f} "
+              "[%.2f, %.2f] of refine_all's time" % bootstrap_interval(ratios, np.median)) if ratios else ""
     return (f"{same_verdict} of {len(pairs)} requests verified by both orders or by neither; "
-            f"the same grasp delivered for {same_grasp} of {len(pairs)}")
+            f"the same grasp delivered for {same_grasp} of {len(pairs)}" + paired)
 
 
 @run_main
@@ -116,7 +131,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--num", type=positive_int, default=8, help="best-of-N proposals")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, help="also write the per-request results here (JSONL)")
+    parser.add_argument("--results", type=Path, help="print the tables of a JSONL written by --out (no run)")
     args = parser.parse_args(argv)
+    if args.results is not None:
+        results = [json.loads(line) for line in args.results.read_text().splitlines() if line.strip()]
+        print(table(results) + "\n" + agreement(results))
+        return 0
     import torch
 
     from graspopt.provenance import git_commit

@@ -238,3 +238,20 @@ if __name__ == "__main__":
 
     atomic_write(SLICE, json.dumps(slice_results(), indent=1, sort_keys=True) + "\n")
     print(f"wrote {SLICE}")
+
+
+def test_the_speed_benchmark_pairs_the_orders_on_the_same_requests():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import generate_speed
+
+    def row(order, conversation, time_s, verified, grasp):
+        return {"order": order, "conversation": conversation, "time_s": time_s, "verified": verified,
+                "intent": verified, "tried": 8 if order == "refine_all" else 1, "delivered_id": grasp}
+
+    results = [row("refine_all", "a", 10.0, True, "g1"), row("lazy", "a", 4.0, True, "g2"),
+               row("refine_all", "b", 8.0, False, None), row("lazy", "b", 8.0, False, None)]
+    text = generate_speed.agreement(results)
+    assert text.startswith("2 of 2 requests verified by both orders or by neither; the same grasp delivered for 1 of 2")
+    assert "lazy takes a median 0.40" in text
+    lines = generate_speed.table(results).splitlines()
+    assert lines[2].startswith("| refine_all | 2 | 1 | 50 ") and "| 10.00 [10.00, 10.00] | 9.00 | 18.00 | 8.00 |" in lines[2]
