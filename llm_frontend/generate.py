@@ -36,6 +36,9 @@ LOG = logging.getLogger("llm_frontend.generate")
 SHIPPED_MODEL = Path(__file__).resolve().parents[1] / "models" / "graspllm" / "tiny-mini"
 DEFAULT_NUM = 8  # proposals per request by default: best-of-N with --refine
 DEFAULT_TEMPERATURE = 0.8  # sampling temperature when several proposals are drawn
+# torch threads for decoding: the shipped model is small, and two threads on this shared 2-core
+# machine made decoding 8 samples 3-35x slower than one (1.4-15 s against 0.3-0.4 s, load ~5).
+DEFAULT_THREADS = 1
 
 
 @dataclass(frozen=True)
@@ -290,6 +293,9 @@ def main(argv: list[str] | None = None) -> int:
                              "in English); the model still reads the raw text")
     parser.add_argument("--out", type=Path, help="write the grasps as JSONL here (default: print a table only)")
     parser.add_argument("--html", type=Path, help="also write a framed MeshCat view of the grasps (needs --object)")
+    parser.add_argument("--threads", type=positive_int, default=DEFAULT_THREADS,
+                        help=f"torch threads for decoding (default {DEFAULT_THREADS}; more only help a large model "
+                             "on idle cores)")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     if args.out is not None:
@@ -315,6 +321,9 @@ def main(argv: list[str] | None = None) -> int:
             raise GenerateError("--html needs the object's mesh: pass --object MESH instead of --points")
         if args.points and (args.refine or args.verify):
             raise GenerateError("--refine and --verify need the object's mesh: pass --object MESH instead of --points")
+        import torch
+
+        torch.set_num_threads(args.threads)
         bundle = load_bundle(args.model)
         bundle.info["path"] = str(args.model)
         obj, cloud, ref, part_names, category = load_target(args.object, args.points, bundle.num_points, args.seed, args.scale)

@@ -144,6 +144,7 @@ def test_proposals_are_complete_valid_grasps_for_the_requested_hand(bundle, mug)
 
 def test_cli_refines_and_verifies_and_writes_jsonl(trained, tmp_path, capsys):
     out = tmp_path / "grasps.jsonl"
+    torch.set_num_threads(2)  # generate decodes on one thread by default (--threads)
     code = generate.main(["--model", str(trained[0] / "model"), "--object", "mug-s0-188d427e",
                           "--instruction", "Grasp the mug with the Barrett hand.", "--refine", "--num", "1",
                           "--temperature", "0", "--out", str(out), "--quiet"])
@@ -153,6 +154,7 @@ def test_cli_refines_and_verifies_and_writes_jsonl(trained, tmp_path, capsys):
     metrics = record[1].metrics
     assert "refine" in metrics and "verification" in metrics and "penetration_cm" in metrics
     assert "best-of-1 (lazy): 1 of 1 proposals tried in rank order, 1 refined" in capsys.readouterr().out
+    assert torch.get_num_threads() == 1
 
 
 def test_cli_by_default_is_best_of_8_with_the_verified_grasp_first(trained, tmp_path, capsys):
