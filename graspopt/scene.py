@@ -344,6 +344,23 @@ class SceneQuery:
                 best = float(result.distance)
         return best
 
+    def link_part_distances(self, X_OH: RigidTransform, q_hand: np.ndarray,
+                            max_distance_m: float = 0.05) -> list[tuple[str, str, float]]:
+        """(hand link, object part, signed distance m) of every hand-geometry / object-piece pair
+        closer than ``max_distance_m``: `hand_object_distances` without the witness points and
+        geometry ids (no world poses looked up), for scores that need only the distances."""
+        self.set_pose(X_OH, q_hand)
+        query = self._query_port.Eval(self.scene_graph_context)
+        links, parts = self.scene.hand_geometry_links, self.scene.object_geometry_parts
+        out = []
+        for result in query.ComputeSignedDistancePairwiseClosestPoints(max_distance_m):
+            a, b = result.id_A, result.id_B
+            if a in links and b in parts:
+                out.append((links[a], parts[b], float(result.distance)))
+            elif b in links and a in parts:
+                out.append((links[b], parts[a], float(result.distance)))
+        return out
+
     def hand_object_distances(self, X_OH: RigidTransform, q_hand: np.ndarray, max_distance_m: float = 0.05) -> list[PairDistance]:
         """Every hand-geometry / object-piece pair closer than ``max_distance_m`` (m)."""
         self.set_pose(X_OH, q_hand)

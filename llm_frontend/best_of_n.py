@@ -111,11 +111,11 @@ def proposal_gap_m(record, bench, radius_m: float = 0.2) -> float:
     wanted = instructed_contacts(record, spec)  # finger -> part, or None: every finger, any part
     nearest = dict.fromkeys(wanted or spec.fingers, radius_m)
     candidates = {candidate.link for candidate in spec.contact_candidates}
-    for pair in bench.query.hand_object_distances(record.X_OH(), q, radius_m):
-        finger = spec.finger_of_link(pair.link)
-        if pair.link not in candidates or finger not in nearest or (wanted and wanted[finger] != pair.part):
+    for link, part, distance_m in bench.query.link_part_distances(record.X_OH(), q, radius_m):
+        finger = spec.finger_of_link(link)
+        if link not in candidates or finger not in nearest or (wanted and wanted[finger] != part):
             continue
-        nearest[finger] = min(nearest[finger], max(pair.distance_m, 0.0))
+        nearest[finger] = min(nearest[finger], max(distance_m, 0.0))
     return float(np.mean(list(nearest.values())))
 
 

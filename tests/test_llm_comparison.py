@@ -211,6 +211,10 @@ def test_the_cheap_score_prefers_fingers_on_the_instructed_part(monkeypatch):
     assert proposal_gap_m(on_part.with_updates(position_m=position), bench) > proposal_gap_m(on_part, bench) + 0.05
     assert proposal_gap_m(on_part.with_updates(instruction_target=InstructionTarget(other)), bench) > \
         proposal_gap_m(on_part, bench)
+    # The score's distance-only query is the full pair query without its witness points.
+    q = bench.spec.joint_vector(reference.joints)
+    full = sorted((p.link, p.part, p.distance_m) for p in bench.query.hand_object_distances(reference.X_OH(), q, 0.2))
+    assert len(full) > 10 and sorted(bench.query.link_part_distances(reference.X_OH(), q, 0.2)) == full
 
 
 def test_the_results_log_resumes_past_a_torn_line_and_refuses_another_run(tmp_path):
