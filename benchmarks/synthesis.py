@@ -155,6 +155,10 @@ def main() -> int:
                         help="grasp quality inside the NLP (graspopt.quality; ProgramConfig.quality)")
     parser.add_argument("--quality-weight", type=float, default=1.0, help="ProgramConfig.quality_weight")
     parser.add_argument("--quality-judge", action="store_true", help="ProgramConfig.quality_judge")
+    parser.add_argument("--candidates", type=int, default=1, metavar="K",
+                        help="project up to K closed starts per attempt, simulate the best by the lift score "
+                             "(graspopt.candidate.LiftScreenConfig)")
+    parser.add_argument("--min-score", type=int, default=0, help="LiftScreenConfig.min_score (0-4)")
     parser.add_argument("--dexgraspbench", type=int, default=0, metavar="N",
                         help="re-verify up to N kept grasps per hand with the dexgraspbench protocol")
     parser.add_argument("--profile", action="store_true", help="profile CPU time per stage (runs with 1 worker)")
@@ -176,6 +180,8 @@ def main() -> int:
     if args.quality != "none":
         variant += f"-quality-{args.quality}" + (f"{args.quality_weight:g}" if args.quality_weight != 1.0 else "")
         variant += "-judge" if args.quality_judge else ""
+    if args.candidates > 1 or args.min_score:
+        variant += f"-screen{args.candidates}" + (f"-min{args.min_score}" if args.min_score else "")
     out = args.out or Path(f"benchmarks/out/synthesis-{variant}")
     refs = [objects.make_object(category, 0).object_id for category in categories]
     if random_set:
@@ -191,6 +197,10 @@ def main() -> int:
 
         options["program"] = ProgramConfig(quality=args.quality, quality_weight=args.quality_weight,
                                            quality_judge=args.quality_judge)
+    if args.candidates > 1 or args.min_score:
+        from graspopt.candidate import LiftScreenConfig
+
+        options["screen"] = LiftScreenConfig(candidates=args.candidates, min_score=args.min_score)
     config = SynthesisConfig(attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches, **options)
     profiler = cProfile.Profile(time.process_time) if args.profile else None
     if profiler:

@@ -20,7 +20,7 @@ import numpy as np
 from graspopt import acceptance, geometry
 from graspopt.record import PALM, GraspRecord, record_to_dict, stored_pose
 from graspopt.starts import antipodal_starts
-from graspopt.synthesis import HandPose, ProgramFailure, grip_direction
+from graspopt.synthesis import HandPose, ProgramFailure, grip_direction, rank_scored
 
 if TYPE_CHECKING:
     from graspopt.synthesize import SynthesisConfig
@@ -79,8 +79,8 @@ def start_score(bench, threshold_m: float, wanted: dict[str, str] | None = None)
     return score
 
 
-def _start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[str, HandPose | ProgramFailure | None]:
-    """Pick the attempt's part and surface point and return (part, best closed start).
+def _start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[str, list[HandPose] | ProgramFailure | None]:
+    """Pick the attempt's part and surface point and return (part, closed starts, best first).
 
     The part cycles over the object's parts (or is the requested one). Rolls about the approach
     axis are relative to the one lining the hand's closing axis up with the part's grip direction
@@ -102,13 +102,15 @@ def _start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[str, HandPo
     rolls = list(jitter + np.array([0.0, np.pi, np.pi / 2, -np.pi / 2]))
     score = start_score(bench, config.program.close_contact_m, wanted_contacts(spec, config))
     rolls += list(rng.uniform(-np.pi, np.pi, size=config.rolls_free))
-    closed = program.initialise(p_O, n_O, rolls[: config.rolls_aligned], grip, score=score)
+    closed = program.initialise_ranked(p_O, n_O, rolls[: config.rolls_aligned], grip, score=score)
     if config.rolls_free:
         tilted = geometry.tilted(n_O, float(rng.uniform(0.0, config.max_tilt_rad)), float(rng.uniform(-np.pi, np.pi)))
-        free = program.initialise(p_O, tilted, rolls[4:], score=score)
-        if isinstance(closed, ProgramFailure) or (not isinstance(free, ProgramFailure) and score(free) > score(closed)):
+        free = program.initialise_ranked(p_O, tilted, rolls[4:], score=score)
+        if isinstance(closed, ProgramFailure):
             closed = free
-    return part, closed
+        elif not isinstance(free, ProgramFailure):  # a free start goes first only if it scores higher
+            closed = rank_scored(closed + free)
+    return part, closed if isinstance(closed, ProgramFailure) else [pose for _, pose in closed]
 
 
 def _antipodal_start(task: BatchTask, rng, attempt_index: int, tools) -> tuple[str, HandPose] | None:
@@ -153,6 +155,63 @@ def rejection(measured: dict, config: SynthesisConfig, num_fingers: int) -> str 
     return verdict.key if verdict else None
 
 
+@dataclass
+class Candidate:
+    """A projected start that passed the acceptance rule: its pose (as it reads back from the
+    record), the stored position and quaternion, the static measurement and its lift score."""
+
+    pose: HandPose
+    position: list
+    quaternion: list
+    measured: dict
+    lift: tuple[int, float] | None = None
+
+
+def _candidate(task: BatchTask, bench, closed: HandPose) -> Candidate | str:
+    """Project one closed start and apply the acceptance rule: the candidate, or the statistics
+    key of why it was dropped."""
+    config, spec = task.config, bench.spec
+    program = bench.program_for(config.program)
+    targets = program.contact_targets(closed, wanted_contacts(spec, config))
+    if len(targets) < config.acceptance.needed_fingers(len(spec.fingers)):
+        return "too_few_contacts"
+    from graspopt.quality import static_judge
+
+    projected = program.project(closed, targets, static_judge(bench.analyzer) if config.program.quality_judge else None)
+    if isinstance(projected, ProgramFailure):
+        LOG.debug("%s", projected)
+        return "projection_failed"
+    X_read, position, quaternion = stored_pose(projected.X_OH)  # measured and verified as it will read back
+    projected = HandPose(X_read, np.array([float(v) for v in projected.q]))
+    measured = bench.analyzer.measure(projected.X_OH, projected.q)
+    return rejection(measured, config, len(spec.fingers)) or Candidate(projected, position, quaternion, measured)
+
+
+def _choose(task: BatchTask, bench, starts: list[HandPose]) -> Candidate | str:
+    """The candidate of an attempt to simulate (`graspopt.candidate.LiftScreenConfig`), or the
+    statistics key of why there is none (the first start's rejection, or "screened_out")."""
+    from graspopt.candidate import MAX_LIFT_SCORE, lift_score, static_features
+
+    screen = task.config.screen
+    best: Candidate | None = None
+    first_reason: str | None = None
+    for closed in starts[: screen.candidates]:
+        found = _candidate(task, bench, closed)
+        if isinstance(found, str):
+            first_reason = first_reason or found
+            continue
+        if not screen.active:
+            return found
+        found.lift = lift_score(static_features(bench, found.pose.X_OH, found.pose.q, found.measured), screen)
+        if best is None or found.lift > best.lift:
+            best = found
+        if best.lift[0] == MAX_LIFT_SCORE:
+            break
+    if best is None:
+        return first_reason or "too_few_contacts"
+    return best if best.lift[0] >= screen.min_score else "screened_out"
+
+
 def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> dict | None:
     """One seeded attempt: start, project, accept, verify. Returns a record dict or None (counted)."""
     spec, obj, _, bench = tools
@@ -160,30 +219,17 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
     started = _antipodal_start(task, rng, attempt_index, tools) if config.starts == "antipodal" else None
     if config.starts == "antipodal" and started is None:
         stats["antipodal_fallback"] = stats.get("antipodal_fallback", 0) + 1
+    if started is not None:
+        started = (started[0], [started[1]])
     part, closed = started or _start(task, rng, attempt_index, tools)
     if closed is None or isinstance(closed, ProgramFailure):
         stats["no_surface_on_part" if closed is None else "approach_failed"] += 1
         return None
-    needed = config.acceptance.needed_fingers(len(spec.fingers))
-    program = bench.program_for(config.program)
-    targets = program.contact_targets(closed, wanted_contacts(spec, config))
-    if len(targets) < needed:
-        stats["too_few_contacts"] += 1
+    chosen = _choose(task, bench, closed)
+    if isinstance(chosen, str):
+        stats[chosen] = stats.get(chosen, 0) + 1
         return None
-    from graspopt.quality import static_judge
-
-    projected = program.project(closed, targets, static_judge(bench.analyzer) if config.program.quality_judge else None)
-    if isinstance(projected, ProgramFailure):
-        stats["projection_failed"] += 1
-        LOG.debug("attempt %d: %s", attempt_index, projected)
-        return None
-    X_read, position, quaternion = stored_pose(projected.X_OH)  # measured and verified as it will read back
-    projected = HandPose(X_read, np.array([float(v) for v in projected.q]))
-    measured = bench.analyzer.measure(projected.X_OH, projected.q)
-    reason = rejection(measured, config, len(spec.fingers))
-    if reason:
-        stats[reason] += 1
-        return None
+    projected, measured = chosen.pose, chosen.measured
     result = bench.verifier(config.protocol).verify(projected.X_OH, projected.q)
     LOG.debug("attempt %d: %s (residual %.3f, eps %.4f, contacts %s)", attempt_index, result.reason or "verified",
               measured["fc_residual"], measured["epsilon"], measured["contacts"])
@@ -191,16 +237,17 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
         stats["failed_verification"] += 1
         return None
     stats["verified"] += 1
+    screened = {"lift_score": chosen.lift[0]} if chosen.lift is not None else {}
     record = GraspRecord(
         hand=spec.name,
         object=bench.object_ref,
-        position_m=position,
-        quaternion_wxyz=quaternion,
+        position_m=chosen.position,
+        quaternion_wxyz=chosen.quaternion,
         joints=dict(zip(spec.joint_names, map(float, projected.q))),
         contacts=measured.pop("contacts"),
         contact_details=measured.pop("contact_details"),
         source="synthesis",
-        metrics={**measured, "verification": result.to_json(), "start_part": part},
+        metrics={**measured, "verification": result.to_json(), "start_part": part, **screened},
         provenance={"seed": task.seed, "batch": task.batch, "attempt": attempt_index, "version": VERSION},
         record_id=f"{spec.name}-{obj.object_id}-b{task.batch:04d}-a{attempt_index:02d}",
     )

@@ -24,6 +24,7 @@ _REJECTIONS = {
     "off_part": "the fingers left the requested part",
     "wrong_contacts": "the requested finger contacts were not made",
     "failed_verification": "the grasps slipped in the simulated lift",
+    "screened_out": "the grasps scored too low to be worth a simulated lift",
 }
 
 

@@ -159,6 +159,11 @@ def grip_direction(points_O: np.ndarray, p_O: np.ndarray, n_O: np.ndarray, radiu
     return axis / np.linalg.norm(axis)
 
 
+def rank_scored(scored: list[tuple[object, HandPose]]) -> list[tuple[object, HandPose]]:
+    """(score, pose) pairs sorted best first; equal scores keep their order (Python's sort is stable)."""
+    return sorted(scored, key=lambda item: item[0], reverse=True)
+
+
 class GraspProgram:
     """The grasp program for one hand and one object; its scene is built once and reused."""
 
@@ -269,8 +274,15 @@ class GraspProgram:
         ties keep the first. ``grip_direction_O`` makes the rolls relative to the one that lines
         the closing axis up with it.
         """
+        ranked = self.initialise_ranked(p_O, n_O, rolls_rad, grip_direction_O, score)
+        return ranked if isinstance(ranked, ProgramFailure) else ranked[0][1]
+
+    def initialise_ranked(self, p_O: np.ndarray, n_O: np.ndarray, rolls_rad, grip_direction_O: np.ndarray | None = None,
+                          score=None) -> list[tuple[object, HandPose]] | ProgramFailure:
+        """Every roll's closed start with its score, best first (ties in roll order), as `initialise`
+        ranks them; a failure if no roll reached the object."""
         score = score or (lambda pose: len(self._touching_fingers(pose)))
-        best: tuple[object, HandPose] | None = None
+        scored: list[tuple[object, HandPose]] = []
         failure: ProgramFailure | None = None
         closing = self.closing_axis_H() if grip_direction_O is not None else None
         for roll in rolls_rad:
@@ -280,12 +292,10 @@ class GraspProgram:
                 failure = approached
                 continue
             closed = self.close(approached)
-            value = score(closed)
-            if best is None or value > best[0]:
-                best = (value, closed)
-        if best is None:
+            scored.append((score(closed), closed))
+        if not scored:
             return failure or ProgramFailure("approach", "no roll reached the object")
-        return best[1]
+        return rank_scored(scored)
 
     def _touching_fingers(self, pose: HandPose) -> set[str]:
         touching = set()

@@ -31,6 +31,7 @@ from graspopt.attempt import BatchTask, run_batch
 from graspopt.record import atomic_write_text, write_records
 from graspopt.runstate import RunIdentity, claim_folder, legacy_identity, run_lock
 from graspopt.scheduler import run_tasks, shard_path
+from graspopt.candidate import LiftScreenConfig
 from graspopt.starts import AntipodalConfig
 from graspopt.synthesis import ProgramConfig
 
@@ -64,6 +65,9 @@ class SynthesisConfig:
             several rolls) or "antipodal" (`graspopt.starts`: the open hand around an antipodal
             pair of the mesh, falling back to a surface start when the part has none).
         antipodal: how antipodal starts are sampled (with ``starts="antipodal"``).
+        program: the grasp program's parameters (`graspopt.synthesis.ProgramConfig`).
+        screen: which projected candidates go to the simulated lift
+            (`graspopt.candidate.LiftScreenConfig`; default: the best start's, as always).
     """
 
     attempts_per_batch: int = 8
@@ -80,6 +84,7 @@ class SynthesisConfig:
     starts: Literal["surface", "antipodal"] = "surface"
     antipodal: AntipodalConfig = field(default_factory=AntipodalConfig)
     program: ProgramConfig = field(default_factory=ProgramConfig)
+    screen: LiftScreenConfig = field(default_factory=LiftScreenConfig)
 
     @property
     def acceptance(self) -> "acceptance.AcceptanceConfig":
