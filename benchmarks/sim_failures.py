@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import table, wilson_interval  # noqa: E402
 
 from graspopt import hands, objects  # noqa: E402
-from graspopt.candidate import static_features  # noqa: E402
+from graspopt.candidate import LiftScreenConfig, lift_score, static_features  # noqa: E402
 from graspopt.verification import Verifier  # noqa: E402
 
 
@@ -44,6 +44,36 @@ def failure_class(reason: str) -> str:
     if reason.startswith("slipped under"):
         return "slipped: shake " + reason.split()[2]
     return reason
+
+
+def squeeze_symptom(row: dict) -> str:
+    """What the squeeze left, for a candidate that slipped under a load: fingers that touched
+    statically but carry no force after the squeeze, and mu * total normal force vs the weight."""
+    forces = row.get("sim_finger_forces_N", {})
+    pressing = sum(1 for finger, force in forces.items() if finger != "palm" and force > 0.05)
+    grip = 0.6 * sum(forces.values()) / max(row.get("weight_N", 1.0), 1e-9)
+    lost = pressing < row["contact_fingers"]
+    weak = grip < 3.0
+    if lost and weak:
+        return "lost a finger's contact in the squeeze, mu * grip force < 3 x weight"
+    if lost:
+        return "lost a finger's contact in the squeeze, grip force >= 3 x weight"
+    if weak:
+        return "kept every contact, mu * grip force < 3 x weight"
+    return "kept every contact, grip force >= 3 x weight"
+
+
+def symptom_table(rows: list[dict]) -> str:
+    """Slipped candidates by load (lift/hold vs shake) and squeeze symptom."""
+    slipped = [r for r in rows if r["class"].startswith("slipped")]
+    counts: dict[tuple[str, str], int] = {}
+    for row in slipped:
+        load = "lift/hold" if "lift" in row["class"] or "hold" in row["class"] else "shake"
+        key = (squeeze_symptom(row), load)
+        counts[key] = counts.get(key, 0) + 1
+    symptoms = sorted({key[0] for key in counts})
+    body = [[label, counts.get((label, "lift/hold"), 0), counts.get((label, "shake"), 0)] for label in symptoms]
+    return table(["after the squeeze (simulation)", "slipped in lift/hold", "slipped in shake"], body)
 
 
 class _Recorder:
@@ -174,6 +204,10 @@ FEATURE_BUCKETS = {
     "max_opposition": [0.0, 0.5, 0.87],
     "min_free_distance_mm": [1.0, 3.0, 6.0],
     "near_links": [1, 3, 6],
+    "min_press": [0.0, 0.3, 0.6],
+    "pressing_fingers": [1, 2, 3],
+    "squeeze_imbalance": [0.2, 0.4, 0.6],
+    "lift_score": [1, 2, 3, 4],
 }
 
 
@@ -189,13 +223,20 @@ def main() -> int:
         rows = [json.loads(line) for line in (args.out / "candidates.jsonl").read_text().splitlines() if line]
     else:
         rows = collect(hand_names, args.objects.split(","), args.out)
+    screen = LiftScreenConfig()
+    for row in rows:
+        row["lift_score"] = lift_score(row, screen)[0]
     print(f"\n## failure classes ({len(rows)} candidates reached the lift)")
     print(class_table(rows))
+    print("\n## slipped candidates by squeeze symptom")
+    print(symptom_table(rows))
     print("\n## lift pass rate per static-feature bucket")
     body = []
     for feature, edges in FEATURE_BUCKETS.items():
         body += bucket_table(rows, feature, edges)
     print(table(["feature", "bucket", "n", "passed", "pass rate [95% CI]"], body))
+    print(f"\nmean simulated time: passing {np.mean([r['sim_time_s'] for r in rows if r['passed']]):.2f} s, "
+          f"failing {np.mean([r['sim_time_s'] for r in rows if not r['passed']]):.2f} s")
     return 0
 
 

@@ -1,7 +1,8 @@
 """Synthesis benchmark: per hand over library objects, how many attempts give verified grasps, at what cost.
 
     python benchmarks/synthesis.py [--categories 10 | --objects mug,can,box] [--num 3] [--workers 2]
-        [--starts surface|antipodal] [--quality none|wrench] [--dexgraspbench 10] [--profile]
+        [--starts surface|antipodal] [--quality none|wrench] [--candidates K [--min-score S]]
+        [--dexgraspbench 10] [--profile]
         [--out benchmarks/out/synthesis]
 
 For each hand and each object (library category, instance seed 0) it runs `graspopt.synthesize`
