@@ -47,6 +47,9 @@ class RefineConfig:
         point order), each approached at four rolls and the best closed start kept (`part_points`).
     antipodal_starts: before those, open-hand starts around this many antipodal pairs on each
         instructed part (`graspopt.starts.antipodal_starts`), closed as they are placed.
+    own_starts: try the proposal's own starts first (as proposed, backed off or re-approached;
+        fingers re-closed; aimed at the nearest surface point). Off for a pass that only searches
+        (`llm_frontend.best_of_n`'s second pass).
     release_off_part: on a mid-level instruction (a part, no per-finger contacts), open the
         fingers of each start that touch mostly another part before projecting (`release_off_part`).
     acceptance: the shared acceptance rule (`graspopt.acceptance`, the same limits synthesis
@@ -63,6 +66,7 @@ class RefineConfig:
     part_starts: int = 1
     antipodal_starts: int = 2
     release_off_part: bool = True
+    own_starts: bool = True
     acceptance: AcceptanceConfig = field(default_factory=AcceptanceConfig)
 
 
@@ -224,11 +228,25 @@ def release_off_part(bench, program: GraspProgram, part: str):
 
 def _starts(program: GraspProgram, proposal: HandPose, config: RefineConfig, parts: tuple[str, ...] = (),
             on_part=None):
-    """Start poses for the projection, nearest first: the proposal itself (backed off if deep,
-    re-approached if far), then its wrist with the fingers re-closed from the open pose, then
-    the wrist aimed at the nearest surface point and re-approached, then ``on_part(X_OH, parts)``'s
-    starts on the instructed parts (`instructed_part_starts`), then rolled, backed off and re-approached along the approach
-    axis."""
+    """Start poses for the projection, nearest first: the proposal's own (`_own_starts`, unless
+    ``config.own_starts`` is off), then ``on_part(X_OH, parts)``'s starts on the instructed
+    parts (`instructed_part_starts`), then rolled, backed off and re-approached along the
+    approach axis."""
+    if config.own_starts:
+        yield from _own_starts(program, proposal, config)
+    if parts and on_part is not None:  # the instruction's parts, for a wrist far from them
+        yield from on_part(proposal.X_OH, parts)
+    for restart in range(config.restarts):
+        roll = config.restart_roll_rad * (restart // 2 + 1) * (1 if restart % 2 == 0 else -1)
+        backed = back_off(program, HandPose(_rolled(program, proposal.X_OH, roll), proposal.q), config)
+        approached = program.approach(backed)
+        if not isinstance(approached, ProgramFailure):
+            yield f"rolled {np.degrees(roll):+.0f} deg and re-approached", program.close(approached)
+
+
+def _own_starts(program: GraspProgram, proposal: HandPose, config: RefineConfig):
+    """The proposal's own starts: itself (backed off if deep, re-approached if far), its wrist
+    with the fingers re-closed from the open pose, its wrist aimed at the nearest surface point."""
     distance = program.min_distance(proposal, max_distance_m=0.5)
     if distance < -config.deep_penetration_m:
         yield f"back off ({distance * 1000:.1f} mm inside)", program.close(back_off(program, proposal, config))
@@ -244,14 +262,6 @@ def _starts(program: GraspProgram, proposal: HandPose, config: RefineConfig, par
     aimed = program.approach(HandPose(aim_at_object(program, proposal.X_OH), program.spec.open_pose.copy()))
     if not isinstance(aimed, ProgramFailure):
         yield "aimed at the nearest surface point and re-approached", program.close(aimed)
-    if parts and on_part is not None:  # the instruction's parts, for a wrist far from them
-        yield from on_part(proposal.X_OH, parts)
-    for restart in range(config.restarts):
-        roll = config.restart_roll_rad * (restart // 2 + 1) * (1 if restart % 2 == 0 else -1)
-        backed = back_off(program, HandPose(_rolled(program, proposal.X_OH, roll), proposal.q), config)
-        approached = program.approach(backed)
-        if not isinstance(approached, ProgramFailure):
-            yield f"rolled {np.degrees(roll):+.0f} deg and re-approached", program.close(approached)
 
 
 def _rolled(program: GraspProgram, X_OH: RigidTransform, roll_rad: float) -> RigidTransform:

@@ -7,12 +7,16 @@ The order only decides how much work is done before the first such grasp is foun
 
 * ``lazy`` (default): the raw proposals are ranked by a cheap geometric score
   (`proposal_gap_m`, one signed-distance query each), then refined and verified one at a time
-  in that order, stopping at the first that passes; the rest are never touched.
+  in that order, stopping at the first that passes; the rest are never touched. Refinement's
+  costly search (starts on the instructed parts, restarts) runs in a second pass, for the
+  ``search_proposals`` best-ranked proposals only, if the first pass verified nothing.
 * ``refine_all`` (the former behaviour): every proposal is refined, the refined ones are ranked
   (`rank_key`) and verified in that order until one passes.
 
-Both orders verify a request iff the other does (when nothing passes, both have refined every
-proposal and simulated every refined one); they may return different verified grasps.
+With ``search_proposals=0`` both orders verify a request iff the other does (when nothing
+passes, both have refined every proposal and simulated every refined one); they may return
+different verified grasps. With the two-pass default the lazy order searches fewer proposals,
+so it can miss a grasp that refine_all would find.
 """
 
 from __future__ import annotations
@@ -46,17 +50,40 @@ class BestOfNConfig:
         protocol: the verification protocol (`graspopt.protocols.protocol_names`).
         gap_radius_m: the cheap score's query radius (m); fingers farther than this from their
             target part count as this far.
+        search_proposals: lazy only. With k > 0, the first pass refines each proposal with its
+            own starts only (`quick_config`: no starts on the instructed parts, no restarts), and
+            if none verified, a second pass refines the k best-ranked proposals again with only
+            those searching starts (`search_config`). 0: one pass with the full refine config.
+            Searching is what costs (several approaches and closes per start); doing it for k
+            proposals instead of all N bounds the time of a request where nothing verifies.
     """
 
     order: Literal["lazy", "refine_all"] = "lazy"
     protocol: str = "lift"
     gap_radius_m: float = 0.2
+    search_proposals: int = 3
 
     def __post_init__(self):
         if self.order not in ORDERS:
             raise ValueError(f"best-of-N order must be one of {', '.join(ORDERS)}, got {self.order!r}")
         if not self.gap_radius_m > 0:
             raise ValueError(f"gap_radius_m must be > 0, got {self.gap_radius_m}")
+        if self.search_proposals < 0:
+            raise ValueError(f"search_proposals must be >= 0, got {self.search_proposals}")
+
+
+def quick_config(refine_config):
+    """``refine_config`` with only the proposal's own starts (no part starts, no restarts)."""
+    from dataclasses import replace
+
+    return replace(refine_config, part_starts=0, antipodal_starts=0, restarts=0)
+
+
+def search_config(refine_config):
+    """``refine_config`` with only the searching starts (instructed parts, restarts)."""
+    from dataclasses import replace
+
+    return replace(refine_config, own_starts=False)
 
 
 @dataclass
@@ -172,8 +199,10 @@ def _refine_ok(data: dict) -> bool:
 def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None, hand_dirs: Sequence[str] = (),
                    progress: bool = False) -> BestOfN:
     """Rank the raw proposals by `proposal_gap_m` (ties keep decoding order), then refine and
-    verify each in that order and stop at the first verified grasp."""
+    verify each in that order and stop at the first verified grasp; in two passes when
+    ``config.search_proposals`` > 0 (see `BestOfNConfig`)."""
     from graspopt.record import RecordError, record_to_dict
+    from graspopt.refine import RefineConfig
     from tqdm import tqdm
 
     started = time.perf_counter()
@@ -183,30 +212,50 @@ def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None,
         raise BestOfNError(f"a proposal does not fit its hand or object: {error}") from error
     order = sorted(range(len(records)), key=gaps.__getitem__)
     rank_s = time.perf_counter() - started
-    refine_s = verify_s = 0.0
-    tried: list[dict] = []
-    verified = False
-    for rank, index in enumerate(tqdm(order, desc="refine + verify", disable=not progress)):
-        started = time.perf_counter()
-        data = refine_proposal(records[index], refine_config, hand_dirs)
-        refine_s += time.perf_counter() - started
-        if _refine_ok(data):
-            started = time.perf_counter()
-            data = verify_refined(data, config.protocol, hand_dirs)
-            verify_s += time.perf_counter() - started
-        outcome = (VERIFIED if _passed(data) else FAILED_VERIFICATION) if _refine_ok(data) else REFINE_FAILED
-        tried.append(_marked(data, rank, outcome, gap_m=gaps[index]))
-        if outcome == VERIFIED:
-            verified = True
-            break
+    full = refine_config or RefineConfig()
+    passes = ([(order, full)] if config.search_proposals == 0 else
+              [(order, quick_config(full)), (order[: config.search_proposals], search_config(full))])
+    timing = {"refine": 0.0, "verify": 0.0}
+    tried: dict[int, dict] = {}  # proposal index -> its latest outcome
+    verified_index = None
+    with tqdm(total=sum(len(indices) for indices, _ in passes), desc="refine + verify", disable=not progress) as bar:
+        for number, (indices, pass_config) in enumerate(passes):
+            for index in indices:
+                bar.update(1)
+                data = _refine_and_verify(records[index], pass_config, config.protocol, hand_dirs, timing)
+                extra = {"gap_m": gaps[index]} if len(passes) == 1 else {"gap_m": gaps[index], "pass": number + 1}
+                if number and not _refine_ok(data) and index in tried and _refine_ok(tried[index]):
+                    continue  # the search found nothing; the first pass's refined grasp stays
+                tried[index] = _marked(data, order.index(index), _outcome(data), **extra)
+                if _passed(data):
+                    verified_index = index
+                    break
+            if verified_index is not None:
+                break
     untried = [_marked(record_to_dict(records[index]), rank, NOT_TRIED, gap_m=gaps[index])
-               for rank, index in enumerate(order) if rank >= len(tried)]
-    first = tried[-1:] if verified else []
-    others = tried[:-1] if verified else tried
-    simulated = [d for d in others if _refine_ok(d)]
-    results = first + simulated + [d for d in others if not _refine_ok(d)] + untried
-    return BestOfN(results, verified, len(first) + len(simulated), len(first) + len(simulated), refine_s, verify_s,
-                   len(tried), rank_s, "lazy")
+               for rank, index in enumerate(order) if index not in tried]
+    ranked = [tried[index] for index in order if index in tried and index != verified_index]
+    first = [tried[verified_index]] if verified_index is not None else []
+    simulated = [d for d in ranked if _refine_ok(d)]
+    results = first + simulated + [d for d in ranked if not _refine_ok(d)] + untried
+    return BestOfN(results, bool(first), len(first) + len(simulated), len(first) + len(simulated), timing["refine"],
+                   timing["verify"], len(tried), rank_s, "lazy")
+
+
+def _outcome(data: dict) -> str:
+    return (VERIFIED if _passed(data) else FAILED_VERIFICATION) if _refine_ok(data) else REFINE_FAILED
+
+
+def _refine_and_verify(record, refine_config, protocol: str, hand_dirs: Sequence[str], timing: dict) -> dict:
+    """One proposal refined and, if accepted, verified; wall seconds added to ``timing``."""
+    started = time.perf_counter()
+    data = refine_proposal(record, refine_config, hand_dirs)
+    timing["refine"] += time.perf_counter() - started
+    if _refine_ok(data):
+        started = time.perf_counter()
+        data = verify_refined(data, protocol, hand_dirs)
+        timing["verify"] += time.perf_counter() - started
+    return data
 
 
 def refine_all_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None, hand_dirs: Sequence[str] = (),

@@ -183,6 +183,41 @@ def test_lazy_never_verifies_a_failed_refinement_and_verifies_exactly_when_refin
     assert lazy.tried == 5 and lazy.refined == 4 and [r["id"] for r in lazy.results][-1] == "failed"
 
 
+def test_lazy_searches_only_the_best_ranked_proposals_and_only_when_nothing_verified(monkeypatch):
+    """First pass: every proposal with its own starts only; second pass: the k best-ranked again
+    with only the searching starts (instructed parts, restarts). A pass-2 grasp that verifies wins."""
+    from llm_frontend import best_of_n as module
+    from llm_frontend.best_of_n import BestOfNConfig, best_of_n
+
+    calls = []
+    refined, simulated = _fake_pipeline(monkeypatch, set())
+    fake = module.refine_proposal
+
+    def refine_proposal(record, refine_config=None, hand_dirs=()):
+        calls.append((record.record_id, refine_config.own_starts, refine_config.part_starts, refine_config.restarts))
+        data = fake(record, refine_config, hand_dirs)
+        searched = not refine_config.own_starts
+        return {**data, "id": data["id"] + ("+searched" if searched else "")}
+
+    monkeypatch.setattr(module, "refine_proposal", refine_proposal)
+    best = best_of_n(_proposals(), BestOfNConfig(search_proposals=2))
+    first_pass, second_pass = calls[:5], calls[5:]
+    assert [c[0] for c in first_pass] == ["clean", "passes", "failed", "deep", "off-part"]
+    assert all(own and parts == 0 and restarts == 0 for _, own, parts, restarts in first_pass)
+    assert [(c[0], c[1]) for c in second_pass] == [("clean", False), ("passes", False)]
+    assert second_pass[0][2] > 0 and second_pass[0][3] > 0  # the search uses the full part starts and restarts
+    assert not best.verified and best.tried == 5
+    # Nothing searched for a request verified in the first pass.
+    calls.clear()
+    _, _ = _fake_pipeline(monkeypatch, {"passes"})
+    fake = module.refine_proposal
+    monkeypatch.setattr(module, "refine_proposal", refine_proposal)
+    best = best_of_n(_proposals(), BestOfNConfig(search_proposals=2))
+    assert best.verified and [c[0] for c in calls] == ["clean", "passes"] and all(c[1] for c in calls)
+    with pytest.raises(ValueError, match="search_proposals"):
+        BestOfNConfig(search_proposals=-1)
+
+
 def test_best_of_n_config_rejects_an_unknown_order():
     from llm_frontend.best_of_n import BestOfNConfig
 
