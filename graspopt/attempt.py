@@ -2,7 +2,9 @@
 
 An attempt picks a part and a surface point (or an antipodal pair), closes the hand there, keeps
 the best of a few rolls, projects it onto the grasp program's constraints, applies the shared
-acceptance rule (`graspopt.acceptance`) and runs the verification protocol. `run_batch` is pure
+acceptance rule (`graspopt.acceptance`) and runs the verification protocol. With
+``SynthesisConfig.screen`` (`graspopt.candidate.LiftScreenConfig`) it projects several of its
+closed starts and simulates only the best by a cheap lift score. `run_batch` is pure
 given its `BatchTask`: the batch's generator depends only on (seed, hand, object, batch), so the
 same task gives the same grasps on any process or backend (`graspopt.scheduler`).
 """

@@ -4,8 +4,11 @@ The lift (`graspopt.verification`) squeezes each independent joint a fixed step 
 in the hand's closing direction; a finger whose joints sit at their limits in that direction
 cannot press, and contacts that all push from one side hold nothing against gravity. These
 features say how much of that a candidate has, from the spec, the pose and the static
-measurement `graspopt.evaluate.GraspAnalyzer.measure` already made (no simulation). Frames: O
-object, H hand; metres and radians.
+measurement `graspopt.evaluate.GraspAnalyzer.measure` already made (no simulation).
+`LiftScreenConfig` / `lift_score` turn them into the attempt policy's choice of which candidate
+to simulate (`graspopt.attempt`). What they predict is measured in docs/benchmarks.md ("Why
+candidates fail the lift test"): the typical failure is a finger whose closing motion slides
+along the surface instead of pressing into it. Frames: O object, H hand; metres and radians.
 """
 
 from __future__ import annotations
