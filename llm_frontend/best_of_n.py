@@ -34,6 +34,7 @@ FAILED_VERIFICATION = "refined, failed verification"
 REFINE_FAILED = "refinement failed; not verified"
 NOT_SIMULATED = "refined, not simulated (ranked after the verified grasp)"
 NOT_TRIED = "not tried (an earlier one verified)"
+DEFERRED = "refined, misses the instruction; not simulated (ranked after the verified grasp)"
 
 
 class BestOfNError(ValueError):
@@ -200,7 +201,9 @@ def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None,
                    progress: bool = False) -> BestOfN:
     """Rank the raw proposals by `proposal_gap_m` (ties keep decoding order), then refine and
     verify each in that order and stop at the first verified grasp; in two passes when
-    ``config.search_proposals`` > 0 (see `BestOfNConfig`)."""
+    ``config.search_proposals`` > 0 (see `BestOfNConfig`). A refined grasp that misses the
+    instruction (`rank_key`'s second criterion, by which refine_all ranks too) is set aside and
+    simulated only once every pass has found nothing that meets it and passes."""
     from graspopt.record import RecordError, record_to_dict
     from graspopt.refine import RefineConfig
     from tqdm import tqdm
@@ -217,45 +220,70 @@ def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None,
               [(order, quick_config(full)), (order[: config.search_proposals], search_config(full))])
     timing = {"refine": 0.0, "verify": 0.0}
     tried: dict[int, dict] = {}  # proposal index -> its latest outcome
+    deferred: dict[int, dict] = {}  # proposal index -> refined, accepted, but missing the instruction
     verified_index = None
+
+    def settle(index: int, data: dict, **extra) -> None:
+        tried[index] = _marked(data, order.index(index), _outcome(data), gap_m=gaps[index], **extra)
+
     with tqdm(total=sum(len(indices) for indices, _ in passes), desc="refine + verify", disable=not progress) as bar:
         for number, (indices, pass_config) in enumerate(passes):
             for index in indices:
                 bar.update(1)
-                data = _refine_and_verify(records[index], pass_config, config.protocol, hand_dirs, timing)
-                extra = {"gap_m": gaps[index]} if len(passes) == 1 else {"gap_m": gaps[index], "pass": number + 1}
+                extra = {} if len(passes) == 1 else {"pass": number + 1}
+                started = time.perf_counter()
+                data = refine_proposal(records[index], pass_config, hand_dirs)
+                timing["refine"] += time.perf_counter() - started
                 if number and not _refine_ok(data) and index in tried and _refine_ok(tried[index]):
                     continue  # the search found nothing; the first pass's refined grasp stays
-                tried[index] = _marked(data, order.index(index), _outcome(data), **extra)
+                if _refine_ok(data) and _instruction_key(data, records[index])[1]:
+                    deferred[index] = data
+                    tried[index] = _marked(data, order.index(index), DEFERRED, gap_m=gaps[index], **extra)
+                    continue
+                if _refine_ok(data):
+                    data = _verify(data, config.protocol, hand_dirs, timing)
+                settle(index, data, **extra)
                 if _passed(data):
                     verified_index = index
                     break
             if verified_index is not None:
                 break
+    if verified_index is None:  # last resort: the refined grasps that miss the instruction, best first
+        for index in sorted(deferred, key=lambda k: (_instruction_key(deferred[k], records[k]), order.index(k))):
+            data = _verify(deferred[index], config.protocol, hand_dirs, timing)
+            settle(index, data)
+            if _passed(data):
+                verified_index = index
+                break
     untried = [_marked(record_to_dict(records[index]), rank, NOT_TRIED, gap_m=gaps[index])
                for rank, index in enumerate(order) if index not in tried]
     ranked = [tried[index] for index in order if index in tried and index != verified_index]
     first = [tried[verified_index]] if verified_index is not None else []
-    simulated = [d for d in ranked if _refine_ok(d)]
-    results = first + simulated + [d for d in ranked if not _refine_ok(d)] + untried
-    return BestOfN(results, bool(first), len(first) + len(simulated), len(first) + len(simulated), timing["refine"],
-                   timing["verify"], len(tried), rank_s, "lazy")
+    simulated = [d for d in ranked if _refine_ok(d) and d["metrics"]["best_of_n"]["outcome"] != DEFERRED]
+    set_aside = [d for d in ranked if d["metrics"]["best_of_n"]["outcome"] == DEFERRED]
+    results = first + simulated + [d for d in ranked if not _refine_ok(d)] + untried + set_aside
+    accepted = len(first) + len(simulated) + len(set_aside)
+    verifications = len(first) + len(simulated)
+    return BestOfN(results, bool(first), accepted, verifications, timing["refine"], timing["verify"], len(tried),
+                   rank_s, "lazy")
+
+
+def _instruction_key(data: dict, record) -> tuple:
+    """`rank_key` of a refined record against what its proposal was asked for (refinement may
+    fill a record's contacts with its own)."""
+    target = record.instruction_target
+    return rank_key(data, target.part if target else None, dict(record.contacts or {}))
+
+
+def _verify(data: dict, protocol: str, hand_dirs: Sequence[str], timing: dict) -> dict:
+    started = time.perf_counter()
+    result = verify_refined(data, protocol, hand_dirs)
+    timing["verify"] += time.perf_counter() - started
+    return result
 
 
 def _outcome(data: dict) -> str:
     return (VERIFIED if _passed(data) else FAILED_VERIFICATION) if _refine_ok(data) else REFINE_FAILED
-
-
-def _refine_and_verify(record, refine_config, protocol: str, hand_dirs: Sequence[str], timing: dict) -> dict:
-    """One proposal refined and, if accepted, verified; wall seconds added to ``timing``."""
-    started = time.perf_counter()
-    data = refine_proposal(record, refine_config, hand_dirs)
-    timing["refine"] += time.perf_counter() - started
-    if _refine_ok(data):
-        started = time.perf_counter()
-        data = verify_refined(data, protocol, hand_dirs)
-        timing["verify"] += time.perf_counter() - started
-    return data
 
 
 def refine_all_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None, hand_dirs: Sequence[str] = (),

@@ -183,6 +183,24 @@ def test_lazy_never_verifies_a_failed_refinement_and_verifies_exactly_when_refin
     assert lazy.tried == 5 and lazy.refined == 4 and [r["id"] for r in lazy.results][-1] == "failed"
 
 
+def test_lazy_simulates_a_grasp_that_misses_the_instruction_only_after_all_others(monkeypatch):
+    from llm_frontend.best_of_n import DEFERRED, BestOfNConfig, best_of_n
+
+    proposals = _proposals()
+    proposals[2].gap_m = 0.005  # off-part (touches the body, the handle was asked for) ranks first
+    refined, simulated = _fake_pipeline(monkeypatch, {"off-part", "deep"})
+    best = best_of_n(proposals, BestOfNConfig(search_proposals=0))
+    assert refined == ["off-part", "clean", "passes", "failed", "deep"] and simulated == ["clean", "passes", "deep"]
+    assert best.results[0]["id"] == "deep" and best.results[-1]["id"] == "off-part"
+    assert best.results[-1]["metrics"]["best_of_n"]["outcome"] == DEFERRED
+    assert best_of_n(proposals, BestOfNConfig(order="refine_all")).results[0]["id"] == "deep"  # the same grasp
+    refined, simulated = _fake_pipeline(monkeypatch, {"off-part"})
+    best = best_of_n(proposals, BestOfNConfig())
+    # Two passes found nothing that meets the instruction and passes: the set-aside grasp is simulated last.
+    assert simulated[-1] == "off-part" and simulated.count("off-part") == 1
+    assert best.verified and best.results[0]["id"] == "off-part"
+
+
 def test_lazy_searches_only_the_best_ranked_proposals_and_only_when_nothing_verified(monkeypatch):
     """First pass: every proposal with its own starts only; second pass: the k best-ranked again
     with only the searching starts (instructed parts, restarts). A pass-2 grasp that verifies wins."""
