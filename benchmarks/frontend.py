@@ -122,6 +122,9 @@ def parse_args(argv):
     parser.add_argument("--temperature", type=float, default=0.8)
     parser.add_argument("--best-of-n-order", default="lazy", choices=("lazy", "refine_all"),
                         help="best-of-N rows: lazy (generate's default) or refine_all (the order before it)")
+    parser.add_argument("--search-proposals", type=int, default=3,
+                        help="best-of-N rows, lazy order: proposals refinement's search runs for when nothing "
+                             "verified (BestOfNConfig.search_proposals; 0: one pass, every proposal searched)")
     parser.add_argument("--extra-protocol", action="append", metavar="ROW=PROTOCOL",
                         help="also verify this row's deliveries under this protocol (default: gt and lm_best "
                              "under dexgraspbench)")
@@ -151,7 +154,7 @@ def build_config(args) -> tuple[ComparisonConfig, tuple[str, ...]]:
     config = ComparisonConfig(str(args.model), str(args.dataset), args.split, args.seed, args.num, args.temperature,
                               grasps, attempts, batches, str(args.out.parent / "cache"),
                               tuple(tuple(e) for e in extra), tuple(tuple(p) for p in pairs),
-                              best_of_n_order=args.best_of_n_order)
+                              best_of_n_order=args.best_of_n_order, best_of_n_search=args.search_proposals)
     return config, tuple(dict.fromkeys(rows))
 
 
@@ -195,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     load = os.getloadavg()
     print(f"# benchmarks/frontend.py at commit {commit}" + (f" (results from {', '.join(commits)})" if commits != [commit] else "")
           + f": model {args.model}, {args.dataset} split {args.split}, n = {len(requests)} requests (<= {args.per_cell} "
-          f"per hand x level), seed {args.seed}, best-of-{args.num} ({args.best_of_n_order}) at T {args.temperature}, "
+          f"per hand x level), seed {args.seed}, best-of-{args.num} ({args.best_of_n_order}, search {args.search_proposals}) at T {args.temperature}, "
           f"bootstrap "
           f"{args.resamples}; {elapsed:.0f} s for {computed} new results on {os.cpu_count()} cores, load "
           f"{load[0]:.1f}/{load[1]:.1f}/{load[2]:.1f}")

@@ -59,6 +59,7 @@ class ComparisonConfig:
         extra_protocols: (method, protocol) pairs also verified beyond ``lift``.
         split_models: (hand, bundle folder) pairs of the one-model-per-hand rows.
         best_of_n_order: `llm_frontend.best_of_n.BestOfNConfig.order` of the best-of-N rows
+        best_of_n_search: their `BestOfNConfig.search_proposals`
             ("lazy", generate's default, or "refine_all").
     """
 
@@ -75,6 +76,7 @@ class ComparisonConfig:
     extra_protocols: tuple[tuple[str, str], ...] = (("gt", "dexgraspbench"), ("lm_best", "dexgraspbench"))
     split_models: tuple[tuple[str, str], ...] = ()
     best_of_n_order: str = "lazy"
+    best_of_n_search: int = 3
 
     def identity(self) -> dict[str, Any]:
         """What results depend on (a resumed run must match it); the model by its bundle.json."""
@@ -86,7 +88,7 @@ class ComparisonConfig:
                 "seed": self.seed, "num_samples": self.num_samples, "temperature": self.temperature,
                 "synthesis": [self.synthesis_grasps, self.synthesis_attempts, self.synthesis_batches],
                 "split_models": {hand: [folder, digest(folder)] for hand, folder in self.split_models},
-                "best_of_n_order": self.best_of_n_order}
+                "best_of_n_order": self.best_of_n_order, "best_of_n_search": self.best_of_n_search}
 
 
 @dataclass(frozen=True)
@@ -340,7 +342,8 @@ def lm_best(ctx: Context, request: Request, folder: str | None = None, partial: 
     started = time.perf_counter()
     records = propose(bundle, cloud, _lm_request(request, ctx.config.num_samples, ctx.config.temperature),
                       ObjectRef(id=request.object_id), ctx.parsed(request))
-    best = best_of_n(records, BestOfNConfig(order=ctx.config.best_of_n_order))
+    best = best_of_n(records, BestOfNConfig(order=ctx.config.best_of_n_order,
+                                            search_proposals=ctx.config.best_of_n_search))
     info = {"refined": best.refined, "verifications": best.verifications, "tried": best.tried,
             "order": best.order, "rank_s": best.rank_s, "refine_s": best.refine_s, "verify_s": best.verify_s}
     return Delivery(best.results[0] if best.verified else None, best.refined > 0, time.perf_counter() - started, info)
