@@ -122,7 +122,7 @@ def parse_args(argv):
     parser.add_argument("--temperature", type=float, default=0.8)
     parser.add_argument("--best-of-n-order", default="lazy", choices=("lazy", "refine_all"),
                         help="best-of-N rows: lazy (generate's default) or refine_all (the order before it)")
-    parser.add_argument("--search-proposals", type=int, default=3,
+    parser.add_argument("--search-proposals", type=int, default=8,
                         help="best-of-N rows, lazy order: proposals refinement's search runs for when nothing "
                              "verified (BestOfNConfig.search_proposals; 0: one pass, every proposal searched)")
     parser.add_argument("--extra-protocol", action="append", metavar="ROW=PROTOCOL",

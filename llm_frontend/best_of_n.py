@@ -55,14 +55,16 @@ class BestOfNConfig:
             own starts only (`quick_config`: no starts on the instructed parts, no restarts), and
             if none verified, a second pass refines the k best-ranked proposals again with only
             those searching starts (`search_config`). 0: one pass with the full refine config.
-            Searching is what costs (several approaches and closes per start); doing it for k
-            proposals instead of all N bounds the time of a request where nothing verifies.
+            Searching is what costs (several approaches and closes per start), so it runs only
+            when the cheap pass verified nothing. Default 8: on the 210-request comparison, k = 8
+            gave intent-success 66 % against 59 % for k = 3, at 2.70 s against 2.45 s median per
+            verified grasp (docs/llm_frontend.md).
     """
 
     order: Literal["lazy", "refine_all"] = "lazy"
     protocol: str = "lift"
     gap_radius_m: float = 0.2
-    search_proposals: int = 3
+    search_proposals: int = 8
 
     def __post_init__(self):
         if self.order not in ORDERS:

@@ -76,7 +76,7 @@ class ComparisonConfig:
     extra_protocols: tuple[tuple[str, str], ...] = (("gt", "dexgraspbench"), ("lm_best", "dexgraspbench"))
     split_models: tuple[tuple[str, str], ...] = ()
     best_of_n_order: str = "lazy"
-    best_of_n_search: int = 3
+    best_of_n_search: int = 8
 
     def identity(self) -> dict[str, Any]:
         """What results depend on (a resumed run must match it); the model by its bundle.json."""
