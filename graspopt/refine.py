@@ -84,6 +84,11 @@ def _approach_axis_O(program: GraspProgram, X_OH: RigidTransform) -> np.ndarray:
     return X_OH.rotation().matrix() @ (axis / np.linalg.norm(axis))
 
 
+def _palm_O(program: GraspProgram, X_OH: RigidTransform) -> np.ndarray:
+    """The hand's palm point at wrist pose X_OH, in O (m)."""
+    return X_OH @ np.asarray(program.spec.palm_point_H, float)
+
+
 def back_off(program: GraspProgram, pose: HandPose, config: RefineConfig, max_steps: int = 30) -> HandPose:
     """Move the hand against its approach axis, open, until it no longer penetrates."""
     axis = _approach_axis_O(program, pose.X_OH)
@@ -106,7 +111,7 @@ def aim_at_object(program: GraspProgram, X_OH: RigidTransform) -> RigidTransform
     from graspopt.metrics import closest_surface_points
     from graspopt.geometry import rotation_between
 
-    palm_O = X_OH @ np.asarray(program.spec.palm_point_H, float)
+    palm_O = _palm_O(program, X_OH)
     _, closest, face = closest_surface_points(palm_O[None], program.object.mesh)
     target = closest[0] - palm_O
     if np.linalg.norm(target) < 1e-6:  # palm on the surface: approach along the inward normal
@@ -148,7 +153,7 @@ def part_starts(program: GraspProgram, X_OH: RigidTransform, part: str, surface,
     if part not in program.object.part_names:
         return
     index = program.object.part_names.index(part)
-    palm_O = X_OH @ np.asarray(program.spec.palm_point_H, float)
+    palm_O = _palm_O(program, X_OH)
     on_part = surface.labels == index
     rolls = (0.0, np.pi, np.pi / 2, -np.pi / 2)
     for rank, pick in enumerate(part_points(surface, index, palm_O, count)):
@@ -187,7 +192,7 @@ def instructed_part_starts(bench, program: GraspProgram, config: RefineConfig, w
 
     def on_part(X_OH: RigidTransform, parts: tuple[str, ...]):
         parts = tuple(part for part in parts if part in names)
-        palm_O = X_OH @ np.asarray(program.spec.palm_point_H, float)
+        palm_O = _palm_O(program, X_OH)
         seed = zlib.crc32(np.round(palm_O * 1000.0).astype(np.int64).tobytes() + "|".join(parts).encode())
         rng = np.random.default_rng(seed)
         masks = {part: bench.surface.labels == names.index(part) for part in parts}
@@ -270,7 +275,7 @@ def _rolled(program: GraspProgram, X_OH: RigidTransform, roll_rad: float) -> Rig
     from pydrake.math import RotationMatrix
 
     axis = _approach_axis_O(program, X_OH)
-    palm_O = X_OH @ np.asarray(program.spec.palm_point_H, float)
+    palm_O = _palm_O(program, X_OH)
     R = RotationMatrix(AngleAxis(roll_rad, axis))
     return RigidTransform(R, palm_O - R @ palm_O) @ X_OH
 
@@ -301,12 +306,8 @@ def refine_pose(
     steps: list[str] = []
     needed = config.acceptance.needed_fingers(len(program.spec.fingers))
     reason = "no start reached the object"
-    seen = 0
     parts = tuple(sorted(set(contacts.values()))) if contacts and on_part is not None else ()
-    for label, pose in _starts(program, start, config, parts, on_part):
-        seen += 1
-        if seen > config.restarts + 3 + (len(parts) + 1) * (config.part_starts + config.antipodal_starts):
-            break
+    for label, pose in _starts(program, start, config, parts, on_part):  # finite: see `_starts`
         if prepare is not None:
             pose = prepare(pose)
         targets = program.contact_targets(pose, contacts, max_distance_m=0.03)

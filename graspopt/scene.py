@@ -349,30 +349,33 @@ class SceneQuery:
         """(hand link, object part, signed distance m) of every hand-geometry / object-piece pair
         closer than ``max_distance_m``: `hand_object_distances` without the witness points and
         geometry ids (no world poses looked up), for scores that need only the distances."""
-        self.set_pose(X_OH, q_hand)
-        query = self._query_port.Eval(self.scene_graph_context)
         links, parts = self.scene.hand_geometry_links, self.scene.object_geometry_parts
-        out = []
-        for result in query.ComputeSignedDistancePairwiseClosestPoints(max_distance_m):
-            a, b = result.id_A, result.id_B
-            if a in links and b in parts:
-                out.append((links[a], parts[b], float(result.distance)))
-            elif b in links and a in parts:
-                out.append((links[b], parts[a], float(result.distance)))
-        return out
+        _, pairs = self._hand_object_pairs(X_OH, q_hand, max_distance_m)
+        return [(links[a], parts[b], float(result.distance)) for result, a, b, _ in pairs]
 
-    def hand_object_distances(self, X_OH: RigidTransform, q_hand: np.ndarray, max_distance_m: float = 0.05) -> list[PairDistance]:
-        """Every hand-geometry / object-piece pair closer than ``max_distance_m`` (m)."""
+    def _hand_object_pairs(self, X_OH: RigidTransform, q_hand: np.ndarray, max_distance_m: float):
+        """(query object, pairs) at (X_OH, q_hand): Drake's closest-point results of the
+        hand-geometry / object-piece pairs closer than ``max_distance_m``, each as (result, hand
+        geometry id, object geometry id, swapped), swapped when Drake reported the object as A."""
         self.set_pose(X_OH, q_hand)
         query = self._query_port.Eval(self.scene_graph_context)
         links, parts = self.scene.hand_geometry_links, self.scene.object_geometry_parts
         pairs = []
         for result in query.ComputeSignedDistancePairwiseClosestPoints(max_distance_m):
-            a, b, p_A, p_B = result.id_A, result.id_B, result.p_ACa, result.p_BCb
-            if b in links and a in parts:
-                a, b, p_A, p_B = b, a, p_B, p_A
-            if a not in links or b not in parts:
-                continue
+            a, b = result.id_A, result.id_B
+            if a in links and b in parts:
+                pairs.append((result, a, b, False))
+            elif b in links and a in parts:
+                pairs.append((result, b, a, True))
+        return query, pairs
+
+    def hand_object_distances(self, X_OH: RigidTransform, q_hand: np.ndarray, max_distance_m: float = 0.05) -> list[PairDistance]:
+        """Every hand-geometry / object-piece pair closer than ``max_distance_m`` (m)."""
+        links, parts = self.scene.hand_geometry_links, self.scene.object_geometry_parts
+        query, found = self._hand_object_pairs(X_OH, q_hand, max_distance_m)
+        pairs = []
+        for result, a, b, swapped in found:
+            p_A, p_B = (result.p_BCb, result.p_ACa) if swapped else (result.p_ACa, result.p_BCb)
             X_WA = query.GetPoseInWorld(a)
             X_WB = query.GetPoseInWorld(b)
             pairs.append(PairDistance(links[a], parts[b], a, b, float(result.distance), X_WB @ p_B, X_WA @ p_A))

@@ -216,6 +216,7 @@ def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None,
     except (RecordError, ValueError, FileNotFoundError) as error:
         raise BestOfNError(f"a proposal does not fit its hand or object: {error}") from error
     order = sorted(range(len(records)), key=gaps.__getitem__)
+    rank_of = {index: rank for rank, index in enumerate(order)}
     rank_s = time.perf_counter() - started
     full = refine_config or RefineConfig()
     passes = ([(order, full)] if config.search_proposals == 0 else
@@ -226,7 +227,7 @@ def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None,
     verified_index = None
 
     def settle(index: int, data: dict, **extra) -> None:
-        tried[index] = _marked(data, order.index(index), _outcome(data), gap_m=gaps[index], **extra)
+        tried[index] = _marked(data, rank_of[index], _outcome(data), gap_m=gaps[index], **extra)
 
     with tqdm(total=sum(len(indices) for indices, _ in passes), desc="refine + verify", disable=not progress) as bar:
         for number, (indices, pass_config) in enumerate(passes):
@@ -240,7 +241,7 @@ def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None,
                     continue  # the search found nothing; the first pass's refined grasp stays
                 if _refine_ok(data) and _instruction_key(data, records[index])[1]:
                     deferred[index] = data
-                    tried[index] = _marked(data, order.index(index), DEFERRED, gap_m=gaps[index], **extra)
+                    tried[index] = _marked(data, rank_of[index], DEFERRED, gap_m=gaps[index], **extra)
                     continue
                 if _refine_ok(data):
                     data = _verify(data, config.protocol, hand_dirs, timing)
@@ -251,7 +252,7 @@ def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None,
             if verified_index is not None:
                 break
     if verified_index is None:  # last resort: the refined grasps that miss the instruction, best first
-        for index in sorted(deferred, key=lambda k: (_instruction_key(deferred[k], records[k]), order.index(k))):
+        for index in sorted(deferred, key=lambda k: (_instruction_key(deferred[k], records[k]), rank_of[k])):
             data = _verify(deferred[index], config.protocol, hand_dirs, timing)
             settle(index, data)
             if _passed(data):
