@@ -186,9 +186,9 @@ def instructed_part_starts(bench, program: GraspProgram, config: RefineConfig, w
     frame = bench.hand_frame(antipodal.hand_samples)
     names = program.object.part_names
 
-    def closed(found, label):
+    def closed(found, label, closed_q=None):
         for rank, X_start in enumerate(found):
-            yield f"{label} {rank}, closed", program.close(HandPose(X_start, program.spec.open_pose.copy()))
+            yield f"{label} {rank}, closed", program.close(HandPose(X_start, program.spec.open_pose.copy()), closed_q)
 
     def on_part(X_OH: RigidTransform, parts: tuple[str, ...]):
         parts = tuple(part for part in parts if part in names)
@@ -205,12 +205,26 @@ def instructed_part_starts(bench, program: GraspProgram, config: RefineConfig, w
                                      count=config.antipodal_starts, second_mask=masks[second], signs=signs)
             yield from closed(found, f"antipodal pair across the {first} and {second}")
         for part in parts:
-            found = antipodal_starts(frame, bench.surface, masks[part], program.object.mesh, rng, antipodal,
-                                     count=config.antipodal_starts)
-            yield from closed(found, f"antipodal pair on the {part}")
+            pinch = _pinch_fingers(frame, wanted, part)
+            own = bench.hand_frame(antipodal.hand_samples, pinch) if pinch else frame
+            found = antipodal_starts(own, bench.surface, masks[part], program.object.mesh, rng, antipodal,
+                                     count=config.antipodal_starts, second_mask=masks[part])
+            if len(found) < config.antipodal_starts:  # a part too thin or too wide for a pair on it alone
+                found += antipodal_starts(own, bench.surface, masks[part], program.object.mesh, rng, antipodal,
+                                          count=config.antipodal_starts - len(found))
+            label = f"{' and '.join(pinch)} pinch" if pinch else "antipodal pair"
+            yield from closed(found, f"{label} on the {part}", program.pinch_pose(pinch) if pinch else None)
             yield from part_starts(program, X_OH, part, bench.surface, config.part_starts, score)
 
     return on_part
+
+
+def _pinch_fingers(frame, wanted: dict[str, str], part: str) -> tuple[str, ...]:
+    """The fingers asked to touch ``part`` when they are some, not all, of the hand's and face
+    each other across its closing axis (a thumb-and-index pinch), sorted; else ()."""
+    fingers = tuple(sorted(finger for finger, where in wanted.items() if where == part))
+    sides = {dict(frame.finger_sides).get(finger, 0.0) for finger in fingers}
+    return fingers if len(fingers) < len(frame.finger_sides) and {1.0, -1.0} <= sides else ()
 
 
 def release_off_part(bench, program: GraspProgram, part: str):

@@ -76,31 +76,69 @@ class HandFrame:
     aperture_closed_m: float
     open_points_H: np.ndarray
     finger_sides: tuple[tuple[str, float], ...] = ()
+    centre_path: tuple[tuple[float, tuple[float, float, float]], ...] = ()
+
+    def centre_at(self, aperture_m: float) -> np.ndarray:
+        """The grasp centre (H, m) for an object ``aperture_m`` wide across the closing axis: where
+        the fingertips' centre is when they are that far apart on their way from open to closed
+        (``centre_path``, interpolated), or ``centre_H`` when the frame has no path."""
+        if not self.centre_path:
+            return self.centre_H
+        apertures = np.array([aperture for aperture, _ in self.centre_path])
+        centres = np.array([centre for _, centre in self.centre_path])
+        return np.array([np.interp(aperture_m, apertures, centres[:, k]) for k in range(3)])
 
 
-def hand_frame(kinematics, samples: int) -> HandFrame:
+def hand_frame(kinematics, samples: int, fingers: tuple[str, ...] | None = None,
+               closed_q: np.ndarray | None = None) -> HandFrame:
     """The `HandFrame` of a hand from its `graspopt.hands.HandKinematics` (closing axis,
-    fingertips, surface samples at the open pose)."""
+    fingertips, surface samples at the open pose).
+
+    With ``fingers`` (a subset with fingertips on both sides of the hand's closing axis, such as
+    the thumb and index of a pinch), the frame is that subset's: the closing axis runs from the
+    subset's fingertips on one side to those on the other (same sense as the hand's), and the
+    centre and apertures are theirs, so a start puts *those* fingertips around a pair.
+    ``closed_q`` replaces the hand's closed pose (e.g. `GraspProgram.pinch_pose`).
+    """
     spec = kinematics.spec
     approach = np.array(spec.approach_axis_H, dtype=float)
     approach = approach / np.linalg.norm(approach)
     closing = np.asarray(kinematics.closing_axis_H(), float)
+    identity = RigidTransform()
+    open_tips = kinematics.fingertip_positions(identity, spec.open_pose)
+    closed_tips = kinematics.fingertip_positions(identity, spec.closed_pose if closed_q is None else closed_q)
+    names = [name for name in open_tips if fingers is None or name in fingers]
+    tips_open = np.array([open_tips[name] for name in names])
+    tips_closed = np.array([closed_tips[name] for name in names])
+    if fingers is not None:
+        side = np.sign(np.round((tips_open - tips_open.mean(axis=0)) @ closing, 4))
+        if not (side > 0).any() or not (side < 0).any():
+            raise ValueError(f"fingers {sorted(fingers)} do not face each other across the closing axis")
+        middle = 0.5 * (tips_open + tips_closed)
+        closing = middle[side > 0].mean(axis=0) - middle[side < 0].mean(axis=0)
     closing = closing - np.dot(closing, approach) * approach
     closing /= np.linalg.norm(closing)
-    identity = RigidTransform()
-    tips_open = np.array(list(kinematics.fingertip_positions(identity, spec.open_pose).values()))
-    tips_closed = np.array(list(kinematics.fingertip_positions(identity, spec.closed_pose).values()))
     centre = 0.5 * (tips_open + tips_closed).mean(axis=0)
     along_open = tips_open @ closing
     centre = centre + (0.5 * (along_open.max() + along_open.min()) - centre @ closing) * closing
-    along_closed = tips_closed @ closing
+    path = ()
+    if fingers is not None:  # a pinch: where its fingertips meet depends on how far apart they stop
+        u_open, u_closed = spec.reduce(spec.open_pose), spec.reduce(closed_q if closed_q is not None else spec.closed_pose)
+        steps = []
+        for fraction in np.linspace(0.0, 1.0, 21):
+            q = np.clip(spec.expand(u_open + fraction * (u_closed - u_open)), spec.lower, spec.upper)
+            tips = kinematics.fingertip_positions(identity, q)
+            points = np.array([tips[name] for name in names])
+            steps.append((float((points[side > 0].mean(axis=0) - points[side < 0].mean(axis=0)) @ closing),
+                          tuple(float(value) for value in points.mean(axis=0))))
+        path = tuple(sorted(steps))
     return HandFrame(
-        closing_H=closing, approach_H=approach, centre_H=centre,
+        closing_H=closing, approach_H=approach, centre_H=centre, centre_path=path,
         aperture_open_m=float(along_open.max() - along_open.min()),
-        aperture_closed_m=float(along_closed.max() - along_closed.min()),
+        aperture_closed_m=float(np.ptp(tips_closed @ closing)),
         open_points_H=np.asarray(kinematics.sample_surface_points(identity, spec.open_pose, samples, seed=0)),
         finger_sides=tuple((finger, float(np.sign(np.round((tip - centre) @ closing, 4))))
-                           for finger, tip in kinematics.fingertip_positions(identity, spec.open_pose).items()),
+                           for finger, tip in open_tips.items()),
     )
 
 
@@ -135,6 +173,7 @@ def pair_poses(frame: HandFrame, p_i: np.ndarray, p_j: np.ndarray, approach_dire
     axis = (p_j - p_i) / np.linalg.norm(p_j - p_i)
     u, v = tangent_basis(axis)
     middle = 0.5 * (p_i + p_j)
+    centre_H = frame.centre_at(float(np.linalg.norm(p_j - p_i)))
     frame_H = frame_from_xy(frame.closing_H, frame.approach_H)
     poses = []
     for k in range(approach_directions):
@@ -144,7 +183,7 @@ def pair_poses(frame: HandFrame, p_i: np.ndarray, p_j: np.ndarray, approach_dire
             closing_O = sign * axis
             frame_O = frame_from_xy(closing_O, approach_O)
             R_OH = frame_O @ frame_H.T
-            poses.append(RigidTransform(RotationMatrix(R_OH), middle - R_OH @ frame.centre_H))
+            poses.append(RigidTransform(RotationMatrix(R_OH), middle - R_OH @ centre_H))
     return poses
 
 

@@ -182,6 +182,7 @@ class GraspProgram:
         self._closing_axis_H: np.ndarray | None = None
         self._candidate_links = {candidate.link for candidate in self.spec.contact_candidates}
         self._normal_field = None
+        self._pinch_poses: dict[tuple[str, ...], np.ndarray] = {}
 
     # --- kinematic helpers -------------------------------------------------------------------
     def _independent_joint_fingers(self) -> list[str | None]:
@@ -252,11 +253,46 @@ class GraspProgram:
                 u[index] = u_open[index]
         return HandPose(pose.X_OH, np.clip(self.spec.expand(u), self.spec.lower, self.spec.upper))
 
-    def close(self, pose: HandPose) -> HandPose:
-        """Close each finger from ``pose.q`` toward the closed pose until it touches."""
+    def pinch_pose(self, fingers: tuple[str, ...]) -> np.ndarray:
+        """A closing target (full joint vector, rad) for a pinch: the closed pose with the
+        independent joints of ``fingers`` chosen, within their limits, so that their fingertips
+        meet (least squares of the tip-to-tip distances, L-BFGS-B from the closed pose, a small
+        pull toward it). The hand's closed pose is a power grasp, and for some hands it leaves
+        the thumb far from every fingertip (the Allegro's thumb ends 9 cm from its index).
+        Deterministic and cached per finger set."""
+        from scipy.optimize import minimize
+
+        key = tuple(sorted(fingers))
+        cache = self._pinch_poses
+        if key not in cache:
+            spec = self.spec
+            kinematics = self._kinematics or hands_module.HandKinematics(spec)
+            u_closed = spec.reduce(spec.closed_pose)
+            moving = [index for index, finger in enumerate(self._finger_of_independent) if finger in key]
+            lower, upper = spec.reduce(spec.lower)[moving], spec.reduce(spec.upper)[moving]
+
+            def full(x):
+                u = u_closed.copy()
+                u[moving] = x
+                return np.clip(spec.expand(u), spec.lower, spec.upper)
+
+            def cost(x):
+                tips = kinematics.fingertip_positions(RigidTransform(), full(x))
+                points = np.array([tips[finger] for finger in key])
+                spread = points - points.mean(axis=0)
+                return float(np.sum(spread ** 2)) + 1e-4 * float(np.sum((x - u_closed[moving]) ** 2))
+
+            found = minimize(cost, np.clip(u_closed[moving], lower, upper), method="L-BFGS-B",
+                             bounds=list(zip(lower, upper)))
+            cache[key] = full(found.x)
+        return cache[key].copy()
+
+    def close(self, pose: HandPose, closed_q: np.ndarray | None = None) -> HandPose:
+        """Close each finger from ``pose.q`` toward the closed pose (or ``closed_q``, e.g. a
+        `pinch_pose`) until it touches."""
         spec, config = self.spec, self.config
         u_start = spec.reduce(pose.q)
-        u_closed = spec.reduce(spec.closed_pose)
+        u_closed = spec.reduce(spec.closed_pose if closed_q is None else closed_q)
         fingers = self._finger_of_independent
         active = {finger for finger in fingers if finger is not None}
         u = u_start.copy()

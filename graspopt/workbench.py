@@ -36,13 +36,16 @@ class Workbench(SceneCache):
                                                   kinematics=self.kinematics)
         return self._programs[config]
 
-    def hand_frame(self, samples: int):
-        """The hand's `graspopt.starts.HandFrame` with ``samples`` open-hand surface points (cached)."""
-        if samples not in self._hand_frames:
+    def hand_frame(self, samples: int, fingers: tuple[str, ...] | None = None):
+        """The hand's `graspopt.starts.HandFrame` with ``samples`` open-hand surface points, or
+        that of a pinch of ``fingers`` (closing toward `GraspProgram.pinch_pose`), cached."""
+        key = (samples, tuple(sorted(fingers)) if fingers is not None else None)
+        if key not in self._hand_frames:
             from graspopt.starts import hand_frame
 
-            self._hand_frames[samples] = hand_frame(self.kinematics, samples)
-        return self._hand_frames[samples]
+            closed_q = self.program.pinch_pose(key[1]) if key[1] is not None else None
+            self._hand_frames[key] = hand_frame(self.kinematics, samples, key[1], closed_q)
+        return self._hand_frames[key]
 
 
 def get_workbench(hand: str, object_ref: "str | ObjectRef", scale: float | None = None,

@@ -204,3 +204,41 @@ def test_the_refine_configs_program_settings_reach_the_post_solver(grasp):
     starved = ProgramConfig(max_iterations=1)
     refine_record(record, bench, RefineConfig(program=starved))
     assert starved in bench._programs, "refine built its program without the config's program settings"
+
+
+def test_a_pinch_target_brings_the_named_fingertips_together_within_the_joint_limits():
+    bench = get_workbench("allegro", "mug-s0-188d427e")
+    program, spec, kinematics = bench.program, bench.spec, bench.kinematics
+    tips = kinematics.fingertip_positions(RigidTransform(), spec.closed_pose)
+    assert np.linalg.norm(tips["thumb"] - tips["index"]) > 0.05  # the power-grasp closure is no pinch
+    pinch = program.pinch_pose(("thumb", "index"))
+    assert (pinch >= spec.lower - 1e-12).all() and (pinch <= spec.upper + 1e-12).all()
+    tips = kinematics.fingertip_positions(RigidTransform(), pinch)
+    assert np.linalg.norm(tips["thumb"] - tips["index"]) < 0.01
+    moved = np.abs(spec.reduce(pinch) - spec.reduce(spec.closed_pose)) > 1e-9
+    fingers = {finger for finger, changed in zip(program._finger_of_independent, moved) if changed}
+    assert fingers == {"thumb", "index"}  # the other fingers keep their closed pose
+    assert np.array_equal(program.pinch_pose(("index", "thumb")), pinch)  # order-free, deterministic
+
+
+def test_a_pinch_frame_centres_a_pair_where_the_two_fingertips_are_that_far_apart():
+    bench = get_workbench("allegro", "mug-s0-188d427e")
+    frame = bench.hand_frame(256, ("index", "thumb"))
+    assert frame.aperture_closed_m < 0.01 < 0.1 < frame.aperture_open_m
+    tips = bench.kinematics.fingertip_positions(RigidTransform(), bench.program.pinch_pose(("index", "thumb")))
+    assert np.linalg.norm(frame.centre_at(0.0) - 0.5 * (tips["thumb"] + tips["index"])) < 0.01
+    assert np.linalg.norm(frame.centre_at(0.02) - frame.centre_at(0.15)) > 0.02  # the centre moves as they close
+    assert np.array_equal(bench.hand_frame(256).centre_at(0.02), bench.hand_frame(256).centre_H)
+
+
+def test_thumb_and_index_asked_on_the_mug_handle_get_a_start_with_both_on_the_handle():
+    from graspopt.refine import instructed_part_starts
+
+    bench = get_workbench("allegro", "mug-s0-188d427e")
+    program = bench.program
+    wanted = {"thumb": "handle", "index": "handle"}
+    on_part = instructed_part_starts(bench, program, RefineConfig(), wanted)
+    pinches = [pose for label, pose in on_part(RigidTransform([0.1, 0.0, 0.05]), ("handle",)) if "pinch" in label]
+    assert pinches
+    both = [pose for pose in pinches if len(program.contact_targets(pose, wanted, 0.03)) == 2]
+    assert both, "no pinch start has the thumb and the index within 3 cm of the handle"
