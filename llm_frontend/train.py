@@ -74,6 +74,9 @@ class TrainConfig:
         max_steps: cap on steps per stage (smoke tests); None trains the full epochs.
         val_examples: validation conversations scored after each stage.
         object_ids: only conversations about these objects (quick experiments, tests); None: all.
+        hands: only these hands' grasps and conversations (a one-hand model for the seed paper's
+            "split" setting: conversations about other hands, or several, are left out; object
+            captions are kept); None: every hand of the dataset (the "mix" model).
         augment_yaw: turn each training example's object and grasps by a random angle about z
             (seeded per step), so the model does not learn one resting yaw per category; the
             codec's x/y bounds are then symmetric (`codec.yaw_symmetric`).
@@ -110,6 +113,7 @@ class TrainConfig:
     val_examples: int = 512
     threads: int | None = None
     object_ids: tuple[str, ...] | None = None
+    hands: tuple[str, ...] | None = None
     augment_yaw: bool = True
     position_frame: str = "cloud"
     partial_view_probability: float = 0.0
@@ -171,12 +175,20 @@ def prepare_corpus(config: TrainConfig, progress: bool = True) -> Corpus:
 
     dataset = Path(config.dataset)
     records = {r.record_id: r for r in load_records(dataset)}
+    wanted_hands = set(config.hands) if config.hands is not None else None
     train_records = [r for r in load_records(dataset, split="train")
-                     if config.object_ids is None or r.object.id in config.object_ids]
-    hand_names = sorted({r.hand for r in records.values()})
+                     if (config.object_ids is None or r.object.id in config.object_ids)
+                     and (wanted_hands is None or r.hand in wanted_hands)]
+    hand_names = sorted({r.hand for r in records.values()} & (wanted_hands or {r.hand for r in records.values()}))
+    if not hand_names:
+        raise ValueError(f"the dataset {dataset} has no grasps of the hands {sorted(wanted_hands)}")
     specs = {h: hands.load_hand_spec(h) for h in hand_names}
+
+    def about_wanted_hands(row) -> bool:
+        return wanted_hands is None or not row.get("hand") or set(row["hand"].split(",")) <= wanted_hands
+
     rows = {split: [row for row in load_conversations(dataset, split=split)
-                    if config.object_ids is None or row["object_id"] in config.object_ids]
+                    if (config.object_ids is None or row["object_id"] in config.object_ids) and about_wanted_hands(row)]
             for split in ("train", "val")}
     objects = {row["object_id"] for split_rows in rows.values() for row in split_rows}
     clouds = object_clouds(objects | {r.object.id for r in train_records}, config.num_points, config.seed, progress)
@@ -439,6 +451,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int)
     parser.add_argument("--max-steps", type=positive_int, help="cap steps per stage (smoke runs)")
     parser.add_argument("--threads", type=positive_int, help="torch CPU threads")
+    parser.add_argument("--hands", type=lambda text: tuple(part.strip() for part in text.split(",") if part.strip()),
+                        help="comma-separated: a model of only these hands (e.g. --hands allegro for the "
+                             "one-model-per-hand 'split' rows of benchmarks/frontend.py)")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
@@ -447,7 +462,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.config is not None:
             values = read_config(args.config)
             check_typed_values(parser, values, str(args.config))
-        for key in ("dataset", "out", "lm", "seed", "max_steps", "threads"):
+        for key in ("dataset", "out", "lm", "seed", "max_steps", "threads", "hands"):
             if getattr(args, key) is not None:
                 values[key] = getattr(args, key)
         config = config_from_dict(values, str(args.config) if args.config is not None else "training config")

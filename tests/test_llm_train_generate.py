@@ -105,6 +105,19 @@ def test_a_pretrained_frozen_encoder_and_partial_views_train_in_the_cloud_frame(
     assert np.isfinite(metrics["instruct"]["partial_val_loss"])
 
 
+def test_a_one_hand_model_learns_only_that_hand(tmp_path):
+    config = tiny_config(tmp_path / "run", hands=("barrett",), max_steps=3)
+    corpus = train.prepare_corpus(config, progress=False)
+    assert set(corpus.specs) == {"barrett"}
+    assert all(not row.get("hand") or row["hand"].split(",") == ["barrett"] * len(row["hand"].split(","))
+               for split_rows in corpus.rows.values() for row in split_rows)
+    assert any(row.get("hand") == "barrett" for row in corpus.rows["train"])
+    train.train(config, progress=False)
+    assert list(load_bundle(tmp_path / "run" / "model").hands) == ["barrett"]
+    with pytest.raises(ValueError, match="no grasps of the hands"):
+        train.prepare_corpus(tiny_config(tmp_path / "other", hands=("tesla",)), progress=False)
+
+
 def test_unknown_config_keys_are_named():
     with pytest.raises(ValueError, match=r"training config: unknown keys \['learning_rate'\]"):
         train.config_from_dict({"learning_rate": 1e-3})
