@@ -77,11 +77,17 @@ def grasp_score(data: dict, reference, instructed_part: str | None, instructed: 
     return score
 
 
-def contacts_made(data: dict) -> tuple[dict[str, str], set[str]]:
-    """(finger -> part, parts touched) of a grasp's contacts, from a JSON record: refine stores
-    them on the record, verify in its metrics; the palm counts as a finger."""
+def contacts_made(data: dict) -> tuple[dict[str, set[str]], set[str]]:
+    """(finger -> every part it touches, parts touched) of a grasp's contacts, from a JSON
+    record: refine stores them on the record, verify in its metrics; the palm counts as a finger.
+    A finger that touches two parts makes a contact with each, as the acceptance rule reads it
+    (`graspopt.metrics.contacts_match`)."""
     details = data.get("contact_details") or data.get("metrics", {}).get("contact_details") or []
-    return {d["finger"]: d["part"] for d in details if d.get("finger")}, {d["part"] for d in details}
+    made: dict[str, set[str]] = {}
+    for detail in details:
+        if detail.get("finger"):
+            made.setdefault(detail["finger"], set()).add(detail["part"])
+    return made, {d["part"] for d in details}
 
 
 def instruction_scores(data: dict, instructed_part: str | None, instructed: dict[str, str]) -> dict[str, Any]:
@@ -92,7 +98,7 @@ def instruction_scores(data: dict, instructed_part: str | None, instructed: dict
     if instructed_part:
         score["part"] = instructed_part in parts
     if instructed:
-        score["fingers"] = float(np.mean([made.get(f) == p for f, p in instructed.items()]))
+        score["fingers"] = float(np.mean([p in made.get(f, ()) for f, p in instructed.items()]))
     return score
 
 

@@ -312,3 +312,17 @@ def test_the_speed_benchmark_pairs_the_orders_on_the_same_requests():
     assert "lazy takes a median 0.40" in text
     lines = generate_speed.table(results).splitlines()
     assert lines[2].startswith("| refine_all | 2 | 1 | 50 ") and "| 10.00 [10.00, 10.00] | 9.00 | 18.00 | 8.00 |" in lines[2]
+
+
+def test_a_finger_touching_two_parts_makes_the_contact_asked_for_on_either():
+    from llm_frontend.evaluate import instruction_scores, meets_instruction
+
+    data = {"contact_details": [
+        {"finger": "thumb", "part": "body", "distance_m": 0.0}, {"finger": "thumb", "part": "handle", "distance_m": 0.001},
+        {"finger": "index", "part": "body", "distance_m": 0.0}]}
+    # the thumb's last contact is on the body, but it touches the handle too: as acceptance reads it
+    assert instruction_scores(data, "handle", {"thumb": "handle"}) == {"part": True, "fingers": 1.0}
+    assert instruction_scores(data, "handle", {"thumb": "handle", "index": "handle"})["fingers"] == 0.5
+    assert not meets_instruction(data, "handle", {"thumb": "handle", "index": "handle"})
+    assert meets_instruction(data, "body", {"thumb": "body", "index": "body"})
+    assert instruction_scores({"contact_details": []}, "rim", {"thumb": "rim"}) == {"part": False, "fingers": 0.0}
