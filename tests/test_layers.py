@@ -54,7 +54,8 @@ def test_the_drake_core_never_imports_the_front_end_or_torch():
 
 
 YARDSTICK = ("verification", "protocols", "metrics", "force_closure", "evaluate", "verify", "primitives", "acceptance", "scenecache")
-PROGRAM = ("graspopt.synthesis", "graspopt.attempt", "graspopt.synthesize", "graspopt.refine", "graspopt.workbench")
+PROGRAM = ("graspopt.synthesis", "graspopt.attempt", "graspopt.synthesize", "graspopt.refine", "graspopt.refine_starts",
+           "graspopt.workbench")
 
 
 def test_the_yardstick_never_imports_the_program_it_grades():

@@ -107,7 +107,7 @@ def test_a_part_named_by_the_instruction_is_kept_when_no_finger_is():
 
 
 def test_starts_on_the_instructed_part_begin_nearest_the_proposal_and_spread_over_the_part():
-    from graspopt.refine import part_points, part_starts
+    from graspopt.refine_starts import part_points, part_starts
 
     bench = get_workbench("barrett", "mug-s0-188d427e")
     program, obj, surface = bench.program, bench.object, bench.surface
@@ -143,7 +143,7 @@ def test_opening_fingers_moves_only_their_joints():
 
 def test_a_mid_level_start_releases_the_fingers_that_hold_another_part():
     from graspopt.metrics import finger_part_map
-    from graspopt.refine import part_starts, release_off_part
+    from graspopt.refine_starts import part_starts, release_off_part
 
     bench = get_workbench("barrett", "mug-s0-188d427e")
     program = bench.program
@@ -232,7 +232,7 @@ def test_a_pinch_frame_centres_a_pair_where_the_two_fingertips_are_that_far_apar
 
 
 def test_thumb_and_index_asked_on_the_mug_handle_get_a_start_with_both_on_the_handle():
-    from graspopt.refine import instructed_part_starts
+    from graspopt.refine_starts import instructed_part_starts
 
     bench = get_workbench("allegro", "mug-s0-188d427e")
     program = bench.program
