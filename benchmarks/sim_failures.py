@@ -1,6 +1,6 @@
 """Why candidates that pass static acceptance fail the lift simulation: collect, classify, tabulate.
 
-    python benchmarks/sim_failures.py --objects book,flashlight,knife --hands all --out /tmp/simfail/diag
+    python benchmarks/sim_failures.py --objects book,flashlight,knife --hands all [--press constraint] --out /tmp/simfail/diag
 
 Runs the ordinary synthesis attempts (`graspopt.attempt.run_batch`, batch 0, seed 0, one batch of
 8 attempts per (hand, object)) and records every candidate that reaches the simulated lift: its
@@ -127,14 +127,15 @@ def squeeze_state(verifier: Verifier) -> dict:
     return {"sim_finger_forces_N": forces, "weight_N": float(verifier.object.mass_kg * 9.81)}
 
 
-def collect(hand_names: list[str], categories: list[str], out: Path) -> list[dict]:
-    """Run batch 0 of every (hand, object) and return the candidates that reached the lift."""
+def collect(hand_names: list[str], categories: list[str], out: Path, config=None) -> list[dict]:
+    """Run batch 0 of every (hand, object) with ``config`` (a `graspopt.synthesize.SynthesisConfig`;
+    None: the default) and return the candidates that reached the lift."""
     from graspopt.attempt import BatchTask, _tools, run_batch
     from graspopt.synthesize import SynthesisConfig
 
     recorder = _Recorder()
     recorder.install()
-    config = SynthesisConfig()
+    config = config or SynthesisConfig()
     path = out / "candidates.jsonl"
     out.mkdir(parents=True, exist_ok=True)
     with path.open("w") as handle:
@@ -217,12 +218,19 @@ def main() -> int:
     parser.add_argument("--hands", default="all")
     parser.add_argument("--out", type=Path, default=Path("/tmp/simfail/diag"))
     parser.add_argument("--table-only", action="store_true")
+    parser.add_argument("--press", choices=("none", "constraint", "cost"), default="none",
+                        help="ProgramConfig.press (graspopt.press) for the attempts")
+    parser.add_argument("--press-cosine", type=float, default=0.5, help="ProgramConfig.press_cosine")
     args = parser.parse_args()
     hand_names = hands.list_hands() if args.hands == "all" else args.hands.split(",")
     if args.table_only:
         rows = [json.loads(line) for line in (args.out / "candidates.jsonl").read_text().splitlines() if line]
     else:
-        rows = collect(hand_names, args.objects.split(","), args.out)
+        from graspopt.synthesis import ProgramConfig
+        from graspopt.synthesize import SynthesisConfig
+
+        program = ProgramConfig(press=args.press, press_cosine=args.press_cosine)
+        rows = collect(hand_names, args.objects.split(","), args.out, SynthesisConfig(program=program))
     screen = LiftScreenConfig()
     for row in rows:
         row["lift_score"] = lift_score(row, screen)[0]

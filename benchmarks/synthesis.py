@@ -1,7 +1,8 @@
 """Synthesis benchmark: per hand over library objects, how many attempts give verified grasps, at what cost.
 
     python benchmarks/synthesis.py [--categories 10 | --objects mug,can,box] [--num 3] [--workers 2]
-        [--starts surface|antipodal] [--quality none|wrench] [--candidates K [--min-score S]]
+        [--starts surface|antipodal] [--quality none|wrench] [--press constraint|cost [--press-cosine C]]
+        [--candidates K [--min-score S]]
         [--dexgraspbench 10] [--profile]
         [--out benchmarks/out/synthesis]
 
@@ -163,6 +164,11 @@ def main() -> int:
                         help="grasp quality inside the NLP (graspopt.quality; ProgramConfig.quality)")
     parser.add_argument("--quality-weight", type=float, default=1.0, help="ProgramConfig.quality_weight")
     parser.add_argument("--quality-judge", action="store_true", help="ProgramConfig.quality_judge")
+    parser.add_argument("--press", choices=("none", "constraint", "cost"), default="none",
+                        help="keep the touching fingers' closing motion pointed into the surface "
+                             "(graspopt.press; ProgramConfig.press)")
+    parser.add_argument("--press-cosine", type=float, default=0.5, help="ProgramConfig.press_cosine")
+    parser.add_argument("--press-weight", type=float, default=10.0, help="ProgramConfig.press_weight (--press cost)")
     parser.add_argument("--candidates", type=int, default=1, metavar="K",
                         help="project up to K closed starts per attempt, simulate the best by the lift score "
                              "(graspopt.candidate.LiftScreenConfig)")
@@ -189,6 +195,8 @@ def main() -> int:
     if args.quality != "none":
         variant += f"-quality-{args.quality}" + (f"{args.quality_weight:g}" if args.quality_weight != 1.0 else "")
         variant += "-judge" if args.quality_judge else ""
+    if args.press != "none":
+        variant += f"-press-{args.press}{args.press_cosine:g}" + (f"w{args.press_weight:g}" if args.press == "cost" else "")
     if args.candidates > 1 or args.min_score:
         variant += f"-screen{args.candidates}" + (f"-min{args.min_score}" if args.min_score else "")
     out = args.out or Path(f"benchmarks/out/synthesis-{variant}")
@@ -205,11 +213,13 @@ def main() -> int:
         from graspopt.starts import AntipodalConfig
 
         options = {"starts": args.starts, "antipodal": AntipodalConfig(advance=args.advance, ranked_starts=args.ranked_starts)}
-    if args.quality != "none":
+    if args.quality != "none" or args.press != "none":
         from graspopt.synthesis import ProgramConfig
 
+        press = {"press": args.press, "press_cosine": args.press_cosine, "press_weight": args.press_weight} \
+            if args.press != "none" else {}  # a baseline also runs on a commit without `press`
         options["program"] = ProgramConfig(quality=args.quality, quality_weight=args.quality_weight,
-                                           quality_judge=args.quality_judge)
+                                           quality_judge=args.quality_judge, **press)
     if args.candidates > 1 or args.min_score:
         from graspopt.candidate import LiftScreenConfig
 

@@ -72,6 +72,17 @@ class ProgramConfig:
         quality_judge: synthesis keeps the quality pose only if the exact static measure
             (`graspopt.quality.static_judge`: Ferrari-Canny epsilon, then the QP residual) does
             not rate the plain projection higher.
+        press: keep the touching fingers' closing motion pointed into the surface
+            (`graspopt.press`): "none", "constraint" (a further NLP from the projected pose with
+            press cosine >= ``press_cosine`` per target contact) or "cost" (that NLP minimises
+            ``press_weight`` * sum max(0, press_cosine - cosine)^2 instead). It runs with the
+            quality NLP's step and iteration limits; if it ends infeasible the pose before it is kept.
+        press_cosine: the wanted cosine between a contact point's closing motion and the inward
+            normal (1: straight in, 0: along the surface).
+        press_weight: weight of the press cost (dimensionless, as ``quality_weight``).
+        press_normal: the object normal the press cosine reads: "mesh" (the closest mesh face's,
+            as the static measure reads it) or "field" (the smooth normal field of
+            ``normal_sigma_m``, blurred over edges).
     """
 
     standoff_m: float = 0.12
@@ -93,11 +104,22 @@ class ProgramConfig:
     quality_step_limit: float = 0.1
     quality_max_iterations: int = 40
     quality_judge: bool = False
+    press: str = "none"
+    press_cosine: float = 0.5
+    press_weight: float = 10.0
+    press_normal: str = "mesh"
 
     def __post_init__(self) -> None:
+        from graspopt import press
         from graspopt.quality import check_method
 
         check_method(self.quality)
+        press.check_method(self.press)
+        if self.press_normal not in ("mesh", "field"):
+            raise ValueError(f"press_normal must be 'mesh' or 'field', got {self.press_normal!r}")
+        if not -1.0 <= self.press_cosine <= 1.0 or not self.press_weight >= 0:
+            raise ValueError(f"press_cosine must be in [-1, 1] and press_weight >= 0, got "
+                             f"{self.press_cosine}, {self.press_weight}")
         if not self.quality_weight >= 0:
             raise ValueError(f"quality_weight must be >= 0, got {self.quality_weight}")
 
@@ -399,20 +421,38 @@ class GraspProgram:
         quality energy (`graspopt.quality`), the change still measured from ``start``; if SNOPT
         ends it at a point that violates a constraint, the first pose is returned. ``judge(pose)``
         (higher is better, e.g. `graspopt.quality.static_judge`), if given, picks between the two
-        (ties keep the quality pose).
+        (ties keep the quality pose). With ``config.press`` set, a last NLP of the same kind
+        starts from the pose so far and adds the press terms (`graspopt.press`).
         """
         projected = self._solve(start, targets, None)
-        if self.config.quality == "none" or isinstance(projected, ProgramFailure) or not targets:
+        if isinstance(projected, ProgramFailure) or not targets:
             return projected
-        improved = self._solve(start, targets, projected)
-        if isinstance(improved, ProgramFailure):
-            return projected
-        return projected if judge is not None and judge(projected) > judge(improved) else improved
+        if self.config.quality != "none":
+            improved = self._solve(start, targets, projected)
+            if not isinstance(improved, ProgramFailure):
+                projected = projected if judge is not None and judge(projected) > judge(improved) else improved
+        if self.config.press != "none":
+            pressed = self._solve(start, targets, projected, stage="press")
+            if not isinstance(pressed, ProgramFailure):
+                projected = pressed
+        return projected
 
-    def _solve(self, start: HandPose, targets: list[ContactTarget], guess: HandPose | None) -> HandPose | ProgramFailure:
+    def _add_stage_terms(self, prog, q, targets: list[ContactTarget], stage: str) -> None:
+        """The second-stage terms at the positions now in the plant context: the quality cost
+        (``stage`` "quality") or the press constraint or cost ("press", `graspopt.press`)."""
+        if stage == "quality":
+            quality = prog.AddCost(self.quality_cost(targets), q)
+            quality.evaluator().set_description(f"grasp quality ({self.config.quality})")
+            return
+        from graspopt.press import add_press_terms
+
+        add_press_terms(self, prog, q, targets)
+
+    def _solve(self, start: HandPose, targets: list[ContactTarget], guess: HandPose | None,
+               stage: str = "quality") -> HandPose | ProgramFailure:
         """One SNOPT solve: without ``guess`` the plain projection from ``start``; with it, the
-        quality NLP from ``guess`` (a point SNOPT stops at without proving optimality is kept
-        when it satisfies every constraint)."""
+        ``stage`` NLP ("quality" or "press", `_add_stage_terms`) from ``guess`` (a point SNOPT
+        stops at without proving optimality is kept when it satisfies every constraint)."""
         plant, config, spec = self.scene.plant, self.config, self.spec
         ik = InverseKinematics(plant, self.plant_context, with_joint_limits=True)
         prog = ik.get_mutable_prog()
@@ -445,8 +485,7 @@ class GraspProgram:
         if guess is not None:
             q_guess = self.scene.plant_positions(guess.X_OH, guess.q, base=q_start)
             plant.SetPositions(self.plant_context, q_guess)
-            quality = prog.AddCost(self.quality_cost(targets), q)
-            quality.evaluator().set_description(f"grasp quality ({config.quality})")
+            self._add_stage_terms(prog, q, targets, stage)
         options = SolverOptions()
         options.SetOption(SnoptSolver.id(), "Major iterations limit", config.max_iterations)
         options.SetOption(SnoptSolver.id(), "Major optimality tolerance", config.optimality_tolerance)
