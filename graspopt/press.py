@@ -9,13 +9,14 @@ each target contact, the press cosine
     c_i(q) = -n(p_i(q)) . v_i(q),   v_i(q) = R_WB_i(q) v_B_i,
 
 with p_i the target pair's hand-side witness point at the solve's start, carried by its hand body
-B_i (as `graspopt.quality.WrenchCost` carries it), n the object's outward normal there (the
-closest mesh face's, as the static measure reads it, or the smooth `graspopt.quality.NormalField`)
-and v_B_i the unit direction in which the point moves when the
+B_i (as `graspopt.quality.WrenchCost` carries it), n the object's outward normal there (by default
+the closest mesh face's, as the static measure reads it; or the smooth
+`graspopt.quality.NormalField`) and v_B_i the unit direction in which the point moves when the
 hand closes, read once at the start and then carried by the body. Holding v fixed in B (instead
-of re-reading J(q) dq_close at every q) keeps the Jacobian first-order and exact; it is the
-exact motion direction for a point on the link its joint moves, and an approximation when
-proximal joints of the same finger change (their motion depends on the distal angles).
+of re-reading J(q) dq_close at every q, which would need second derivatives) keeps the Jacobian
+first-order and exact. The carried direction is the true one when a single joint moves the link
+(a Panda finger) and an approximation when several do (their shares change with the angles
+between them).
 `GraspProgram.project` (``ProgramConfig.press``) uses it as a constraint c_i >= press_cosine or
 as a cost press_weight * sum max(0, press_cosine - c_i)^2.
 

@@ -19,8 +19,9 @@ root floating). It offers the three steps every grasp goes through:
 
 The force-closure QP stays an acceptance test (its residual is flat 0 inside the wrench hull and
 has no gradient across contact-set changes); with ``ProgramConfig.quality="wrench"`` the NLP also
-minimises a smooth force-closure energy of the chosen contacts (`graspopt.quality`). The
-simulation that follows is the real judge.
+minimises a smooth force-closure energy of the chosen contacts (`graspopt.quality`), and with
+``ProgramConfig.press`` a last NLP keeps each chosen contact's closing motion pointed into the
+surface (`graspopt.press`). The simulation that follows is the real judge.
 """
 
 from __future__ import annotations
