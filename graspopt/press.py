@@ -41,6 +41,28 @@ def check_method(name: str) -> str:
     return name
 
 
+def check_config(config) -> None:
+    """Validate the press fields of a `graspopt.synthesis.ProgramConfig` (ValueError if wrong).
+
+    press: "none", "constraint" (a further NLP from the projected pose, with the quality NLP's
+        step and iteration limits, requires press cosine >= ``press_cosine`` at every target
+        contact; if it ends infeasible the pose before it is kept) or "cost" (that NLP minimises
+        ``press_weight`` * sum max(0, press_cosine - cosine)^2 instead, `hinge_cost`).
+    press_cosine: the wanted cosine between a contact point's closing motion and the inward
+        normal (1: straight in, 0: along the surface), in [-1, 1].
+    press_weight: weight of the press cost (dimensionless, as ``quality_weight``), >= 0.
+    press_normal: the normal the cosine reads: "mesh" (the closest mesh face's, as the static
+        measure reads it; `mesh_normals`) or "field" (the smooth normal field of
+        ``normal_sigma_m``, blurred over edges; `field_normals`).
+    """
+    check_method(config.press)
+    if config.press_normal not in ("mesh", "field"):
+        raise ValueError(f"press_normal must be 'mesh' or 'field', got {config.press_normal!r}")
+    if not -1.0 <= config.press_cosine <= 1.0 or not config.press_weight >= 0:
+        raise ValueError(f"press_cosine must be in [-1, 1] and press_weight >= 0, got "
+                         f"{config.press_cosine}, {config.press_weight}")
+
+
 def closing_velocity(spec, prismatic: set[str]) -> np.ndarray:
     """(num_joints,) joint motion (spec order, rad or m per unit step) when every independent joint
     closes one step (`CLOSING_STEP_RAD` / `CLOSING_STEP_M`, the sign of closed - open), couplings

@@ -73,17 +73,9 @@ class ProgramConfig:
         quality_judge: synthesis keeps the quality pose only if the exact static measure
             (`graspopt.quality.static_judge`: Ferrari-Canny epsilon, then the QP residual) does
             not rate the plain projection higher.
-        press: keep the touching fingers' closing motion pointed into the surface
-            (`graspopt.press`): "none", "constraint" (a further NLP from the projected pose with
-            press cosine >= ``press_cosine`` per target contact) or "cost" (that NLP minimises
-            ``press_weight`` * sum max(0, press_cosine - cosine)^2 instead). It runs with the
-            quality NLP's step and iteration limits; if it ends infeasible the pose before it is kept.
-        press_cosine: the wanted cosine between a contact point's closing motion and the inward
-            normal (1: straight in, 0: along the surface).
-        press_weight: weight of the press cost (dimensionless, as ``quality_weight``).
-        press_normal: the object normal the press cosine reads: "mesh" (the closest mesh face's,
-            as the static measure reads it) or "field" (the smooth normal field of
-            ``normal_sigma_m``, blurred over edges).
+        press / press_cosine / press_weight / press_normal: keep the target contacts' closing
+            motion pointed into the surface (`graspopt.press.check_config` has their meaning);
+            press "none" (default) adds nothing.
     """
 
     standoff_m: float = 0.12
@@ -115,12 +107,7 @@ class ProgramConfig:
         from graspopt.quality import check_method
 
         check_method(self.quality)
-        press.check_method(self.press)
-        if self.press_normal not in ("mesh", "field"):
-            raise ValueError(f"press_normal must be 'mesh' or 'field', got {self.press_normal!r}")
-        if not -1.0 <= self.press_cosine <= 1.0 or not self.press_weight >= 0:
-            raise ValueError(f"press_cosine must be in [-1, 1] and press_weight >= 0, got "
-                             f"{self.press_cosine}, {self.press_weight}")
+        press.check_config(self)
         if not self.quality_weight >= 0:
             raise ValueError(f"quality_weight must be >= 0, got {self.quality_weight}")
 
@@ -438,21 +425,11 @@ class GraspProgram:
                 projected = pressed
         return projected
 
-    def _add_stage_terms(self, prog, q, targets: list[ContactTarget], stage: str) -> None:
-        """The second-stage terms at the positions now in the plant context: the quality cost
-        (``stage`` "quality") or the press constraint or cost ("press", `graspopt.press`)."""
-        if stage == "quality":
-            quality = prog.AddCost(self.quality_cost(targets), q)
-            quality.evaluator().set_description(f"grasp quality ({self.config.quality})")
-            return
-        from graspopt.press import add_press_terms
-
-        add_press_terms(self, prog, q, targets)
-
     def _solve(self, start: HandPose, targets: list[ContactTarget], guess: HandPose | None,
                stage: str = "quality") -> HandPose | ProgramFailure:
         """One SNOPT solve: without ``guess`` the plain projection from ``start``; with it, the
-        ``stage`` NLP ("quality" or "press", `_add_stage_terms`) from ``guess`` (a point SNOPT
+        ``stage`` NLP ("quality": plus the quality cost, or "press": plus
+        `graspopt.press.add_press_terms`) from ``guess`` (a point SNOPT
         stops at without proving optimality is kept when it satisfies every constraint)."""
         plant, config, spec = self.scene.plant, self.config, self.spec
         ik = InverseKinematics(plant, self.plant_context, with_joint_limits=True)
@@ -486,7 +463,13 @@ class GraspProgram:
         if guess is not None:
             q_guess = self.scene.plant_positions(guess.X_OH, guess.q, base=q_start)
             plant.SetPositions(self.plant_context, q_guess)
-            self._add_stage_terms(prog, q, targets, stage)
+            if stage == "quality":
+                quality = prog.AddCost(self.quality_cost(targets), q)
+                quality.evaluator().set_description(f"grasp quality ({config.quality})")
+            else:
+                from graspopt.press import add_press_terms
+
+                add_press_terms(self, prog, q, targets)
         options = SolverOptions()
         options.SetOption(SnoptSolver.id(), "Major iterations limit", config.max_iterations)
         options.SetOption(SnoptSolver.id(), "Major optimality tolerance", config.optimality_tolerance)
