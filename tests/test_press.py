@@ -72,23 +72,24 @@ def test_press_cosine_jacobian_matches_finite_differences_in_float_and_autodiff(
         program.config = original
 
 
-def test_press_cosine_is_one_when_the_finger_closes_straight_into_the_surface(panda_mug_start):  # noqa: F811
-    """The Panda's fingers slide along its closing axis: a contact whose mesh normal is that axis
-    (either way round) reads +-1 (+1 when closing pushes into the object)."""
+def test_press_cosine_equals_the_static_pressing_feature_on_a_prismatic_finger(panda_mug_start):  # noqa: F811
+    """A Panda finger slides along one prismatic joint, so the carried closing direction is exact
+    and the NLP's cosine (mesh normals) is `candidate.pressing` of the projected grasp."""
+    from graspopt.candidate import pressing
+
     bench, start, targets = panda_mug_start
     program = bench.program
     original = program.config
     try:
-        q, terms = _terms_at(program, start, targets, "mesh")
-        p_W = [program.scene.plant.CalcPointsPositions(program.plant_context, point.body_frame, point.p_B,
-                                                       program.scene.plant.world_frame()).reshape(3)
-               for point in terms.points]
-        motion = [program.scene.plant.CalcRelativeTransform(program.plant_context, program.scene.plant.world_frame(),
-                                                            point.body_frame).rotation().multiply(v_B)
-                  for point, v_B in zip(terms.points, terms.directions_B)]
-        inward = [-motion_i for motion_i in motion]  # a normal field that is exactly against the motion
-        terms.normals = lambda points, normals=np.array(inward): (normals, np.zeros((len(p_W), 3, 3)))
-        assert np.allclose(terms.cosines_and_jacobian(q)[0], 1.0)
+        program.config = ProgramConfig()
+        projected = program.project(start, targets)
+        q, terms = _terms_at(program, projected, targets, "mesh")
+        cosines = dict(zip([name.split("/")[0] for name in terms.names], terms.cosines_and_jacobian(q)[0]))
+        measured = bench.analyzer.measure(projected.X_OH, projected.q)
+        feature = pressing(bench.kinematics, bench.spec, projected.X_OH, projected.q, measured["contact_details"],
+                           prismatic=set(bench.spec.joint_names))
+        assert set(cosines) == set(feature) == {"left", "right"}
+        assert all(cosines[finger] == pytest.approx(feature[finger], abs=1e-3) for finger in cosines)
     finally:
         program.config = original
 
