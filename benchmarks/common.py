@@ -5,12 +5,15 @@ from __future__ import annotations
 
 import math
 import statistics
+import sys
 from pathlib import Path
 
 import numpy as np
 
-import graspopt  # noqa: F401  (Drake's parser before coacd)
-from graspopt.provenance import git_commit  # noqa: F401  (re-exported for the benchmarks)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's packages, not an installed copy
+
+import graspopt  # noqa: F401,E402  (Drake's parser before coacd)
+from graspopt.provenance import git_commit  # noqa: F401,E402  (re-exported for the benchmarks)
 from graspopt.attempt import BatchTask, run_batch
 from graspopt.synthesize import SynthesisConfig
 from graspopt.workbench import get_workbench

@@ -22,7 +22,9 @@ import tempfile
 import time
 from pathlib import Path
 
-import graspopt  # noqa: F401  (Drake's parser before coacd)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's packages, not an installed copy
+
+import graspopt  # noqa: F401,E402  (Drake's parser before coacd)
 from graspopt import objects
 from graspopt.record import read_records
 from graspopt.synthesize import SynthesisConfig, synthesize

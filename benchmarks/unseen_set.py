@@ -17,13 +17,16 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
-import graspopt  # noqa: F401  (Drake's parser before coacd)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's packages, not an installed copy
+
+import graspopt  # noqa: F401,E402  (Drake's parser before coacd)
 import manifold3d
 
 from graspopt.objects import make_object
