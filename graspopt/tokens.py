@@ -35,16 +35,16 @@ def hand_token(name: str) -> str:
     return f"<hand_{name}>"
 
 
-def bin_token(index: int) -> str:
-    """The special token of grasp bin `index` (0 <= index < NUM_BINS), e.g. ``<bin_17>``.
+def bin_token(index: int, num_bins: int = NUM_BINS) -> str:
+    """The special token of grasp bin `index` (0 <= index < num_bins), e.g. ``<bin_17>``.
 
     Raises:
-        ValueError: `index` is not an integer in [0, NUM_BINS).
+        ValueError: `index` is not an integer in [0, num_bins).
     """
     try:
         value = operator.index(index)  # accepts numpy integers, refuses floats
     except TypeError:
         value = None
-    if isinstance(index, bool) or value is None or not 0 <= value < NUM_BINS:
-        raise ValueError(f"bin index must be an integer in [0, {NUM_BINS}), got {index!r}")
+    if isinstance(index, bool) or value is None or not 0 <= value < num_bins:
+        raise ValueError(f"bin index must be an integer in [0, {num_bins}), got {index!r}")
     return f"<bin_{value}>"

@@ -248,7 +248,10 @@ def load_bundle(directory: str | Path, check_hashes: bool = True) -> Bundle:
     except ValueError as error:
         raise BundleError(_one_line(error)) from error
     model.eval()
-    return Bundle(model, tokenizer, special_ids(tokenizer, codec.hands, codec.num_bins), codec, num_points, info)
+    layout = info.get("train_config") or {}  # which special tokens the conversations use (ablations turn some off)
+    ids = special_ids(tokenizer, codec.hands, codec.num_bins, bool(layout.get("scale_token", True)),
+                      bool(layout.get("hand_token", True)))
+    return Bundle(model, tokenizer, ids, codec, num_points, info)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -75,6 +75,9 @@ def choose_hand(bundle, request: GenerateRequest, named: str | None) -> list[str
     if request.hand and named and request.hand != named:
         raise GenerateError(f"--hand {request.hand} contradicts the instruction, which names the {named} hand")
     if hand is None:
+        if not bundle.ids.uses_hand:
+            raise GenerateError("this model's answers carry no hand token (an ablation model): name the hand, "
+                                "with --hand or in the instruction")
         return list(bundle.hands)
     if hand not in bundle.hands:
         raise GenerateError(f"the model was not trained for hand '{hand}'; it knows {', '.join(bundle.hands)}")
@@ -115,7 +118,8 @@ def propose(bundle, cloud, request: GenerateRequest, object_ref, parsed=None) ->
     seconds = (time.perf_counter() - started) / len(samples)
     records = []
     for index, generated in enumerate(samples):
-        hand, bins = tok.parse_answer(generated, bundle.ids, bundle.codec)
+        hand, bins = tok.parse_answer(generated, bundle.ids, bundle.codec,
+                                      allowed_hands[0] if len(allowed_hands) == 1 else None)
         spec = hands.load_hand_spec(hand)
         contacts = {f: p for f, p in (parsed.contacts if parsed else {}).items() if f in spec.fingers}
         record = bundle.codec.decode(  # the wrist position comes back in the cloud's source frame

@@ -56,7 +56,7 @@ def scale_token(radius_m: float) -> str:
 def special_token_strings(hands: Iterable[str], num_bins: int = NUM_BINS) -> list[str]:
     """Every special token the front end adds: point cloud, hands, scales, bins (in this order)."""
     return ([POINT_CLOUD_TOKEN] + [hand_token(h) for h in sorted(hands)]
-            + [f"<scale_{k}>" for k in range(NUM_SCALE_BINS)] + [bin_token(i) for i in range(num_bins)])
+            + [f"<scale_{k}>" for k in range(NUM_SCALE_BINS)] + [bin_token(i, num_bins) for i in range(num_bins)])
 
 
 def add_special_tokens(tokenizer, hands: Iterable[str], num_bins: int = NUM_BINS) -> int:
@@ -106,7 +106,10 @@ def train_text_tokenizer(corpus: Iterable[str], hands: Iterable[str], vocab_size
 
 @dataclass(frozen=True)
 class SpecialIds:
-    """Token ids of the special tokens in one tokenizer."""
+    """Token ids of the special tokens in one tokenizer, and which of them the model's
+    conversations use: ``uses_scale`` (a ``<scale_k>`` after the point token) and ``uses_hand``
+    (a ``<hand_x>`` before each grasp's bins); both True but in ablations
+    (`llm_frontend.train.TrainConfig.scale_token` / ``hand_token``)."""
 
     point_cloud: int
     bins: tuple[int, ...]
@@ -115,6 +118,8 @@ class SpecialIds:
     eos: int
     pad: int
     bos: int | None = None
+    uses_scale: bool = True
+    uses_hand: bool = True
     _bin_index: Mapping[int, int] = field(default_factory=dict, repr=False, compare=False)
 
     def bin_of(self, token_id: int) -> int | None:
@@ -128,8 +133,10 @@ class SpecialIds:
         return None
 
 
-def special_ids(tokenizer, hands: Iterable[str], num_bins: int = NUM_BINS) -> SpecialIds:
-    """Look the special tokens up in ``tokenizer``.
+def special_ids(tokenizer, hands: Iterable[str], num_bins: int = NUM_BINS, uses_scale: bool = True,
+                uses_hand: bool = True) -> SpecialIds:
+    """Look the special tokens up in ``tokenizer``; ``uses_scale`` / ``uses_hand`` say whether the
+    model's conversations use the scale and hand tokens.
 
     Raises:
         TokenizerError: a token is missing (the tokenizer was not prepared with `add_special_tokens`).
@@ -140,14 +147,15 @@ def special_ids(tokenizer, hands: Iterable[str], num_bins: int = NUM_BINS) -> Sp
             raise TokenizerError(f"tokenizer has no special token {token}: prepare it with add_special_tokens()")
         return int(ids[0])
 
-    bins = tuple(one(bin_token(i)) for i in range(num_bins))
+    bins = tuple(one(bin_token(i, num_bins)) for i in range(num_bins))
     if tokenizer.eos_token_id is None:
         raise TokenizerError("tokenizer has no eos token")
     return SpecialIds(
         point_cloud=one(POINT_CLOUD_TOKEN), bins=bins, hands={h: one(hand_token(h)) for h in sorted(hands)},
         scales=tuple(one(f"<scale_{k}>") for k in range(NUM_SCALE_BINS)), eos=int(tokenizer.eos_token_id),
         pad=int(tokenizer.pad_token_id if tokenizer.pad_token_id is not None else tokenizer.eos_token_id),
-        bos=tokenizer.bos_token_id, _bin_index={tid: i for i, tid in enumerate(bins)})
+        bos=tokenizer.bos_token_id, uses_scale=uses_scale, uses_hand=uses_hand,
+        _bin_index={tid: i for i, tid in enumerate(bins)})
 
 
 # ----------------------------------------------------------------------------- conversations -> ids
@@ -158,13 +166,14 @@ def _text_ids(tokenizer, text: str) -> list[int]:
 
 
 def _human_ids(tokenizer, ids: SpecialIds, text: str, scale: str, first: bool) -> list[int]:
-    """``USER: <point_cloud><scale_k>\n...\n`` (the point and scale tokens only in the first turn)."""
+    """``USER: <point_cloud><scale_k>\n...\n`` (the point and scale tokens only in the first turn;
+    no scale token when the model does not use it)."""
     if POINT_CLOUD_TOKEN in text:
         if not first or text.count(POINT_CLOUD_TOKEN) != 1:
             raise TokenizerError("the point cloud token belongs once, in the first human turn")
         before, after = text.split(POINT_CLOUD_TOKEN)
         head = f"{USER} {before.strip()}" if before.strip() else USER
-        out = _text_ids(tokenizer, head) + [ids.point_cloud] + _text_ids(tokenizer, scale)
+        out = _text_ids(tokenizer, head) + [ids.point_cloud] + (_text_ids(tokenizer, scale) if ids.uses_scale else [])
         return out + _text_ids(tokenizer, after.rstrip() + "\n")
     if first:
         raise TokenizerError("the first human turn must contain the point cloud token")
@@ -173,7 +182,12 @@ def _human_ids(tokenizer, ids: SpecialIds, text: str, scale: str, first: bool) -
 
 def _answer_ids(tokenizer, ids: SpecialIds, text: str, grasp_bins: list[np.ndarray]) -> list[int]:
     """Assistant text (after ``ASSISTANT:``, with its leading space) with each GRASP_PLACEHOLDER
-    replaced by the next grasp's bin tokens, then eos."""
+    replaced by the next grasp's bin tokens, then eos; without `SpecialIds.uses_hand` the hand
+    tokens are taken out of the text."""
+    if not ids.uses_hand:
+        for hand in ids.hands:
+            text = text.replace(hand_token(hand), "")
+        text = " ".join(text.split())
     pieces = text.strip().split(GRASP_PLACEHOLDER)
     if len(pieces) - 1 > len(grasp_bins):
         raise TokenizerError("an answer has more grasp placeholders than grasps")
@@ -234,7 +248,9 @@ def encode_prompt(instruction: str, tokenizer, ids: SpecialIds, radius_m: float)
 class GraspConstraint:
     """Allowed next tokens while decoding one grasp answer: free text (no special tokens) for at
     most ``max_text`` tokens, then one of ``hands``' tokens, then exactly that hand's number of bin
-    tokens, then eos. Call it with the ids generated so far; returns the allowed ids (list)."""
+    tokens, then eos. Call it with the ids generated so far; returns the allowed ids (list).
+    A model without hand tokens (not `SpecialIds.uses_hand`) answers for one hand, known in
+    advance: its grasp begins at the first bin token."""
 
     ids: SpecialIds
     num_values: Mapping[str, int]
@@ -243,6 +259,11 @@ class GraspConstraint:
     max_text: int = 24
 
     def __call__(self, generated: Sequence[int]) -> list[int]:
+        if not self.ids.uses_hand:
+            first = next((i for i, t in enumerate(generated) if self.ids.bin_of(t) is not None), None)
+            if first is None:
+                return list(self.ids.bins) + ([] if len(generated) >= self.max_text else list(self.text_ids))
+            return list(self.ids.bins) if len(generated) - first < self.num_values[self.hands[0]] else [self.ids.eos]
         hand_ids = [self.ids.hands[h] for h in self.hands]
         hand_at = next((i for i, t in enumerate(generated) if self.ids.hand_of(t) is not None), None)
         if hand_at is None:
@@ -260,17 +281,31 @@ def grasp_constraint(tokenizer, ids: SpecialIds, codec: GraspCodec, hands: Seque
     missing = [h for h in hands if h not in codec.bounds or h not in ids.hands]
     if missing:
         raise TokenizerError(f"hands {missing} are not known to the model (it knows {list(codec.hands)})")
+    if not ids.uses_hand and len(hands) != 1:
+        raise TokenizerError("this model's answers carry no hand token: name the one hand to answer for")
     special = set(tokenizer.all_special_ids) | set(ids.bins) | set(ids.hands.values()) | set(ids.scales) | {ids.point_cloud}
     text_ids = tuple(t for t in range(len(tokenizer)) if t not in special)
     return GraspConstraint(ids, {h: codec.num_values(h) for h in hands}, hands, text_ids, max_text)
 
 
-def parse_answer(generated: Sequence[int], ids: SpecialIds, codec: GraspCodec) -> tuple[str, np.ndarray]:
-    """``(hand, bins)`` of the first complete grasp in generated ids.
+def parse_answer(generated: Sequence[int], ids: SpecialIds, codec: GraspCodec,
+                 hand: str | None = None) -> tuple[str, np.ndarray]:
+    """``(hand, bins)`` of the first complete grasp in generated ids; a model without hand tokens
+    (not `SpecialIds.uses_hand`) is told the ``hand`` and its grasp begins at the first bin.
 
     Raises:
-        TokenizerError: no hand token, or fewer bins after it than the hand needs.
+        TokenizerError: no hand token (or no ``hand`` given when the model has none), or fewer
+            bins than the hand needs.
     """
+    if not ids.uses_hand:
+        if hand is None:
+            raise TokenizerError("this model's answers carry no hand token: say which hand answered")
+        n = codec.num_values(hand)
+        first = next((i for i, t in enumerate(generated) if ids.bin_of(t) is not None), len(generated))
+        bins = [ids.bin_of(t) for t in generated[first:first + n]]
+        if len(bins) < n or any(b is None for b in bins):
+            raise TokenizerError(f"answer carries {sum(b is not None for b in bins)} of the {n} bins {hand} needs")
+        return hand, np.array(bins, dtype=np.int64)
     for i, token in enumerate(generated):
         hand = ids.hand_of(token)
         if hand is None:

@@ -31,6 +31,7 @@ import numpy as np
 
 from graspopt.cli import check_output_path, check_typed_values, positive_int, read_config, run_main
 from graspopt.configfile import load_config
+from graspopt.tokens import NUM_BINS
 
 LOG = logging.getLogger("llm_frontend.train")
 STAGE_NAMES = ("align", "instruct")
@@ -50,12 +51,15 @@ class TinyLMConfig:
 @dataclass(frozen=True)
 class StageConfig:
     """One training stage: ``name`` in STAGE_NAMES, ``epochs`` over its examples (fractions allowed),
-    peak ``learning_rate``, and the conversation ``types`` it trains on (None: all)."""
+    peak ``learning_rate``, the conversation ``types`` it trains on (None: all), and ``steps``: when
+    given, exactly this many optimisation steps instead of ``epochs`` (cycling through the examples;
+    for ablations at one step budget whatever the number of examples)."""
 
     name: str
     epochs: float
     learning_rate: float
     types: tuple[str, ...] | None = None
+    steps: int | None = None
 
 
 @dataclass(frozen=True)
@@ -89,6 +93,12 @@ class TrainConfig:
         encoder_init: a pre-trained point encoder (`python -m llm_frontend.pretrain`) to start from;
             its config is used when ``encoder`` is empty, else must equal it.
         encoder_lr_scale: the encoder's learning rate as a fraction of each stage's (0 freezes it).
+        num_bins: bins per grasp value (the codec's resolution and the number of ``<bin_i>`` tokens;
+            the seed paper uses 384 and ablates 256 and 512).
+        scale_token: put the ``<scale_k>`` token of the object's radius after the point token (off:
+            the LM sees only the unit-sphere cloud, an ablation of the seed paper's scale token).
+        hand_token: answers name the hand by its ``<hand_x>`` token before the bins (off: the bins
+            follow the text directly, decoding is told the requested hand; an ablation).
     """
 
     dataset: str = "data/multigraspset_mini"
@@ -120,6 +130,9 @@ class TrainConfig:
     partial_views: int = 4
     encoder_init: str | None = None
     encoder_lr_scale: float = 1.0
+    num_bins: int = NUM_BINS
+    scale_token: bool = True
+    hand_token: bool = True
 
     def __post_init__(self):
         for stage in self.stages:
@@ -127,12 +140,16 @@ class TrainConfig:
                 raise ValueError(f"unknown stage {stage.name!r}; stages are {STAGE_NAMES}")
             if not (stage.epochs > 0 and stage.learning_rate > 0):
                 raise ValueError(f"stage {stage.name}: epochs and learning_rate must be positive")
+            if stage.steps is not None and stage.steps < 1:
+                raise ValueError(f"stage {stage.name}: steps must be >= 1 when given, got {stage.steps}")
         if self.batch_size < 1 or self.num_points < 32:
             raise ValueError("batch_size must be >= 1 and num_points >= 32")
         if self.position_frame not in ("cloud", "object"):
             raise ValueError(f"position_frame must be 'cloud' or 'object', got {self.position_frame!r}")
         if not 0.0 <= self.partial_view_probability <= 1.0 or self.partial_views < 1:
             raise ValueError("partial_view_probability must be in [0, 1] and partial_views >= 1")
+        if not 2 <= self.num_bins <= 4096:
+            raise ValueError(f"num_bins must be in [2, 4096], got {self.num_bins}")
         if not self.encoder_lr_scale >= 0.0:
             raise ValueError(f"encoder_lr_scale must be >= 0, got {self.encoder_lr_scale}")
 
@@ -196,17 +213,18 @@ def prepare_corpus(config: TrainConfig, progress: bool = True) -> Corpus:
              if config.partial_view_probability > 0 else {})
     frames = {object_id: [cloud.frame] + [view.frame for view in views.get(object_id, [])]
               for object_id, cloud in clouds.items()}
-    codec = fit_codec(train_records, specs, yaw_invariant=config.augment_yaw, position_frame=config.position_frame,
-                      frames=frames)
+    codec = fit_codec(train_records, specs, num_bins=config.num_bins, yaw_invariant=config.augment_yaw,
+                      position_frame=config.position_frame, frames=frames)
     if config.lm == "tiny":
         corpus = tok.conversation_corpus(row["conversations"] for row in rows["train"])
-        tokenizer = tok.train_text_tokenizer(corpus, hand_names, vocab_size=config.tiny.vocab_size)
+        tokenizer = tok.train_text_tokenizer(corpus, hand_names, vocab_size=config.tiny.vocab_size,
+                                             num_bins=config.num_bins)
     else:
         from transformers import AutoTokenizer
 
         tokenizer = AutoTokenizer.from_pretrained(config.lm, local_files_only=True)
-        tok.add_special_tokens(tokenizer, hand_names)
-    ids = tok.special_ids(tokenizer, hand_names)
+        tok.add_special_tokens(tokenizer, hand_names, config.num_bins)
+    ids = tok.special_ids(tokenizer, hand_names, config.num_bins, config.scale_token, config.hand_token)
     return Corpus(specs, codec, tokenizer, ids, clouds, rows, records, views)
 
 
@@ -387,7 +405,7 @@ def train(config: TrainConfig, progress: bool = True) -> dict[str, Any]:
         params = [p for group in groups for p in group["params"]]
         optimizer = torch.optim.AdamW(groups, lr=stage.learning_rate, weight_decay=config.weight_decay)
         steps_per_epoch = math.ceil(len(examples) / config.batch_size)
-        total = max(1, int(round(stage.epochs * steps_per_epoch)))
+        total = stage.steps or max(1, int(round(stage.epochs * steps_per_epoch)))
         if config.max_steps is not None:
             total = min(total, config.max_steps)
         first = start_step if stage_index == start_stage else 0

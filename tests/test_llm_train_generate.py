@@ -118,6 +118,33 @@ def test_a_one_hand_model_learns_only_that_hand(tmp_path):
         train.prepare_corpus(tiny_config(tmp_path / "other", hands=("tesla",)), progress=False)
 
 
+def test_ablation_layouts_drop_the_scale_and_hand_tokens_and_change_the_bins(tmp_path, mug):
+    from graspopt.record import ObjectRef
+    from llm_frontend import tokenizer as tok
+
+    config = tiny_config(tmp_path / "run", num_bins=64, scale_token=False, hand_token=False, max_steps=None,
+                         stages=[{"name": "instruct", "epochs": 1, "learning_rate": 3e-3, "steps": 3}])
+    corpus = train.prepare_corpus(config, progress=False)
+    examples = train.stage_examples(config, corpus, "train", ("single_round",))
+    ids = corpus.ids
+    assert len(ids.bins) == corpus.codec.num_bins == 64 and not ids.uses_scale and not ids.uses_hand
+    seen = {t for e in examples for t in e.input_ids}
+    assert not seen & set(ids.scales) and not seen & set(ids.hands.values()) and seen & set(ids.bins)
+    metrics = train.train(config, progress=False)
+    assert metrics["instruct"]["steps"] == 3  # the stage's steps, not its epochs
+    bundle = load_bundle(tmp_path / "run" / "model")
+    assert (bundle.codec.num_bins, bundle.ids.uses_scale, bundle.ids.uses_hand) == (64, False, False)
+    prompt = tok.encode_prompt("grasp the mug with the barrett hand", bundle.tokenizer, bundle.ids, 0.05)
+    assert not set(prompt) & set(bundle.ids.scales)
+    cloud = cloud_from_object(mug, bundle.num_points, 0)
+    records = propose(bundle, cloud, GenerateRequest("grasp the mug", hand="barrett", num=2, temperature=1.0,
+                                                     seed=1), ObjectRef(id=mug.object_id))
+    assert [r.hand for r in records] == ["barrett", "barrett"]
+    assert all(len(r.provenance["bins"]) == bundle.codec.num_values("barrett") for r in records)
+    with pytest.raises(GenerateError, match="name the hand"):  # no hand token: the hand must be named
+        propose(bundle, cloud, GenerateRequest("grasp the mug", num=1), ObjectRef(id=mug.object_id))
+
+
 def test_unknown_config_keys_are_named():
     with pytest.raises(ValueError, match=r"training config: unknown keys \['learning_rate'\]"):
         train.config_from_dict({"learning_rate": 1e-3})
