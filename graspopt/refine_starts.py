@@ -107,18 +107,16 @@ def instructed_part_starts(bench, program: GraspProgram, config, wanted: dict[st
             yield from closed(found, f"antipodal pair across the {first} and {second}")
         for part in parts:
             pinch = _pinch_fingers(frame, wanted, part)
-            if pinch:  # both fingertips on the part when it has such pairs, else the second anywhere
-                own = bench.hand_frame(antipodal.hand_samples, pinch)
-                found = antipodal_starts(own, bench.surface, masks[part], program.object.mesh, rng, antipodal,
-                                         count=config.antipodal_starts, second_mask=masks[part])
-                if len(found) < config.antipodal_starts:
-                    found += antipodal_starts(own, bench.surface, masks[part], program.object.mesh, rng, antipodal,
-                                              count=config.antipodal_starts - len(found))
-                yield from closed(found, f"{' and '.join(pinch)} pinch on the {part}", program.pinch_pose(pinch))
-            else:
-                found = antipodal_starts(frame, bench.surface, masks[part], program.object.mesh, rng, antipodal,
-                                         count=config.antipodal_starts)
-                yield from closed(found, f"antipodal pair on the {part}")
+            own = bench.hand_frame(antipodal.hand_samples, pinch) if pinch else frame
+            # A pinch wants both fingertips on the part (when it has such pairs); a whole hand may
+            # reach past it.
+            found = antipodal_starts(own, bench.surface, masks[part], program.object.mesh, rng, antipodal,
+                                     count=config.antipodal_starts, second_mask=masks[part] if pinch else None)
+            if pinch and len(found) < config.antipodal_starts:
+                found += antipodal_starts(own, bench.surface, masks[part], program.object.mesh, rng, antipodal,
+                                          count=config.antipodal_starts - len(found))
+            label = f"{' and '.join(pinch)} pinch" if pinch else "antipodal pair"
+            yield from closed(found, f"{label} on the {part}", program.pinch_pose(pinch) if pinch else None)
             yield from part_starts(program, X_OH, part, bench.surface, config.part_starts, score)
 
     return on_part

@@ -105,8 +105,9 @@ def hand_frame(kinematics, samples: int, fingers: tuple[str, ...] | None = None,
     approach = approach / np.linalg.norm(approach)
     closing = np.asarray(kinematics.closing_axis_H(), float)
     identity = RigidTransform()
+    closed_q = spec.closed_pose if closed_q is None else closed_q
     open_tips = kinematics.fingertip_positions(identity, spec.open_pose)
-    closed_tips = kinematics.fingertip_positions(identity, spec.closed_pose if closed_q is None else closed_q)
+    closed_tips = kinematics.fingertip_positions(identity, closed_q)
     names = [name for name in open_tips if fingers is None or name in fingers]
     tips_open = np.array([open_tips[name] for name in names])
     tips_closed = np.array([closed_tips[name] for name in names])
@@ -123,7 +124,7 @@ def hand_frame(kinematics, samples: int, fingers: tuple[str, ...] | None = None,
     centre = centre + (0.5 * (along_open.max() + along_open.min()) - centre @ closing) * closing
     path = ()
     if fingers is not None:  # a pinch: where its fingertips meet depends on how far apart they stop
-        u_open, u_closed = spec.reduce(spec.open_pose), spec.reduce(closed_q if closed_q is not None else spec.closed_pose)
+        u_open, u_closed = spec.reduce(spec.open_pose), spec.reduce(closed_q)
         steps = []
         for fraction in np.linspace(0.0, 1.0, 21):
             q = np.clip(spec.expand(u_open + fraction * (u_closed - u_open)), spec.lower, spec.upper)

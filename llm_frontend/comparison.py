@@ -59,8 +59,8 @@ class ComparisonConfig:
         extra_protocols: (method, protocol) pairs also verified beyond ``lift``.
         split_models: (hand, bundle folder) pairs of the one-model-per-hand rows.
         best_of_n_order: `llm_frontend.best_of_n.BestOfNConfig.order` of the best-of-N rows
-        best_of_n_search: their `BestOfNConfig.search_proposals`
             ("lazy", generate's default, or "refine_all").
+        best_of_n_search: their `BestOfNConfig.search_proposals`.
     """
 
     model: str

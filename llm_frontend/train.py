@@ -196,7 +196,8 @@ def prepare_corpus(config: TrainConfig, progress: bool = True) -> Corpus:
     train_records = [r for r in load_records(dataset, split="train")
                      if (config.object_ids is None or r.object.id in config.object_ids)
                      and (wanted_hands is None or r.hand in wanted_hands)]
-    hand_names = sorted({r.hand for r in records.values()} & (wanted_hands or {r.hand for r in records.values()}))
+    dataset_hands = {r.hand for r in records.values()}
+    hand_names = sorted(dataset_hands if wanted_hands is None else dataset_hands & wanted_hands)
     if not hand_names:
         raise ValueError(f"the dataset {dataset} has no grasps of the hands {sorted(wanted_hands)}")
     specs = {h: hands.load_hand_spec(h) for h in hand_names}
