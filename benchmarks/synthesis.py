@@ -173,6 +173,7 @@ def main() -> int:
                         help="project up to K closed starts per attempt, simulate the best by the lift score "
                              "(graspopt.candidate.LiftScreenConfig)")
     parser.add_argument("--min-score", type=int, default=0, help="LiftScreenConfig.min_score (0-4)")
+    parser.add_argument("--min-epsilon", type=float, help="SynthesisConfig.min_epsilon (kept grasps: epsilon above it)")
     parser.add_argument("--dexgraspbench", type=int, default=0, metavar="N",
                         help="re-verify up to N kept grasps per hand with the dexgraspbench protocol")
     parser.add_argument("--profile", action="store_true", help="profile CPU time per stage (runs with 1 worker)")
@@ -199,6 +200,8 @@ def main() -> int:
         variant += f"-press-{args.press}{args.press_cosine:g}" + (f"w{args.press_weight:g}" if args.press == "cost" else "")
     if args.candidates > 1 or args.min_score:
         variant += f"-screen{args.candidates}" + (f"-min{args.min_score}" if args.min_score else "")
+    if args.min_epsilon is not None:
+        variant += f"-eps{args.min_epsilon:g}"
     out = args.out or Path(f"benchmarks/out/synthesis-{variant}")
     refs = [objects.make_object(category, 0).object_id for category in categories]
     if random_set:
@@ -224,6 +227,8 @@ def main() -> int:
         from graspopt.candidate import LiftScreenConfig
 
         options["screen"] = LiftScreenConfig(candidates=args.candidates, min_score=args.min_score)
+    if args.min_epsilon is not None:  # a baseline also runs on a commit without `min_epsilon`
+        options["min_epsilon"] = args.min_epsilon
     config = SynthesisConfig(attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches, **options)
     profiler = cProfile.Profile(time.process_time) if args.profile else None
     if profiler:

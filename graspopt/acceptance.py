@@ -31,11 +31,15 @@ class AcceptanceConfig:
         max_fc_residual: accepted grasps have a force-closure QP residual at most this.
         min_contact_fingers: accepted grasps touch the object with at least this many fingers
             (capped at the hand's finger count; the palm counts as one).
+        min_epsilon: if set, accepted grasps have a Ferrari-Canny epsilon (`measured["epsilon"]`,
+            unit normal forces, torques in metres) above this: 0 asks for force closure proper,
+            not only a small QP residual. None: epsilon is not tested.
     """
 
     max_penetration_cm: float = MAX_PENETRATION_CM
     max_fc_residual: float = MAX_FC_RESIDUAL
     min_contact_fingers: int = MIN_CONTACT_FINGERS
+    min_epsilon: float | None = None
 
     def needed_fingers(self, num_fingers: int) -> int:
         return min(self.min_contact_fingers, num_fingers)
@@ -57,7 +61,7 @@ def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: in
     """The first acceptance test ``measured`` fails, or None if it passes them all.
 
     Args:
-        measured: `GraspAnalyzer.measure` output (penetration_cm, fc_residual, contacts,
+        measured: `GraspAnalyzer.measure` output (penetration_cm, fc_residual, epsilon, contacts,
             contact_details).
         config: the limits.
         num_fingers: the hand's finger count.
@@ -76,6 +80,9 @@ def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: in
     if measured["fc_residual"] > config.max_fc_residual:
         return Rejection("not_force_closure", f"force-closure residual {measured['fc_residual']:.3f} > "
                                               f"{config.max_fc_residual:g}")
+    if config.min_epsilon is not None and not measured["epsilon"] > config.min_epsilon:
+        return Rejection("not_force_closure", f"Ferrari-Canny epsilon {measured['epsilon']:.4f} <= "
+                                              f"{config.min_epsilon:g}")
     if part:  # as the dataset's mid-level annotation reads a grasp: each finger by the part it touches most
         off = sorted({touched for touched in measured["contacts"].values() if touched != part})
         if off:

@@ -123,8 +123,7 @@ def static_features(bench, X_OH, q: np.ndarray, measured: dict) -> dict:
 
     spec = bench.spec
     scene = bench.query.scene
-    prismatic = {name for name in spec.joint_names
-                 if scene.plant.GetJointByName(name, scene.hand_model).type_name() == "prismatic"}
+    prismatic = scene.prismatic_joints()
     travel = finger_travel(closing_travel(spec, q, prismatic), joint_fingers(scene.plant, scene.hand_model, spec))
     details = measured["contact_details"]
     normals = finger_normals(details)

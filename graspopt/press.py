@@ -68,11 +68,10 @@ def closing_velocity(spec, prismatic: set[str]) -> np.ndarray:
     closes one step (`CLOSING_STEP_RAD` / `CLOSING_STEP_M`, the sign of closed - open), couplings
     following; joint limits are ignored (a finger at its limit presses nothing, but the NLP's
     joint bounds, not this direction, decide that)."""
-    closing = spec.reduce(spec.closed_pose) - spec.reduce(spec.open_pose)
-    step = np.array([(CLOSING_STEP_M if name in prismatic else CLOSING_STEP_RAD) * np.sign(value)
-                     if abs(value) > 1e-9 else 0.0 for name, value in zip(spec.independent_joint_names, closing)])
+    from graspopt.verification import closing_step
+
     A, _ = spec.coupling_matrix()
-    return A @ step
+    return A @ closing_step(spec, CLOSING_STEP_RAD, CLOSING_STEP_M, prismatic)
 
 
 def hinge_cost(cosines: np.ndarray, jacobian: np.ndarray, minimum: float, weight: float) -> tuple[float, np.ndarray]:
@@ -199,11 +198,9 @@ class PressTerms:
 def closing_q(program) -> np.ndarray:
     """(nq,) plant-position motion of closing ``program``'s hand one step (`closing_velocity`),
     0 on the floating root (a `graspopt.synthesis.GraspProgram`)."""
-    plant, scene, spec = program.scene.plant, program.scene, program.spec
-    prismatic = {name for name in spec.joint_names
-                 if plant.GetJointByName(name, scene.hand_model).type_name() == "prismatic"}
-    closing = np.zeros(plant.num_positions())
-    closing[scene.hand_q_indices] = closing_velocity(spec, prismatic)
+    scene = program.scene
+    closing = np.zeros(scene.plant.num_positions())
+    closing[scene.hand_q_indices] = closing_velocity(program.spec, scene.prismatic_joints())
     return closing
 
 

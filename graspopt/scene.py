@@ -126,6 +126,11 @@ class Scene:
     def object_body(self):
         return self.plant.GetBodyByName(self.object_body_name, self.object_model)
 
+    def prismatic_joints(self) -> set[str]:
+        """Names of the hand's prismatic joints (their values are metres; the others radians)."""
+        return {name for name in self.hand.joint_names
+                if self.plant.GetJointByName(name, self.hand_model).type_name() == "prismatic"}
+
     def plant_positions(self, X_OH: RigidTransform | None, q_hand: np.ndarray, base=None) -> np.ndarray:
         """The plant's q for a hand configuration (optimization scenes: with the wrist pose X_OH)."""
         q = np.array(base if base is not None else self.plant.GetPositions(self.plant.CreateDefaultContext()))

@@ -10,6 +10,7 @@ any backend.
 
 from __future__ import annotations
 
+import gc
 import multiprocessing
 from pathlib import Path
 from typing import Callable, Iterable, Iterator, Literal, TypeVar
@@ -27,6 +28,10 @@ def map_in_order(function: Callable[[Task], Output], tasks: list[Task], workers:
     if workers <= 1:
         yield from map(function, tasks)
         return
+    # Collect this thread's cyclic garbage (pydrake objects of earlier work among it) now: left
+    # for later, a collection may run on the pool's result thread, and a Drake object destroyed
+    # there has aborted the process.
+    gc.collect()
     with multiprocessing.get_context("spawn").Pool(workers) as pool:
         yield from pool.imap(function, tasks, chunksize=chunksize)
 

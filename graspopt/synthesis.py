@@ -249,9 +249,15 @@ class GraspProgram:
     def closing_axis_H(self) -> np.ndarray:
         """The hand's grip direction in H (`graspopt.hands.HandKinematics.closing_axis_H`)."""
         if self._closing_axis_H is None:
-            kinematics = self._kinematics or hands_module.HandKinematics(self.spec)
-            self._closing_axis_H = kinematics.closing_axis_H()
+            self._closing_axis_H = self.kinematics().closing_axis_H()
         return self._closing_axis_H
+
+    def kinematics(self):
+        """The hand's `graspopt.hands.HandKinematics`: the one shared at construction, else built
+        once here."""
+        if self._kinematics is None:
+            self._kinematics = hands_module.HandKinematics(self.spec)
+        return self._kinematics
 
     def opened(self, pose: HandPose, fingers: set[str]) -> HandPose:
         """``pose`` with the independent joints of ``fingers`` at the open pose (their couplings
@@ -276,7 +282,7 @@ class GraspProgram:
         cache = self._pinch_poses
         if key not in cache:
             spec = self.spec
-            kinematics = self._kinematics or hands_module.HandKinematics(spec)
+            kinematics = self.kinematics()
             u_closed = spec.reduce(spec.closed_pose)
             moving = [index for index, finger in enumerate(self._finger_of_independent) if finger in key]
             lower, upper = spec.reduce(spec.lower)[moving], spec.reduce(spec.upper)[moving]

@@ -54,6 +54,8 @@ class SynthesisConfig:
         max_fc_residual: kept grasps have a force-closure QP residual at most this (unit normal force).
         min_contact_fingers: kept grasps touch the object with at least this many fingers
             (capped at the hand's finger count).
+        min_epsilon: if set, kept grasps have a Ferrari-Canny epsilon above this (0: force
+            closure proper; `graspopt.acceptance.AcceptanceConfig.min_epsilon`); None: not tested.
         protocol: verification protocol every kept grasp passes.
         part: if set, start on and keep only grasps whose contacts all lie on this part.
         contacts: if set, finger -> part contacts every kept grasp must make.
@@ -75,6 +77,7 @@ class SynthesisConfig:
     max_penetration_cm: float = acceptance.MAX_PENETRATION_CM
     max_fc_residual: float = acceptance.MAX_FC_RESIDUAL
     min_contact_fingers: int = acceptance.MIN_CONTACT_FINGERS
+    min_epsilon: float | None = None
     protocol: str = "lift"
     part: str | None = None
     contacts: dict[str, str] | None = None
@@ -89,7 +92,8 @@ class SynthesisConfig:
     @property
     def acceptance(self) -> "acceptance.AcceptanceConfig":
         """The shared acceptance rule's limits, as this config sets them."""
-        return acceptance.AcceptanceConfig(self.max_penetration_cm, self.max_fc_residual, self.min_contact_fingers)
+        return acceptance.AcceptanceConfig(self.max_penetration_cm, self.max_fc_residual, self.min_contact_fingers,
+                                           self.min_epsilon)
 
 def check_request(hands: list[str], object_refs: list[str], config: SynthesisConfig, hand_dirs=()) -> None:
     """Refuse a part or contact request that no hand or object can meet, naming what exists."""

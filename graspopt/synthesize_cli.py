@@ -127,6 +127,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f"default {SynthesisConfig.attempts_per_batch}")
     parser.add_argument("--max-batches", type=positive_int, help=f"default {SynthesisConfig.max_batches}")
     parser.add_argument("--protocol", choices=protocol_names(), help="verification protocol (default lift)")
+    parser.add_argument("--min-epsilon", type=float, metavar="EPS",
+                        help="keep only grasps whose Ferrari-Canny epsilon exceeds EPS (0: force closure proper; "
+                             "default: not tested, the force-closure QP residual decides)")
     parser.add_argument("--starts", choices=STARTS, help="how attempts start (default surface)")
     parser.add_argument("--workers", type=positive_int, help="local worker processes (default 1)")
     parser.add_argument("--backend", choices=BACKENDS, help="default local")

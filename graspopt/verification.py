@@ -82,12 +82,21 @@ def step_along_closing(spec: "hands_module.HandSpec", q: np.ndarray, revolute_ra
     closed_pose - open_pose) by ``revolute_rad`` or, for joints named in ``prismatic``,
     ``prismatic_m``; negative amounts open the hand. Clipped to the joint limits."""
     q_independent = spec.reduce(q)
+    return np.clip(spec.expand(q_independent + closing_step(spec, revolute_rad, prismatic_m, prismatic)),
+                   spec.lower, spec.upper)
+
+
+def closing_step(spec: "hands_module.HandSpec", revolute_rad: float, prismatic_m: float,
+                 prismatic: set[str]) -> np.ndarray:
+    """(num_independent,) one closing step of each independent joint: ``revolute_rad`` (or
+    ``prismatic_m`` for joints in ``prismatic``) times the sign of closed_pose - open_pose; 0 for
+    joints that do not move when the hand closes. Limits are not applied."""
     closing = spec.reduce(spec.closed_pose) - spec.reduce(spec.open_pose)
-    step = np.zeros_like(q_independent)
+    step = np.zeros(len(spec.independent_joint_names))
     for index, name in enumerate(spec.independent_joint_names):
         amount = prismatic_m if name in prismatic else revolute_rad
         step[index] = amount * np.sign(closing[index]) if abs(closing[index]) > 1e-9 else 0.0
-    return np.clip(spec.expand(q_independent + step), spec.lower, spec.upper)
+    return step
 
 
 def squeeze_target(spec: "hands_module.HandSpec", q: np.ndarray, protocol: Protocol, prismatic: set[str]) -> np.ndarray:
@@ -136,10 +145,7 @@ class Verifier:
         self.object_body = self.scene.object_body
         self._actuated_joint_indices = self._actuator_joint_order()
         self._default_positions = np.array(plant.GetPositions(self.plant_context))
-        self._prismatic = {
-            name for name in self.spec.joint_names
-            if plant.GetJointByName(name, self.scene.hand_model).type_name() == "prismatic"
-        }
+        self._prismatic = self.scene.prismatic_joints()
         self._desired_port = plant.get_desired_state_input_port(self.scene.hand_model)
         self._force_port = plant.get_applied_spatial_force_input_port()
         self._actuation_port = plant.get_actuation_input_port(self.scene.hand_model)
