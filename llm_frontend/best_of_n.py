@@ -13,6 +13,10 @@ The order only decides how much work is done before the first such grasp is foun
 * ``refine_all`` (the former behaviour): every proposal is refined, the refined ones are ranked
   (`rank_key`) and verified in that order until one passes.
 
+`best_of_n_with_fallback` backs the proposals up: if none verified, records from a fallback
+source (``generate --refine``: training grasps retrieved for the request, `llm_frontend.retrieval`)
+go through the same refinement and verification, and a verified one is returned, marked as such.
+
 With ``search_proposals=0`` both orders verify a request iff the other does (when nothing
 passes, both have refined every proposal and simulated every refined one); they may return
 different verified grasps. With the two-pass default the lazy order searches fewer proposals,
@@ -22,8 +26,8 @@ so it can miss a grasp that refine_all would find.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
-from typing import Literal, Sequence
+from dataclasses import dataclass, replace
+from typing import Callable, Literal, Sequence
 
 import numpy as np
 
@@ -39,6 +43,10 @@ DEFERRED = "refined, misses the instruction; not simulated (ranked after the ver
 
 class BestOfNError(ValueError):
     """A proposal that does not fit its hand or object, or a simulation that failed to run."""
+
+
+class FallbackUnavailable(Exception):
+    """Raised by a fallback that cannot offer grasps for this request; the message says why."""
 
 
 @dataclass(frozen=True)
@@ -335,9 +343,106 @@ def best_of_n(records: Sequence, config: BestOfNConfig = BestOfNConfig(), refine
     return run(records, config, refine_config, hand_dirs, progress)
 
 
-def best_of_n_summary(best: BestOfN, num: int, protocol: str, decode_s: float) -> str:
+@dataclass
+class Delivered:
+    """Best-of-N over the model's proposals and, when none verified, over a fallback's.
+
+    Attributes:
+        proposals: best-of-N over the language model's proposals.
+        fallback: best-of-N over the fallback's proposals (e.g. retrieved training grasps), or
+            None when it was not needed (a proposal verified), not given, or had nothing to offer.
+        fallback_note: why no fallback ran although nothing verified ("" otherwise).
+    """
+
+    proposals: BestOfN
+    fallback: BestOfN | None = None
+    fallback_note: str = ""
+
+    @property
+    def verified(self) -> bool:
+        """Whether ``results[0]`` passed verification (the grasp a user receives)."""
+        return self.proposals.verified or bool(self.fallback and self.fallback.verified)
+
+    @property
+    def results(self) -> list[dict]:
+        """Every record, best first: the verified grasp (the model's, else the fallback's), then
+        the model's proposals in `BestOfN.results` order, then the fallback's other records."""
+        if self.fallback is None:
+            return self.proposals.results
+        if self.fallback.verified:
+            return self.fallback.results[:1] + self.proposals.results + self.fallback.results[1:]
+        return self.proposals.results + self.fallback.results
+
+    @property
+    def seconds(self) -> float:
+        """Wall seconds ranking, refining and verifying, both stages (decoding not included)."""
+        return sum(b.rank_s + b.refine_s + b.verify_s for b in (self.proposals, self.fallback) if b is not None)
+
+
+def best_of_n_with_fallback(records: Sequence, fallback: Callable[[], Sequence] | None,
+                            config: BestOfNConfig = BestOfNConfig(), refine_config=None,
+                            hand_dirs: Sequence[str] = (), progress: bool = False) -> Delivered:
+    """`best_of_n` over ``records``; if none verified, `best_of_n` over ``fallback()``'s records.
+
+    The fallback's records (e.g. `llm_frontend.retrieval.instructed_proposals`: training grasps
+    aligned to the object, with the request's targets) go through the same refinement and
+    verification, in one pass with the full refine config (``search_proposals`` 0: a fallback
+    offers few records, each searched at once). What counts as verified is unchanged; each
+    fallback record is marked ``metrics.best_of_n.fallback = true``.
+
+    Args:
+        fallback: called only when no proposal verified; returns records (possibly none), or
+            raises `FallbackUnavailable` with the reason, which `Delivered.fallback_note` keeps.
+    """
+    first = best_of_n(records, config, refine_config, hand_dirs, progress)
+    return after_fallback(first, fallback, config, refine_config, hand_dirs, progress)
+
+
+def after_fallback(first: BestOfN, fallback: Callable[[], Sequence] | None, config: BestOfNConfig = BestOfNConfig(),
+                   refine_config=None, hand_dirs: Sequence[str] = (), progress: bool = False) -> Delivered:
+    """The second stage of `best_of_n_with_fallback`, given its first (``first``, best-of-N over
+    the model's proposals)."""
+    if first.verified or fallback is None:
+        return Delivered(first)
+    try:
+        extra = list(fallback())
+    except FallbackUnavailable as reason:
+        return Delivered(first, None, str(reason))
+    if not extra:
+        return Delivered(first, None, "the fallback offered no grasp")
+    second = best_of_n(extra, replace(config, search_proposals=0), refine_config, hand_dirs, progress)
+    for data in second.results:
+        data["metrics"]["best_of_n"]["fallback"] = True
+    return Delivered(first, second)
+
+
+def delivered_summary(delivered: Delivered, num: int, protocol: str, decode_s: float) -> str:
+    """`best_of_n_summary` of the model's proposals, then what the fallback did when it ran."""
+    lines = [best_of_n_summary(delivered.proposals, num, protocol, decode_s, final=delivered.fallback is None)]
+    seconds = decode_s + delivered.seconds
+    fallback = delivered.fallback
+    if fallback is None:
+        if delivered.fallback_note:
+            lines.append(f"no fallback: {delivered.fallback_note}")
+        return "\n".join(lines)
+    head = (f"fallback: {fallback.tried} retrieved training grasp(s) refined and tried, {fallback.verifications} "
+            f"simulated under {protocol}")
+    if not fallback.verified:
+        lines.append(head + f": NONE VERIFIED ({seconds:.2f} s in all); the grasps listed are not verified "
+                     "successes. Try a larger --num, another --seed or another instruction")
+    else:
+        data = fallback.results[0]
+        source = data.get("provenance", {}).get("retrieved_object")
+        lines.append(head + f"; the first listed ({data['id']}, retrieved from {source or 'a training object'}) "
+                     f"passed: {seconds:.2f} s in all for this verified grasp. It is a retrieved grasp, not the "
+                     "model's proposal")
+    return "\n".join(lines)
+
+
+def best_of_n_summary(best: BestOfN, num: int, protocol: str, decode_s: float, final: bool = True) -> str:
     """What a user reads after ``generate --refine``: what was tried, refined and simulated, the
-    time to the verified grasp (decoding included), or plainly that none verified."""
+    time to the verified grasp (decoding included), or plainly that none verified (with
+    ``final`` False, that a fallback follows)."""
     seconds = decode_s + best.rank_s + best.refine_s + best.verify_s
     if best.order == "lazy":
         head = (f"best-of-{num} (lazy): {best.tried} of {num} proposals tried in rank order, {best.refined} refined, "
@@ -345,6 +450,8 @@ def best_of_n_summary(best: BestOfN, num: int, protocol: str, decode_s: float) -
     else:
         head = (f"best-of-{num}: {best.refined} of {num} proposals refined, {best.verifications} of them simulated "
                 f"under {protocol} in rank order")
+    if not best.verified and not final:
+        return head + f": none verified ({seconds:.2f} s)"
     if not best.verified:
         return (head + f": NONE VERIFIED ({seconds:.2f} s); the grasps listed are not verified successes. Try a "
                 "larger --num, another --seed or another instruction")

@@ -18,8 +18,11 @@ Methods (`METHODS`):
 * ``lm_raw`` / ``lm_refined``: the model's greedy answer as decoded / refined (a failed
   refinement delivers nothing);
 * ``lm_best``: best-of-N (`llm_frontend.best_of_n.best_of_n`, in ``best_of_n_order``), the same
-  call ``generate --refine`` makes, so it measures what a user receives (its refinement success:
-  at least one of the proposals tried refined);
+  call ``generate --refine --fallback none`` makes: the model's own best (its refinement
+  success: at least one of the proposals tried refined);
+* ``lm_best_fallback``: what ``generate --refine`` delivers by default: ``lm_best``, then, when
+  none verified, the retrieval fallback's grasps refined and verified (it shares ``lm_best``'s
+  proposals and first stage when both rows run);
 * ``split_raw`` / ``split_best``: the same with one model per hand (``split_models``);
 * ``lm_raw@partial`` / ``lm_best@partial``: from a single-view partial cloud.
 """
@@ -227,18 +230,6 @@ def ground_truth(ctx: Context, request: Request) -> Delivery:
     return Delivery(_without_verification(record_to_dict(ctx.references[request.reference])), None, 0.0)
 
 
-def _instructed(record, ctx: Context, request: Request):
-    from graspopt.record import InstructionTarget
-
-    """``record`` carrying the request's instructed targets, as the LM's proposals carry them:
-    the finger -> part contacts the hand has and the instructed part."""
-    parsed = ctx.parsed(request)
-    spec = ctx.specs[request.hand]
-    contacts = {f: p for f, p in parsed.contacts.items() if f in spec.fingers}
-    return record.with_updates(contacts=contacts, instruction_target=InstructionTarget(
-        parsed.part, contacts, tuple(parsed.excluded_parts)))
-
-
 def _refined(record, time_s: float, info: dict | None = None) -> Delivery:
     """Refine and verify (lift) one record as generate does; nothing is delivered on failure."""
     from llm_frontend.generate import post_process
@@ -257,17 +248,15 @@ def retrieval_refine(ctx: Context, request: Request) -> Delivery:
     parsed = ctx.parsed(request)
     started = time.perf_counter()
     try:
-        found = retrieval.retrieve(index, ctx.cloud(request, index.num_points), request.hand, part=parsed.part,
-                                   contacts=dict(parsed.contacts) or None, object_ref=ObjectRef(id=request.object_id),
-                                   num=1, seed=request.seed)
+        found = retrieval.instructed_proposals(index, ctx.cloud(request, index.num_points), request.hand, parsed,
+                                               ObjectRef(id=request.object_id), num=1, seed=request.seed)
     except retrieval.RetrievalError as error:  # e.g. no training grasp of the hand: nothing delivered
         found, reason = [], str(error)
     else:
         reason = "nothing retrieved"
     if not found:
         return Delivery(None, False, time.perf_counter() - started, {"reason": reason})
-    record = _instructed(found[0], ctx, request)
-    return _refined(record, time.perf_counter() - started, {"retrieved": found[0].record_id})
+    return _refined(found[0], time.perf_counter() - started, {"retrieved": found[0].record_id})
 
 
 def synthesis_grasps(config: ComparisonConfig, hand: str, object_id: str) -> tuple[list[dict], float]:
@@ -330,23 +319,61 @@ def lm_refined(ctx: Context, request: Request, folder: str | None = None, partia
     return _refined(record, decode_s)
 
 
-def lm_best(ctx: Context, request: Request, folder: str | None = None, partial: bool = False) -> Delivery:
-    """Best-of-N as ``generate --refine`` runs it (`llm_frontend.best_of_n.best_of_n` with the
-    config's order, lift); the time counts decoding, ranking, refining and verifying."""
+def _best(ctx: Context, request: Request, folder: str, partial: bool):
+    """(best-of-N over the model's proposals, seconds), shared by ``lm_best`` and ``lm_best_fallback``."""
     from graspopt.record import ObjectRef
-    from llm_frontend.best_of_n import BestOfNConfig, best_of_n
+    from llm_frontend.best_of_n import best_of_n
     from llm_frontend.generate import propose
 
-    bundle = ctx.bundle(folder or ctx.config.model)
-    cloud = ctx.cloud(request, bundle.num_points, partial)
-    started = time.perf_counter()
-    records = propose(bundle, cloud, _lm_request(request, ctx.config.num_samples, ctx.config.temperature),
-                      ObjectRef(id=request.object_id), ctx.parsed(request))
-    best = best_of_n(records, BestOfNConfig(order=ctx.config.best_of_n_order,
-                                            search_proposals=ctx.config.best_of_n_search))
-    info = {"refined": best.refined, "verifications": best.verifications, "tried": best.tried,
+    def make():
+        bundle = ctx.bundle(folder)
+        cloud = ctx.cloud(request, bundle.num_points, partial)
+        started = time.perf_counter()
+        records = propose(bundle, cloud, _lm_request(request, ctx.config.num_samples, ctx.config.temperature),
+                          ObjectRef(id=request.object_id), ctx.parsed(request))
+        return best_of_n(records, _best_of_n_config(ctx)), time.perf_counter() - started
+
+    return ctx.memo(("best", request.conversation, folder, partial), make)
+
+
+def _best_of_n_config(ctx: Context):
+    from llm_frontend.best_of_n import BestOfNConfig
+
+    return BestOfNConfig(order=ctx.config.best_of_n_order, search_proposals=ctx.config.best_of_n_search)
+
+
+def _best_info(best) -> dict:
+    return {"refined": best.refined, "verifications": best.verifications, "tried": best.tried,
             "order": best.order, "rank_s": best.rank_s, "refine_s": best.refine_s, "verify_s": best.verify_s}
-    return Delivery(best.results[0] if best.verified else None, best.refined > 0, time.perf_counter() - started, info)
+
+
+def lm_best(ctx: Context, request: Request, folder: str | None = None, partial: bool = False) -> Delivery:
+    """Best-of-N as ``generate --refine --fallback none`` runs it (`llm_frontend.best_of_n.best_of_n`
+    with the config's order, lift); the time counts decoding, ranking, refining and verifying."""
+    best, seconds = _best(ctx, request, folder or ctx.config.model, partial)
+    return Delivery(best.results[0] if best.verified else None, best.refined > 0, seconds, _best_info(best))
+
+
+def lm_best_fallback(ctx: Context, request: Request) -> Delivery:
+    """What ``generate --refine`` delivers by default: best-of-N, then, if none verified, the
+    retrieval fallback (`llm_frontend.generate.retrieval_fallback`, its default number of
+    retrieved grasps) through `llm_frontend.best_of_n.after_fallback`. The time adds the fallback's."""
+    from graspopt.record import ObjectRef
+    from llm_frontend.best_of_n import after_fallback
+    from llm_frontend.generate import DEFAULT_FALLBACK_NUM, retrieval_fallback
+
+    best, seconds = _best(ctx, request, ctx.config.model, False)
+    started = time.perf_counter()
+    _, index = ctx.retrieval_index()
+    offer = retrieval_fallback(index, ctx.cloud(request, index.num_points), request.hand, ctx.parsed(request),
+                               ObjectRef(id=request.object_id), DEFAULT_FALLBACK_NUM, request.seed)
+    delivered = after_fallback(best, offer, _best_of_n_config(ctx))
+    second = delivered.fallback
+    info = {**_best_info(best), "fallback_tried": second.tried if second else 0,
+            "fallback_verified": bool(second and second.verified), "fallback_note": delivered.fallback_note}
+    refined = best.refined > 0 or bool(second and second.refined > 0)
+    return Delivery(delivered.results[0] if delivered.verified else None, refined,
+                    seconds + time.perf_counter() - started, info)
 
 
 def _split(method):
@@ -366,6 +393,7 @@ METHODS: dict[str, Callable[[Context, Request], Delivery]] = {
     "lm_raw": lm_raw,
     "lm_refined": lm_refined,
     "lm_best": lm_best,
+    "lm_best_fallback": lm_best_fallback,
     "split_raw": _split(lm_raw),
     "split_best": _split(lm_best),
     "lm_raw" + PARTIAL: functools.partial(lm_raw, partial=True),

@@ -11,9 +11,12 @@ the object frame (metres, wxyz) and joint angles. ``--refine`` is best-of-N: eac
 projected to the nearest penetration-free, force-closure grasp that keeps the instructed
 contacts (`graspopt.refine`) and simulated (`llm_frontend.best_of_n`): by default lazily, the
 raw proposals ranked by a cheap distance score, then refined and verified one at a time until
-one passes the lift (``--order refine_all``: refine all, then verify in rank order). The
-verified grasp comes first, and the command says plainly when none verified. ``--verify``
-verifies proposals as they are, best first.
+one passes the lift (``--order refine_all``: refine all, then verify in rank order). If none
+of them verified, ``--fallback retrieval`` (the default) refines and verifies the training
+grasps retrieved for the request (`llm_frontend.retrieval`: the nearest training objects by
+point-cloud shape, their grasp for the hand, part and fingers, aligned to this cloud); a
+delivered one says it is retrieved. The verified grasp comes first, and the command says
+plainly when none verified. ``--verify`` verifies proposals as they are, best first.
 """
 
 from __future__ import annotations
@@ -29,11 +32,15 @@ from typing import Sequence
 import numpy as np
 
 from graspopt.cli import check_output_path, non_negative_float, positive_float, positive_int, run_main
-from llm_frontend.best_of_n import (ORDERS, BestOfN, BestOfNConfig, BestOfNError, best_of_n,  # noqa: F401
-                                    best_of_n_summary, rank_key)
+from llm_frontend.best_of_n import (ORDERS, BestOfNConfig, BestOfNError, FallbackUnavailable, best_of_n_with_fallback,
+                                    delivered_summary)
 
 LOG = logging.getLogger("llm_frontend.generate")
-SHIPPED_MODEL = Path(__file__).resolve().parents[1] / "models" / "graspllm" / "tiny-mini"
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED_MODEL = ROOT / "models" / "graspllm" / "tiny-mini"
+SHIPPED_DATASET = ROOT / "data" / "multigraspset_mini"  # Multi-GraspSet-mini, the shipped model's training data
+FALLBACKS = ("retrieval", "none")
+DEFAULT_FALLBACK_NUM = 2  # retrieved training grasps tried when none of the proposals verified
 DEFAULT_NUM = 8  # proposals per request by default: best-of-N with --refine
 DEFAULT_TEMPERATURE = 0.8  # sampling temperature when several proposals are drawn
 # torch threads for decoding: the shipped model is small, and two threads on this shared 2-core
@@ -170,6 +177,41 @@ def post_process(records: Sequence, refine: bool, verify: bool, protocol: str = 
     return out
 
 
+def fallback_dataset(bundle, explicit: Path | None = None) -> Path | None:
+    """The Multi-GraspSet folder whose training grasps back the proposals up: ``explicit``, else
+    the bundle's own training dataset when that folder exists (as written, or under the project
+    root), else the shipped Multi-GraspSet-mini if present; None when there is none."""
+    if explicit is not None:
+        return explicit
+    trained_on = dict(bundle.info.get("train_config") or {}).get("dataset")
+    for folder in ([Path(trained_on), ROOT / trained_on] if trained_on else []) + [SHIPPED_DATASET]:
+        if (folder / "grasps").is_dir():
+            return folder
+    return None
+
+
+def retrieval_fallback(index, cloud, hand: str, parsed, object_ref, num: int = DEFAULT_FALLBACK_NUM, seed: int = 0):
+    """The fallback of ``generate --refine``: a callable giving up to ``num`` training grasps for
+    ``hand`` retrieved for the request and aligned to ``cloud`` (`retrieval.instructed_proposals`),
+    or raising `FallbackUnavailable` with the reason.
+
+    Args:
+        index: a `retrieval.RetrievalIndex`, or a callable building one (called only when needed).
+        parsed: the request's `instruction.ParsedInstruction` (its targets go on the records).
+    """
+    def offer():
+        from graspopt.dataset import DatasetError
+        from llm_frontend.retrieval import RetrievalError, instructed_proposals
+
+        try:
+            built = index() if callable(index) else index
+            return instructed_proposals(built, cloud, hand, parsed, object_ref, num=num, seed=seed)
+        except (RetrievalError, DatasetError, FileNotFoundError) as error:
+            raise FallbackUnavailable(f"retrieval: {error}") from None
+
+    return offer
+
+
 def describe_result(data: dict, protocol: str = "lift") -> str:
     """One printed line per returned grasp: its id, hand, wrist position and what best-of-N did
     with it (`llm_frontend.best_of_n` outcomes), or its refinement and verification."""
@@ -221,6 +263,27 @@ def write_view(path: Path, obj, results: Sequence[dict]) -> Path:
     records = [record_from_dict(data) for data in results]
     chosen = [r for r in records if r.hand == records[0].hand]
     return atomic_write_text(path, viz.records_html(chosen[0].hand, obj, chosen))
+
+
+def command_line_fallback(args, bundle, cloud, hand: str, parsed, object_ref):
+    """The fallback ``--fallback`` asks for (None for none): retrieval from `fallback_dataset`'s
+    train split, its index built only if no proposal verified."""
+    if args.fallback == "none":
+        return None
+    dataset = fallback_dataset(bundle, args.fallback_dataset)
+    if dataset is None:
+        def unavailable():
+            raise FallbackUnavailable("no dataset to retrieve from (the model's training dataset is not here); "
+                                      "pass --fallback-dataset DIR")
+        return unavailable
+
+    def index():
+        from llm_frontend.retrieval import build_index
+
+        LOG.info("building the retrieval index of %s", dataset)
+        return build_index(dataset, split="train")
+
+    return retrieval_fallback(index, cloud, hand, parsed, object_ref, args.fallback_num, args.seed)
 
 
 MAX_GENERATE_BYTES = 4 * 2**30  # refuse one decoding batch estimated above this (bytes)
@@ -292,6 +355,15 @@ def main(argv: list[str] | None = None) -> int:
                         help="best-of-N with --refine: lazy (default: rank the raw proposals by a cheap distance "
                              "score, refine and verify one at a time, stop at the first verified) or refine_all "
                              "(refine every proposal, then verify in rank order); both verify the same requests")
+    parser.add_argument("--fallback", default="retrieval", choices=FALLBACKS,
+                        help="with --refine, when none of the proposals verified: retrieval (default: refine and "
+                             "verify training grasps retrieved for the request from --fallback-dataset; a delivered "
+                             "one is marked as retrieved) or none")
+    parser.add_argument("--fallback-dataset", type=Path,
+                        help="the Multi-GraspSet folder to retrieve from (default: the model's training dataset, "
+                             "else the shipped data/multigraspset_mini)")
+    parser.add_argument("--fallback-num", type=positive_int, default=DEFAULT_FALLBACK_NUM,
+                        help=f"retrieved grasps to try (default {DEFAULT_FALLBACK_NUM})")
     parser.add_argument("--allow-unrecognised", action="store_true",
                         help="answer an instruction of which the parser understands nothing but the hand (e.g. not "
                              "in English); the model still reads the raw text")
@@ -306,6 +378,10 @@ def main(argv: list[str] | None = None) -> int:
         check_output_path(args.out, "file")
     if args.html is not None:
         check_output_path(args.html, "file", flag="--html")
+    if args.fallback_dataset is not None and not (args.fallback_dataset / "grasps").is_dir():
+        print(f"error: --fallback-dataset {args.fallback_dataset} is not a Multi-GraspSet folder (no grasps/ in it); "
+              "pass a dataset built by python -m graspopt.dataset, or --fallback none", file=sys.stderr)
+        return 2
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     from graspopt import evaluate, hands
     from graspopt.objects import ObjectError
@@ -343,7 +419,10 @@ def main(argv: list[str] | None = None) -> int:
         records = propose(bundle, cloud, request, ref, parsed)
         decode_s = time.perf_counter() - started
         config = BestOfNConfig(order=args.order, protocol=args.protocol)
-        best = best_of_n(records, config, progress=not args.quiet) if args.refine else None
+        best = None
+        if args.refine:
+            best = best_of_n_with_fallback(records, command_line_fallback(args, bundle, cloud, records[0].hand, parsed, ref),
+                                           config, progress=not args.quiet)
         results = best.results if best else best_first(post_process(records, False, args.verify, args.protocol,
                                                                     not args.quiet))
     except (GenerateError, BestOfNError, BundleError, CloudError, ObjectError, InstructionError, TokenizerError) as error:
@@ -360,7 +439,7 @@ def main(argv: list[str] | None = None) -> int:
     for data in results:
         print(describe_result(data, args.protocol))
     if best is not None:
-        print(best_of_n_summary(best, len(records), args.protocol, decode_s))
+        print(delivered_summary(best, len(records), args.protocol, decode_s))
     elif args.verify:
         print(evaluate.format_table(evaluate.summarize(results)))
         verified = sum(1 for data in results if data.get("metrics", {}).get("verification", {}).get("passed"))

@@ -369,3 +369,27 @@ def retrieve(index: RetrievalIndex, cloud, hand: str, part: str | None = None,
                         "alignment_residual_m": alignment.residual_m, "alignment_scale": alignment.scale,
                         "seed": seed}))
     return out
+
+
+def instructed_proposals(index: RetrievalIndex, cloud, hand: str, parsed, object_ref: ObjectRef | None = None,
+                         num: int = 1, seed: int = 0, config: RetrieveConfig = RetrieveConfig()) -> list[GraspRecord]:
+    """`retrieve` for a parsed instruction: up to ``num`` aligned training grasps for ``hand``,
+    each carrying the instruction's targets as the language model's proposals carry them (the
+    finger -> part contacts the hand has, the instructed part and the excluded parts), so that
+    refinement keeps the same contacts.
+
+    Args:
+        parsed: the `llm_frontend.instruction.ParsedInstruction` of the request.
+        (the rest as `retrieve`)
+
+    Raises:
+        RetrievalError: as `retrieve`.
+    """
+    found = retrieve(index, cloud, hand, part=parsed.part, contacts=dict(parsed.contacts) or None,
+                     object_ref=object_ref, num=num, seed=seed, config=config)
+    out = []
+    for record in found:
+        contacts = dict(record.contacts or {})
+        out.append(record.with_updates(instruction_target=InstructionTarget(
+            parsed.part, contacts, tuple(parsed.excluded_parts))))
+    return out

@@ -70,8 +70,11 @@ def test_the_retrieval_row_refines_what_retrieval_returns_and_says_when_it_is_mi
         return [reference.with_updates(object=object_ref, contacts={}, record_id="retrieved")]
 
     index = types.SimpleNamespace(num_points=1024, name="index of train")
+    def instructed_proposals(index, cloud, hand, parsed, object_ref=None, num=1, seed=0):
+        return retrieve(index, cloud, hand, parsed.part, dict(parsed.contacts) or None, object_ref, num, seed)
+
     fake = types.SimpleNamespace(build_index=lambda dataset, split="train", seed=0: index, retrieve=retrieve,
-                                 RetrievalError=ValueError)
+                                 instructed_proposals=instructed_proposals, RetrievalError=ValueError)
     monkeypatch.setitem(sys.modules, "llm_frontend.retrieval", fake)
     monkeypatch.setattr(llm_frontend, "retrieval", fake, raising=False)
     (result,) = comparison.run_request(config, request, ("retrieval",))
@@ -234,6 +237,80 @@ def test_lazy_searches_only_the_best_ranked_proposals_and_only_when_nothing_veri
     assert best.verified and [c[0] for c in calls] == ["clean", "passes"] and all(c[1] for c in calls)
     with pytest.raises(ValueError, match="search_proposals"):
         BestOfNConfig(search_proposals=-1)
+
+
+def test_the_fallback_runs_only_when_no_proposal_verified_and_its_grasp_is_marked_as_such(monkeypatch):
+    from llm_frontend.best_of_n import BestOfNConfig, FallbackUnavailable, best_of_n_with_fallback, delivered_summary
+
+    def never():
+        raise AssertionError("the fallback ran although a proposal verified")
+
+    refined, _ = _fake_pipeline(monkeypatch, {"passes", "retrieved-a"})
+    delivered = best_of_n_with_fallback(_proposals(), never, BestOfNConfig())
+    assert delivered.verified and delivered.fallback is None and delivered.results[0]["id"] == "passes"
+    retrieved = [_Record(_refined("retrieved-a", True), 0.02), _Record(_refined("retrieved-b", True), 0.01)]
+    for record in retrieved:
+        record.refined["provenance"] = {"retrieved_object": "mug-s9"}
+    refined, simulated = _fake_pipeline(monkeypatch, {"retrieved-a"})
+    delivered = best_of_n_with_fallback(_proposals(), lambda: retrieved, BestOfNConfig())
+    assert delivered.verified and not delivered.proposals.verified and delivered.fallback.verified
+    # The fallback's records in one full pass, cheapest gap first; the proposals' two passes before them.
+    assert refined[-2:] == ["retrieved-b", "retrieved-a"] and simulated[-2:] == ["retrieved-b", "retrieved-a"]
+    ids = [r["id"] for r in delivered.results]
+    assert ids[0] == "retrieved-a" and ids[-1] == "retrieved-b" and len(ids) == 7
+    assert delivered.results[0]["metrics"]["best_of_n"]["fallback"] is True
+    assert not any(r["metrics"]["best_of_n"].get("fallback") for r in delivered.results[1:6])
+    text = delivered_summary(delivered, 5, "lift", 0.1)
+    assert "none verified" in text and "NONE VERIFIED" not in text
+    assert "the first listed (retrieved-a, retrieved from mug-s9) passed" in text and "not the model's proposal" in text
+    _fake_pipeline(monkeypatch, set())
+    nothing = best_of_n_with_fallback(_proposals(), lambda: retrieved, BestOfNConfig())
+    assert not nothing.verified and "fallback: 2 retrieved" in delivered_summary(nothing, 5, "lift", 0.1)
+    assert "NONE VERIFIED" in delivered_summary(nothing, 5, "lift", 0.1)
+
+    def unavailable():
+        raise FallbackUnavailable("no dataset to retrieve from")
+
+    missing = best_of_n_with_fallback(_proposals(), unavailable, BestOfNConfig())
+    assert not missing.verified and missing.fallback is None and missing.results == missing.proposals.results
+    text = delivered_summary(missing, 5, "lift", 0.1)
+    assert "NONE VERIFIED" in text and "no fallback: no dataset to retrieve from" in text
+
+
+@pytest.mark.slow
+def test_the_retrieval_fallback_refines_and_verifies_training_grasps_for_the_request():
+    """The real pipeline: training grasps retrieved for a Barrett request on the body of an unseen
+    mug, refined and simulated; whatever comes back first keeps the instruction if it passed."""
+    from graspopt.objects import load_object
+    from graspopt.record import ObjectRef
+    from llm_frontend.best_of_n import BestOfN, after_fallback
+    from llm_frontend.generate import retrieval_fallback
+    from llm_frontend.instruction import parse_instruction
+    from llm_frontend.pointcloud import cloud_from_object
+    from llm_frontend.retrieval import build_index
+
+    mug = load_object("mug-s0-188d427e")  # a validation object: not in the index's train split
+    from graspopt import hands
+
+    parsed = parse_instruction("Grasp the mug by its body with the Barrett hand.",
+                               hands={"barrett": hands.load_hand_spec("barrett")}, part_names=mug.part_names,
+                               category=mug.category)
+    built = []
+    offer = retrieval_fallback(lambda: built.append(1) or build_index(DATASET), cloud_from_object(mug, 1024, 0),
+                               "barrett", parsed, ObjectRef(id=mug.object_id), num=2, seed=0)
+    assert not built  # the index is built only when the fallback is called
+    delivered = after_fallback(BestOfN([], False, 0, 0, 0.0, 0.0), offer)
+    assert built == [1] and delivered.fallback is not None and len(delivered.results) == 2
+    assert delivered.fallback.tried == (1 if delivered.fallback.results[0]["metrics"].get("verification", {}).get(
+        "passed") else 2)  # lazy: the second is tried only if the first did not verify
+    assert all("retrieval" in r["source"] and r["metrics"]["best_of_n"]["fallback"] for r in delivered.results)
+    for data in delivered.results:  # a failed refinement is never simulated
+        metrics = data["metrics"]
+        assert ("verification" in metrics) <= metrics.get("refine", {}).get("success", False)
+    if delivered.verified:
+        first = delivered.results[0]
+        assert first["metrics"]["verification"]["passed"] and first["metrics"]["penetration_cm"] <= 0.1
+        assert "body" in {c["part"] for c in first["contact_details"]}
 
 
 def test_best_of_n_config_rejects_an_unknown_order():

@@ -187,7 +187,7 @@ def test_cli_refines_and_verifies_and_writes_jsonl(trained, tmp_path, capsys):
     torch.set_num_threads(2)  # generate decodes on one thread by default (--threads)
     code = generate.main(["--model", str(trained[0] / "model"), "--object", "mug-s0-188d427e",
                           "--instruction", "Grasp the mug with the Barrett hand.", "--refine", "--num", "1",
-                          "--temperature", "0", "--out", str(out), "--quiet"])
+                          "--temperature", "0", "--fallback", "none", "--out", str(out), "--quiet"])
     assert code == 0
     (record,), errors = read_records(out)
     assert not errors and record[1].hand == "barrett"
@@ -201,7 +201,7 @@ def test_cli_by_default_is_best_of_8_with_the_verified_grasp_first(trained, tmp_
     out = tmp_path / "grasps.jsonl"
     code = generate.main(["--model", str(trained[0] / "model"), "--object", "mug-s0-188d427e",
                           "--instruction", "Grasp the mug with the Barrett hand.", "--refine", "--out", str(out),
-                          "--quiet"])
+                          "--fallback", "none", "--quiet"])
     assert code == 0
     records, errors = read_records(out)
     assert not errors and len(records) == 8
@@ -232,6 +232,8 @@ def test_cli_refine_all_order_refines_every_proposal(trained, tmp_path, capsys):
     (["--instruction", "   "], "instruction is empty"),
     (["--instruction", "grasp it with the Allegro hand", "--num", "3", "--temperature", "0"], "temperature > 0"),
     (["--instruction", "grasp the mug by its blade with the Allegro hand"], "the mug has no part 'blade'"),
+    (["--instruction", "grasp the mug with the Allegro hand", "--refine", "--fallback-dataset", "models"],
+     "not a Multi-GraspSet folder"),
 ])
 def test_cli_mistakes_exit_2_with_a_reason(trained, capsys, arguments, message):
     code = generate.main(["--model", str(trained[0] / "model"), "--object", "mug-s0-188d427e", *arguments])

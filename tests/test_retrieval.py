@@ -11,7 +11,7 @@ from graspopt.objects import load_object
 from graspopt.record import ObjectRef
 from llm_frontend.pointcloud import ObjectCloud, cloud_from_object
 from llm_frontend.retrieval import (AlignConfig, RetrievalError, RetrievalIndex, align, build_index, describe,
-                                    descriptor_distance, index_object, match, retrieve)
+                                    descriptor_distance, index_object, instructed_proposals, match, retrieve)
 
 DATASET = Path(__file__).parents[1] / "data" / "multigraspset_mini"
 OBJECTS = ("hammer-s1-0e67c441", "mug-s2-5543091c", "bottle-s0-3c9aa94e")
@@ -123,6 +123,24 @@ def test_a_mid_level_request_gets_a_grasp_on_that_part_and_says_so(index, record
     assert retrieved[0].instruction_target.part == "handle" and not retrieved[0].contacts
     (fallback,) = retrieve(index, query, "panda", part="no_such_part")
     assert fallback.provenance["match"] == "any" and fallback.provenance["retrieved_object"] == hammer
+
+
+def test_proposals_for_a_parsed_instruction_carry_its_part_contacts_and_exclusions(index):
+    from llm_frontend.instruction import ParsedInstruction
+
+    mug = "mug-s2-5543091c"
+    query = cloud_from_object(load_object(mug), 1024, seed=5)
+    parsed = ParsedInstruction(hand="shadow", part="body", contacts={"thumb": "body", "index": "body"},
+                               parts_mentioned=("body",), level="high", excluded_parts=("handle",))
+    proposals = instructed_proposals(index, query, "shadow", parsed, ObjectRef(id=mug), num=2, seed=1)
+    assert len(proposals) == 2 and all(r.source == "retrieval" and r.object.ref == mug for r in proposals)
+    for record in proposals:
+        assert record.contacts == {"thumb": "body", "index": "body"}
+        target = record.instruction_target
+        assert (target.part, dict(target.contacts), tuple(target.excluded_parts)) == (
+            "body", {"thumb": "body", "index": "body"}, ("handle",))
+    plain = retrieve(index, query, "shadow", part="body", contacts={"thumb": "body", "index": "body"}, num=2, seed=1)
+    assert [r.provenance["retrieved_grasp"] for r in plain] == [r.provenance["retrieved_grasp"] for r in proposals]
 
 
 def test_a_high_level_request_keeps_its_contacts_and_reports_partial_matches():
