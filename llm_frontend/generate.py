@@ -421,8 +421,8 @@ def main(argv: list[str] | None = None) -> int:
         config = BestOfNConfig(order=args.order, protocol=args.protocol)
         best = None
         if args.refine:
-            best = best_of_n_with_fallback(records, command_line_fallback(args, bundle, cloud, records[0].hand, parsed, ref),
-                                           config, progress=not args.quiet)
+            fallback = command_line_fallback(args, bundle, cloud, records[0].hand, parsed, ref)
+            best = best_of_n_with_fallback(records, fallback, config, progress=not args.quiet)
         results = best.results if best else best_first(post_process(records, False, args.verify, args.protocol,
                                                                     not args.quiet))
     except (GenerateError, BestOfNError, BundleError, CloudError, ObjectError, InstructionError, TokenizerError) as error:
