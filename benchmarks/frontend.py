@@ -34,6 +34,7 @@ from graspopt.cli import UserError, existing_dir, positive_int, run_main  # noqa
 from llm_frontend import aggregate, comparison  # noqa: E402
 from llm_frontend.comparison import ComparisonConfig, Request  # noqa: E402
 
+DEFAULT_PAIRS = ("lm_best:retrieval", "lm_best_fallback:retrieval", "lm_best_fallback:lm_best", "lm_best:synthesis")
 DEFAULT_ROWS = ("gt", "retrieval", "synthesis", "lm_raw", "lm_refined", "lm_best")
 
 
@@ -128,6 +129,9 @@ def parse_args(argv):
     parser.add_argument("--extra-protocol", action="append", metavar="ROW=PROTOCOL",
                         help="also verify this row's deliveries under this protocol (default: gt and lm_best "
                              "under dexgraspbench)")
+    parser.add_argument("--paired", action="append", metavar="A:B",
+                        help="also print the paired intent-success difference A - B over the same requests "
+                             "(repeatable; default: lm_best and lm_best_fallback against retrieval and each other)")
     parser.add_argument("--synthesis-budget", default="4,8,2", help="grasps, attempts per batch, batches per (hand, object)")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/out/frontend/results.jsonl"))
     parser.add_argument("--workers", type=positive_int, default=1, help="worker processes")
@@ -205,6 +209,11 @@ def main(argv: list[str] | None = None) -> int:
     table = aggregate.aggregate(results, args.resamples, args.seed)
     for group in (aggregate.ALL, *sorted({r.hand for r in requests})):
         print(f"\n{group}:\n" + aggregate.markdown_table(table, rows, group, unavailable))
+    pairs = [tuple(item.split(":", 1)) for item in args.paired or DEFAULT_PAIRS]
+    pairs = [pair for pair in pairs if len(pair) == 2 and set(pair) <= set(rows)]
+    if pairs:
+        print("\npaired differences (same requests; bootstrap over requests):\n"
+              + aggregate.paired_table(results, pairs, "intent", args.resamples, args.seed))
     print("\ntime (wall, this machine; synthesis: the build of its (hand, object), shared by its requests):\n"
           + aggregate.timing_table(results, rows))
     print(f"\nper-request results: {args.out}")

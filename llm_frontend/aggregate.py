@@ -133,3 +133,33 @@ def timing_table(results: Sequence[dict], rows: Sequence[str]) -> str:
                      f"{np.mean([r.get('score_s', 0.0) for r in members]):.2f} | "
                      + (f"{np.median(delivered):.2f}" if delivered else "-") + f" | {len(delivered)} |")
     return "\n".join(lines)
+
+
+def paired_difference(results: Sequence[dict], row_a: str, row_b: str, key: str = "intent", group: str = ALL,
+                      resamples: int = 1000, seed: int = 0) -> Estimate:
+    """Mean over requests of ``row_a``'s ``key`` minus ``row_b``'s on the same request (the
+    requests where both apply, in ``group``: a hand or "all"), with a bootstrap interval over
+    requests: the paired comparison, tighter than two unpaired intervals side by side."""
+    def by_request(row: str) -> dict[str, float]:
+        return {r["conversation"]: float(r["score"][key]) for r in results
+                if r["row"] == row and group in (ALL, r["hand"]) and r["score"].get(key) is not None}
+
+    a, b = by_request(row_a), by_request(row_b)
+    shared = sorted(set(a) & set(b))
+    return estimate([a[c] - b[c] for c in shared], resamples, cell_seed(seed, f"{row_a}-{row_b}", group, key))
+
+
+def paired_table(results: Sequence[dict], pairs: Sequence[tuple[str, str]], key: str = "intent",
+                 resamples: int = 1000, seed: int = 0) -> str:
+    """Markdown: per pair (A, B), the paired difference A - B of ``key`` in points, overall and per
+    hand, with 95 % intervals; an interval above 0 means A is ahead beyond resampling noise."""
+    hands = sorted({r["hand"] for r in results})
+    lines = ["| A - B (" + key + ", points) | n | " + " | ".join([ALL, *hands]) + " |",
+             "|" + "---|" * (len(hands) + 3)]
+    for row_a, row_b in pairs:
+        cells = [paired_difference(results, row_a, row_b, key, group, resamples, seed) for group in (ALL, *hands)]
+        if cells[0].n == 0:
+            continue
+        text = [f"{100 * c.mean:+.0f} [{100 * c.low:+.0f}, {100 * c.high:+.0f}]" if c.n else "-" for c in cells]
+        lines.append(f"| {row_a} - {row_b} | {cells[0].n} | " + " | ".join(text) + " |")
+    return "\n".join(lines)

@@ -62,3 +62,20 @@ def test_markdown_table_prints_rates_in_percent_with_intervals_and_notes_missing
     lm_line = next(line for line in text.splitlines() if line.startswith("| lm |"))
     assert "| 100 [100, 100] |" in lm_line and "| 50 [0, 100] |" in lm_line
     assert "| retrieval | 0 | not available |" in text
+
+
+def test_the_paired_difference_compares_two_methods_on_the_same_requests_only():
+    def result(row, conversation, hand, intent):
+        return {"row": row, "conversation": conversation, "hand": hand, "level": "mid", "score": {"intent": intent}}
+
+    results = [result("a", f"c{i}", "panda" if i % 2 else "jaco", True) for i in range(20)]
+    results += [result("b", f"c{i}", "panda" if i % 2 else "jaco", i < 10) for i in range(20)]
+    results += [result("b", "only-b", "panda", False), result("a", "no-score", "jaco", None)]
+    both = aggregate.paired_difference(results, "a", "b")
+    assert both.n == 20 and both.mean == pytest.approx(0.5) and 0 < both.low < 0.5 < both.high
+    assert aggregate.paired_difference(results, "b", "a").mean == pytest.approx(-0.5)
+    assert aggregate.paired_difference(results, "a", "b", group="panda").n == 10
+    same = aggregate.paired_difference(results, "a", "a")
+    assert (same.mean, same.low, same.high) == (0.0, 0.0, 0.0)  # a method against itself: exactly no difference
+    table = aggregate.paired_table(results, [("a", "b"), ("a", "missing")])
+    assert "| a - b | 20 | +50 [" in table and "missing" not in table
