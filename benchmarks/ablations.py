@@ -134,6 +134,10 @@ def print_table(names: list[str], runs: Path, args) -> None:
         steps, seconds, loss, exact, near = extra[name]
         print(f"| {name} | {steps} | {seconds:.0f} | {loss:.3f} | {100 * exact:.1f} % | {100 * near:.1f} % |")
     print("\n" + aggregate.markdown_table(table, names, aggregate.ALL))
+    pairs = [(name, "base") for name in names if name != "base"] if "base" in names else []
+    for key in ("cd_cm", "part", "suc") if pairs else ():
+        print(f"\npaired against base ({key}; same requests, bootstrap over requests):\n"
+              + aggregate.paired_table(results, pairs, key, args.resamples, args.seed))
 
 
 @run_main

@@ -151,15 +151,19 @@ def paired_difference(results: Sequence[dict], row_a: str, row_b: str, key: str 
 
 def paired_table(results: Sequence[dict], pairs: Sequence[tuple[str, str]], key: str = "intent",
                  resamples: int = 1000, seed: int = 0) -> str:
-    """Markdown: per pair (A, B), the paired difference A - B of ``key`` in points, overall and per
-    hand, with 95 % intervals; an interval above 0 means A is ahead beyond resampling noise."""
+    """Markdown: per pair (A, B), the paired difference A - B of ``key`` (a rate in percentage
+    points, or a mean in its own unit, e.g. cm), overall and per hand, with 95 % intervals; an
+    interval above 0 means A is ahead beyond resampling noise (for a rate)."""
+    rate = next((is_rate for column, _, is_rate in COLUMNS if column == key), True)
+    scale, digits = (100, 0) if rate else (1, 2)
     hands = sorted({r["hand"] for r in results})
-    lines = ["| A - B (" + key + ", points) | n | " + " | ".join([ALL, *hands]) + " |",
+    lines = [f"| A - B ({key}{', points' if rate else ''}) | n | " + " | ".join([ALL, *hands]) + " |",
              "|" + "---|" * (len(hands) + 3)]
     for row_a, row_b in pairs:
         cells = [paired_difference(results, row_a, row_b, key, group, resamples, seed) for group in (ALL, *hands)]
         if cells[0].n == 0:
             continue
-        text = [f"{100 * c.mean:+.0f} [{100 * c.low:+.0f}, {100 * c.high:+.0f}]" if c.n else "-" for c in cells]
+        text = [f"{scale * c.mean:+.{digits}f} [{scale * c.low:+.{digits}f}, {scale * c.high:+.{digits}f}]"
+                if c.n else "-" for c in cells]
         lines.append(f"| {row_a} - {row_b} | {cells[0].n} | " + " | ".join(text) + " |")
     return "\n".join(lines)

@@ -79,3 +79,10 @@ def test_the_paired_difference_compares_two_methods_on_the_same_requests_only():
     assert (same.mean, same.low, same.high) == (0.0, 0.0, 0.0)  # a method against itself: exactly no difference
     table = aggregate.paired_table(results, [("a", "b"), ("a", "missing")])
     assert "| a - b | 20 | +50 [" in table and "missing" not in table
+
+
+def test_a_paired_table_of_a_mean_reads_in_its_own_unit():
+    results = [{"row": row, "conversation": f"c{i}", "hand": "barrett", "level": "low",
+                "score": {"cd_cm": 10.0 + i + (2.5 if row == "a" else 0.0)}} for row in "ab" for i in range(8)]
+    table = aggregate.paired_table(results, [("a", "b")], "cd_cm")
+    assert "| A - B (cd_cm) |" in table and "| a - b | 8 | +2.50 [+2.50, +2.50] |" in table
