@@ -352,11 +352,14 @@ class Delivered:
         fallback: best-of-N over the fallback's proposals (e.g. retrieved training grasps), or
             None when it was not needed (a proposal verified), not given, or had nothing to offer.
         fallback_note: why no fallback ran although nothing verified ("" otherwise).
+        offer_s: wall seconds the fallback took to offer its records (e.g. building the
+            retrieval index and retrieving), before their refinement.
     """
 
     proposals: BestOfN
     fallback: BestOfN | None = None
     fallback_note: str = ""
+    offer_s: float = 0.0
 
     @property
     def verified(self) -> bool:
@@ -375,8 +378,10 @@ class Delivered:
 
     @property
     def seconds(self) -> float:
-        """Wall seconds ranking, refining and verifying, both stages (decoding not included)."""
-        return sum(b.rank_s + b.refine_s + b.verify_s for b in (self.proposals, self.fallback) if b is not None)
+        """Wall seconds ranking, refining and verifying, both stages, and the fallback's offer
+        (decoding not included)."""
+        stages = (self.proposals, self.fallback)
+        return self.offer_s + sum(b.rank_s + b.refine_s + b.verify_s for b in stages if b is not None)
 
 
 def best_of_n_with_fallback(records: Sequence, fallback: Callable[[], Sequence] | None,
@@ -404,16 +409,18 @@ def after_fallback(first: BestOfN, fallback: Callable[[], Sequence] | None, conf
     the model's proposals)."""
     if first.verified or fallback is None:
         return Delivered(first)
+    started = time.perf_counter()
     try:
         extra = list(fallback())
     except FallbackUnavailable as reason:
-        return Delivered(first, None, str(reason))
+        return Delivered(first, None, str(reason), time.perf_counter() - started)
+    offer_s = time.perf_counter() - started
     if not extra:
-        return Delivered(first, None, "the fallback offered no grasp")
+        return Delivered(first, None, "the fallback offered no grasp", offer_s)
     second = best_of_n(extra, replace(config, search_proposals=0), refine_config, hand_dirs, progress)
     for data in second.results:
         data["metrics"]["best_of_n"]["fallback"] = True
-    return Delivered(first, second)
+    return Delivered(first, second, "", offer_s)
 
 
 def delivered_summary(delivered: Delivered, num: int, protocol: str, decode_s: float) -> str:
@@ -425,8 +432,8 @@ def delivered_summary(delivered: Delivered, num: int, protocol: str, decode_s: f
         if delivered.fallback_note:
             lines.append(f"no fallback: {delivered.fallback_note}")
         return "\n".join(lines)
-    head = (f"fallback: {fallback.tried} retrieved training grasp(s) refined and tried, {fallback.verifications} "
-            f"simulated under {protocol}")
+    head = (f"fallback: {fallback.tried} retrieved training grasp(s) refined and tried ({delivered.offer_s:.2f} s to "
+            f"retrieve), {fallback.verifications} simulated under {protocol}")
     if not fallback.verified:
         lines.append(head + f": NONE VERIFIED ({seconds:.2f} s in all); the grasps listed are not verified "
                      "successes. Try a larger --num, another --seed or another instruction")
