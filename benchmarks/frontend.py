@@ -130,8 +130,10 @@ def parse_args(argv):
                         help="also verify this row's deliveries under this protocol (default: gt and lm_best "
                              "under dexgraspbench)")
     parser.add_argument("--paired", action="append", metavar="A:B",
-                        help="also print the paired intent-success difference A - B over the same requests "
+                        help="also print the paired difference A - B (--paired-key, intent by default) over the same requests "
                              "(repeatable; default: lm_best and lm_best_fallback against retrieval and each other)")
+    parser.add_argument("--paired-key", action="append", choices=[key for key, _, _ in aggregate.COLUMNS],
+                        help="the score the paired differences compare (repeatable; default intent)")
     parser.add_argument("--synthesis-budget", default="4,8,2", help="grasps, attempts per batch, batches per (hand, object)")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/out/frontend/results.jsonl"))
     parser.add_argument("--workers", type=positive_int, default=1, help="worker processes")
@@ -211,9 +213,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\n{group}:\n" + aggregate.markdown_table(table, rows, group, unavailable))
     pairs = [tuple(item.split(":", 1)) for item in args.paired or DEFAULT_PAIRS]
     pairs = [pair for pair in pairs if len(pair) == 2 and set(pair) <= set(rows)]
-    if pairs:
+    for key in (args.paired_key or ["intent"]) if pairs else ():
         print("\npaired differences (same requests; bootstrap over requests):\n"
-              + aggregate.paired_table(results, pairs, "intent", args.resamples, args.seed))
+              + aggregate.paired_table(results, pairs, key, args.resamples, args.seed))
     print("\ntime (wall, this machine; synthesis: the build of its (hand, object), shared by its requests):\n"
           + aggregate.timing_table(results, rows))
     print(f"\nper-request results: {args.out}")
