@@ -120,18 +120,22 @@ def dexgraspbench_pass(grasps: list[dict], limit: int) -> tuple[int, int]:
     return passed, len(tried)
 
 
-def pybullet_random_meshes(data_dir: Path, count: int, out: Path) -> list[str]:
-    """Paths of ``count`` random_urdfs meshes (ids drawn with rng seed 0), scaled by 0.015 (the
-    URDFs' mesh scale, metres) and written under ``out/meshes``."""
+def pybullet_random_meshes(data_dir: Path, count: int, out: Path) -> tuple[list[str], list[tuple[str, str]]]:
+    """(paths, refused) of ``count`` random_urdfs meshes (ids drawn with rng seed 0), scaled by
+    0.015 (the URDFs' mesh scale, metres) and written under ``out/meshes``. Each is imported as a
+    user's mesh would be (`graspopt.objects.load_object`); the ones the importer refuses (e.g. a
+    mesh of two separate solids) are left out of ``paths`` and listed in ``refused`` as
+    (name, the importer's message), so that the subset stays the seeded draw."""
     import numpy as np
     import trimesh
 
     from graspopt.fileio import atomic_write
+    from graspopt.objects import ObjectError
 
     folder = data_dir / "random_urdfs"
     ids = sorted(p.name for p in folder.iterdir() if (p / f"{p.name}.obj").is_file())
     picks = sorted(np.random.default_rng(0).choice(len(ids), size=min(count, len(ids)), replace=False).tolist())
-    paths = []
+    paths, refused = [], []
     for index in picks:
         name = ids[index]
         target = out / "meshes" / f"random_{name}.obj"
@@ -140,8 +144,13 @@ def pybullet_random_meshes(data_dir: Path, count: int, out: Path) -> list[str]:
             mesh.apply_scale(0.015)
             target.parent.mkdir(parents=True, exist_ok=True)
             atomic_write(target, trimesh.exchange.obj.export_obj(mesh, include_normals=False, include_texture=False))
+        try:
+            objects.load_object(str(target.resolve()))
+        except ObjectError as error:
+            refused.append((target.stem, str(error).split(": ", 1)[-1]))
+            continue
         paths.append(str(target.resolve()))
-    return paths
+    return paths, refused
 
 
 def main() -> int:
@@ -204,8 +213,9 @@ def main() -> int:
         variant += f"-eps{args.min_epsilon:g}"
     out = args.out or Path(f"benchmarks/out/synthesis-{variant}")
     refs = [objects.make_object(category, 0).object_id for category in categories]
+    refused: list[tuple[str, str]] = []
     if random_set:
-        refs = pybullet_random_meshes(args.pybullet_data, args.random_count, out)
+        refs, refused = pybullet_random_meshes(args.pybullet_data, args.random_count, out)
         categories = [Path(ref).stem for ref in refs]
     if unseen_set:
         from unseen_set import unseen_objects
@@ -270,6 +280,8 @@ def main() -> int:
     if args.dexgraspbench:
         header.append("dexgraspbench pass")
     print(table(header, rows))
+    for name, reason in refused:
+        print(f"left out of the set (refused by the importer): {name}: {reason}")
     zeros = [row for row in summary["rows"] if not row["kept"]]
     if zeros:
         names = dict(zip(refs, categories))
