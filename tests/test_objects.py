@@ -242,6 +242,29 @@ def test_coacd_cache_makes_the_second_load_skip_the_decomposition_and_match(tmp_
     assert len(list(tmp_path.glob("*.npz"))) == 2, "a different threshold is a different entry"
 
 
+@pytest.mark.parametrize("failure", ["abort", "raise"])
+def test_a_crash_inside_coacd_becomes_a_clear_error_and_the_caller_lives_on(tmp_path, monkeypatch, failure):
+    """COACD's C++ asserts on some real meshes and aborts its process: it runs in a child."""
+    import os
+
+    from graspopt.objects import importer
+
+    def broken(*args, **kwargs):
+        if failure == "abort":
+            os.abort()  # what a failed assertion inside COACD does
+        raise RuntimeError("bad triangle")
+
+    monkeypatch.setattr(importer.coacd, "run_coacd", broken)
+    expected = "COACD crashed on part '[a-z_]+' .*clean the mesh" if failure == "abort" else "COACD failed.*bad triangle"
+    with pytest.raises(ObjectError, match=expected):
+        import_mesh(FIXTURES / "peg.obj", face_labels=FIXTURES / "peg_labels.json", cache_dir=tmp_path,
+                    coacd_options=FAST_COACD)
+    monkeypatch.undo()
+    obj = import_mesh(FIXTURES / "peg.obj", face_labels=FIXTURES / "peg_labels.json", cache_dir=tmp_path,
+                      coacd_options=FAST_COACD)
+    assert obj.convex_pieces and not list(tmp_path.glob("*.npz.tmp*"))
+
+
 def test_cli_lists_exports_and_reports_user_errors(tmp_path, capsys):
     assert main(["--json"]) == 0
     listed = json.loads(capsys.readouterr().out)

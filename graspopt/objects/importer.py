@@ -12,6 +12,7 @@ import io
 import json
 import logging
 import os
+import pickle
 import time
 from pathlib import Path
 
@@ -246,14 +247,56 @@ def convex_decomposition(part_inputs, *, threshold: float, seed: int = 0, option
     pieces = []
     for name, vertices, faces in part_inputs:
         start = time.perf_counter()
-        hulls = coacd.run_coacd(coacd.Mesh(np.asarray(vertices, float), np.asarray(faces, int)),
-                                threshold=threshold, seed=seed, **options)
+        hulls = _isolated_coacd(name, np.asarray(vertices, float), np.asarray(faces, int),
+                                dict(threshold=threshold, seed=seed, **options))
         pieces += [ConvexPiece(hull_vertices(np.asarray(hull_v, float)), name)
                    for hull_v, _ in hulls]
         log.info("COACD part %r: %d pieces in %.2f s (threshold %g)", name, len(hulls),
                  time.perf_counter() - start, threshold)
     _write_cache(cache_path, pieces)
     return tuple(pieces)
+
+
+def _run_coacd(vertices: np.ndarray, faces: np.ndarray, options: dict) -> list:
+    """COACD's hulls of one closed mesh, as [(vertices, faces)] numpy arrays."""
+    return [(np.asarray(v, float), np.asarray(f, int))
+            for v, f in coacd.run_coacd(coacd.Mesh(vertices, faces), **options)]
+
+
+def _isolated_coacd(name: str, vertices: np.ndarray, faces: np.ndarray, options: dict) -> list:
+    """`_run_coacd` in a forked child process where the platform can fork, so that a crash inside
+    COACD (an assertion in its C++ aborts the whole process, e.g. on near-degenerate triangles)
+    becomes an `ObjectError` that says what to fix instead of killing the caller. The child
+    sends its hulls back through a pipe. Without ``os.fork`` (Windows) COACD runs in-process."""
+    if not hasattr(os, "fork"):
+        return _run_coacd(vertices, faces, options)
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: decompose, send, leave without running the parent's exit handlers
+        code = 0
+        try:
+            os.close(read_end)
+            payload = pickle.dumps(_run_coacd(vertices, faces, options))
+        except BaseException as error:  # noqa: BLE001 - the parent re-raises it as an ObjectError
+            payload, code = pickle.dumps(f"{type(error).__name__}: {error}"), 3
+        try:
+            with os.fdopen(write_end, "wb") as pipe:
+                pipe.write(payload)
+        finally:
+            os._exit(code)
+    os.close(write_end)
+    with os.fdopen(read_end, "rb") as pipe:
+        payload = pipe.read()
+    _, status = os.waitpid(pid, 0)
+    if os.WIFSIGNALED(status):
+        raise ObjectError(
+            f"COACD crashed on part {name!r} (signal {os.WTERMSIG(status)}: an internal assertion, usually on "
+            "near-degenerate or self-intersecting triangles); clean the mesh (remesh it, or merge near-duplicate "
+            "vertices and drop degenerate faces) and import it again")
+    result = pickle.loads(payload) if payload else "no output"
+    if os.WEXITSTATUS(status) != 0 or isinstance(result, str):
+        raise ObjectError(f"COACD failed on part {name!r}: {result}")
+    return result
 
 
 def _mesh_part_inputs(path, part_files, repair):
