@@ -7,6 +7,7 @@ second load skips the decomposition. `load_object` is the single entry point for
 
 from __future__ import annotations
 
+import faulthandler
 import hashlib
 import io
 import json
@@ -275,6 +276,7 @@ def _isolated_coacd(name: str, vertices: np.ndarray, faces: np.ndarray, options:
     if pid == 0:  # the child: decompose, send, leave without running the parent's exit handlers
         code = 0
         try:
+            faulthandler.disable()  # a crash here is reported by the parent, not as a traceback dump
             os.close(read_end)
             payload = pickle.dumps(_run_coacd(vertices, faces, options))
         except BaseException as error:  # noqa: BLE001 - the parent re-raises it as an ObjectError
