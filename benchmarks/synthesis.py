@@ -147,7 +147,7 @@ def pybullet_random_meshes(data_dir: Path, count: int, out: Path) -> tuple[list[
         try:
             objects.load_object(str(target.resolve()))
         except ObjectError as error:
-            refused.append((target.stem, str(error).split(": ", 1)[-1]))
+            refused.append((target.stem, str(error).replace(f"{target.resolve()}: ", "")))
             continue
         paths.append(str(target.resolve()))
     return paths, refused
