@@ -39,6 +39,8 @@ REFINE_FAILED = "refinement failed; not verified"
 NOT_SIMULATED = "refined, not simulated (ranked after the verified grasp)"
 NOT_TRIED = "not tried (an earlier one verified)"
 DEFERRED = "refined, misses the instruction; not simulated (ranked after the verified grasp)"
+NONE_VERIFIED = ("the grasps listed are not verified successes. Try a larger --num, another --seed or another "
+                 "instruction")
 
 
 class BestOfNError(ValueError):
@@ -435,8 +437,7 @@ def delivered_summary(delivered: Delivered, num: int, protocol: str, decode_s: f
     head = (f"fallback: {fallback.tried} retrieved training grasp(s) refined and tried ({delivered.offer_s:.2f} s to "
             f"retrieve), {fallback.verifications} simulated under {protocol}")
     if not fallback.verified:
-        lines.append(head + f": NONE VERIFIED ({seconds:.2f} s in all); the grasps listed are not verified "
-                     "successes. Try a larger --num, another --seed or another instruction")
+        lines.append(head + f": NONE VERIFIED ({seconds:.2f} s in all); {NONE_VERIFIED}")
     else:
         data = fallback.results[0]
         source = data.get("provenance", {}).get("retrieved_object")
@@ -460,8 +461,7 @@ def best_of_n_summary(best: BestOfN, num: int, protocol: str, decode_s: float, f
     if not best.verified and not final:
         return head + f": none verified ({seconds:.2f} s)"
     if not best.verified:
-        return (head + f": NONE VERIFIED ({seconds:.2f} s); the grasps listed are not verified successes. Try a "
-                "larger --num, another --seed or another instruction")
+        return head + f": NONE VERIFIED ({seconds:.2f} s); {NONE_VERIFIED}"
     return (head + f"; the first listed ({best.results[0]['id']}) passed: {seconds:.2f} s for this verified grasp "
             f"(decode {decode_s:.2f} s, rank {best.rank_s:.2f} s, refine {best.refine_s:.2f} s, "
             f"verify {best.verify_s:.2f} s)")

@@ -314,7 +314,8 @@ def _check_request(index: RetrievalIndex, cloud, hand: str, contacts: Mapping[st
 
 def retrieve(index: RetrievalIndex, cloud, hand: str, part: str | None = None,
              contacts: Mapping[str, str] | None = None, object_ref: ObjectRef | None = None, num: int = 1,
-             seed: int = 0, config: RetrieveConfig = RetrieveConfig()) -> list[GraspRecord]:
+             seed: int = 0, config: RetrieveConfig = RetrieveConfig(),
+             excluded_parts: Sequence[str] = ()) -> list[GraspRecord]:
     """Up to ``num`` grasp proposals for ``hand`` on ``cloud``, retrieved and aligned (best first).
 
     Candidates are the grasps for ``hand`` of the ``config.neighbours`` training objects nearest
@@ -333,6 +334,7 @@ def retrieve(index: RetrievalIndex, cloud, hand: str, part: str | None = None,
         num: how many proposals (fewer when the neighbours hold fewer grasps of the hand).
         seed: orders equally good candidates.
         config: neighbours and alignment settings.
+        excluded_parts: parts the instruction says to keep off (recorded in ``instruction_target``).
 
     Raises:
         RetrievalError: empty or invalid cloud, unknown hand or finger, no grasps of the hand in
@@ -349,6 +351,8 @@ def retrieve(index: RetrievalIndex, cloud, hand: str, part: str | None = None,
             tier, share = match(grasp.fingers, part, contacts)
             ranked.append(((MATCH_TIERS.index(tier), -share, rank, int(tie)), tier, distance, obj, grasp))
     ranked.sort(key=lambda item: item[0])
+    instructed = {f: p for f, p in (contacts or {}).items() if f in spec.fingers}
+    target = InstructionTarget(part, instructed, tuple(excluded_parts))
     origin_S = np.asarray(getattr(cloud, "origin_S", np.zeros(3)), float)
     alignments: dict[str, Alignment] = {}
     out = []
@@ -360,9 +364,8 @@ def retrieve(index: RetrievalIndex, cloud, hand: str, part: str | None = None,
         out.append(GraspRecord(
             hand=hand, object=object_ref or ObjectRef(), position_m=position + origin_S,
             quaternion_wxyz=quaternion, joints=dict(grasp.record.joints),
-            contacts={f: p for f, p in (contacts or {}).items() if f in spec.fingers},
-            source="retrieval", record_id=f"retrieval-{hand}-{seed}-{k:02d}",
-            instruction_target=InstructionTarget(part, {f: p for f, p in (contacts or {}).items() if f in spec.fingers}),
+            contacts=dict(instructed), source="retrieval", record_id=f"retrieval-{hand}-{seed}-{k:02d}",
+            instruction_target=target,
             provenance={"retrieved_object": obj.object_id,
                         "retrieved_grasp": grasp.record.record_id, "retrieved_contacts": dict(grasp.fingers),
                         "match": tier, "descriptor_distance": distance,
@@ -385,11 +388,5 @@ def instructed_proposals(index: RetrievalIndex, cloud, hand: str, parsed, object
     Raises:
         RetrievalError: as `retrieve`.
     """
-    found = retrieve(index, cloud, hand, part=parsed.part, contacts=dict(parsed.contacts) or None,
-                     object_ref=object_ref, num=num, seed=seed, config=config)
-    out = []
-    for record in found:
-        contacts = dict(record.contacts or {})
-        out.append(record.with_updates(instruction_target=InstructionTarget(
-            parsed.part, contacts, tuple(parsed.excluded_parts))))
-    return out
+    return retrieve(index, cloud, hand, part=parsed.part, contacts=dict(parsed.contacts) or None,
+                    object_ref=object_ref, num=num, seed=seed, config=config, excluded_parts=parsed.excluded_parts)
