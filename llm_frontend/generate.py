@@ -278,10 +278,10 @@ def command_line_fallback(args, bundle, cloud, hand: str, parsed, object_ref):
         return unavailable
 
     def index():
-        from llm_frontend.retrieval import build_index
+        from llm_frontend.retrieval import cached_index
 
-        LOG.info("building the retrieval index of %s", dataset)
-        return build_index(dataset, split="train")
+        LOG.info("loading (or building once) the retrieval index of %s", dataset)
+        return cached_index(dataset, split="train")
 
     return retrieval_fallback(index, cloud, hand, parsed, object_ref, args.fallback_num, args.seed)
 

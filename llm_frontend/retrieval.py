@@ -18,7 +18,13 @@ as `llm_frontend.generate.propose` does).
 
 from __future__ import annotations
 
+import hashlib
+import logging
+import os
+import pickle
+import tempfile
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -28,6 +34,10 @@ from scipy.spatial.distance import pdist
 from graspopt.record import GraspRecord, InstructionTarget, ObjectRef
 from llm_frontend.pointcloud import CloudError, ObjectCloud, check_points
 
+LOG = logging.getLogger(__name__)
+# Bump when an index built from the same files would come out different for another reason than
+# this module's or the point-cloud module's source (both are in the cache key already).
+INDEX_CACHE_FORMAT = 1
 # The 4 proper (determinant +1) sign flips of a PCA frame's axes.
 PCA_FLIPS = tuple(np.diag(d) for d in ((1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)))
 MATCH_TIERS = ("full", "partial", "any")  # how well a retrieved grasp's annotation fits the request
@@ -265,6 +275,56 @@ def build_index(dataset_dir, split: str = "train", num_points: int = 1024, seed:
     entries = tuple(index_object(object_id, cloud_from_object(load_object(object_id), num_points, seed), records,
                                  config) for object_id, records in sorted(by_object.items()))
     return RetrievalIndex(entries, num_points, config)
+
+
+def index_cache_key(dataset_dir, split: str, num_points: int, seed: int, config: DescriptorConfig) -> str:
+    """sha256 (hex) of what `build_index` reads and how: every file of the dataset folder except
+    its ``build/`` (path and bytes), the arguments, and the source of this module and of
+    `llm_frontend.pointcloud`, so a changed dataset or changed code never reads a stale index."""
+    from llm_frontend import pointcloud
+
+    root = Path(dataset_dir)
+    digest = hashlib.sha256(repr((INDEX_CACHE_FORMAT, split, num_points, seed, config)).encode())
+    for module in (__file__, pointcloud.__file__):
+        digest.update(Path(module).read_bytes())
+    for path in sorted(p for p in root.rglob("*") if p.is_file() and "build" not in p.relative_to(root).parts[:1]):
+        digest.update(str(path.relative_to(root)).encode() + b"\0")
+        digest.update(hashlib.sha256(path.read_bytes()).digest())
+    return digest.hexdigest()
+
+
+def cached_index(dataset_dir, split: str = "train", num_points: int = 1024, seed: int = 0,
+                 config: DescriptorConfig = DescriptorConfig(), cache_dir=None) -> RetrievalIndex:
+    """`build_index`, kept on disk: the first call for a dataset builds it (about 7 s for the
+    mini's train split) and writes it to ``cache_dir`` (default `graspopt.objects.importer.cache_root()`
+    / retrieval; written to a temporary file and renamed), later calls read it (well under a
+    second). The file is named by `index_cache_key`; an unreadable file is rebuilt. It is a pickle:
+    only this user's own cache folder is read.
+    """
+    from graspopt.objects.importer import cache_root
+
+    folder = Path(cache_dir) if cache_dir is not None else cache_root() / "retrieval"
+    path = folder / f"index-{index_cache_key(dataset_dir, split, num_points, seed, config)[:32]}.pkl"
+    if path.is_file():
+        try:
+            index = pickle.loads(path.read_bytes())
+            if isinstance(index, RetrievalIndex):
+                return index
+        except Exception as error:  # a truncated or foreign file: rebuild it
+            LOG.warning("retrieval cache %s unreadable (%s); rebuilding it", path, error)
+    index = build_index(dataset_dir, split, num_points, seed, config)
+    temporary = None
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        handle, temporary = tempfile.mkstemp(dir=folder, prefix=path.name, suffix=".tmp")
+        with os.fdopen(handle, "wb") as stream:
+            pickle.dump(index, stream, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(temporary, path)
+    except OSError as error:  # a read-only cache costs the rebuild next time, nothing else
+        LOG.warning("could not write the retrieval cache %s: %s", path, error)
+        if temporary is not None:
+            Path(temporary).unlink(missing_ok=True)
+    return index
 
 
 # ----------------------------------------------------------------------------- retrieval

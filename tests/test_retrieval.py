@@ -10,8 +10,9 @@ from graspopt.dataset import load_records, read_objects
 from graspopt.objects import load_object
 from graspopt.record import ObjectRef
 from llm_frontend.pointcloud import ObjectCloud, cloud_from_object
-from llm_frontend.retrieval import (AlignConfig, RetrievalError, RetrievalIndex, align, build_index, describe,
-                                    descriptor_distance, index_object, instructed_proposals, match, retrieve)
+from llm_frontend.retrieval import (AlignConfig, DescriptorConfig, RetrievalError, RetrievalIndex, align, build_index,
+                                    cached_index, describe, descriptor_distance, index_cache_key, index_object,
+                                    instructed_proposals, match, retrieve)
 
 DATASET = Path(__file__).parents[1] / "data" / "multigraspset_mini"
 OBJECTS = ("hammer-s1-0e67c441", "mug-s2-5543091c", "bottle-s0-3c9aa94e")
@@ -184,3 +185,35 @@ def test_build_index_covers_every_object_of_the_split_with_its_annotations():
     assert len(grasps) == len(load_records(DATASET, split="val"))
     assert all(g.fingers == g.record.contacts for g in grasps)
     assert all(o.cloud.points_O.shape == (256, 3) for o in index.objects)
+
+
+def test_the_disk_cached_index_equals_a_fresh_build_and_a_broken_cache_file_is_rebuilt(tmp_path):
+    fresh = build_index(DATASET, split="val", num_points=256)
+    first = cached_index(DATASET, split="val", num_points=256, cache_dir=tmp_path)
+    files = list(tmp_path.glob("index-*.pkl"))
+    assert len(files) == 1 and not list(tmp_path.glob("*.tmp"))
+    again = cached_index(DATASET, split="val", num_points=256, cache_dir=tmp_path)
+    for index in (first, again):
+        assert [o.object_id for o in index.objects] == [o.object_id for o in fresh.objects]
+        assert all(np.array_equal(a.cloud.points_O, b.cloud.points_O) and np.array_equal(a.descriptor.d2, b.descriptor.d2)
+                   for a, b in zip(index.objects, fresh.objects))
+        assert [g.record.record_id for o in index.objects for gs in o.grasps.values() for g in gs] == \
+               [g.record.record_id for o in fresh.objects for gs in o.grasps.values() for g in gs]
+    files[0].write_bytes(b"not a pickle")
+    rebuilt = cached_index(DATASET, split="val", num_points=256, cache_dir=tmp_path)
+    assert [o.object_id for o in rebuilt.objects] == [o.object_id for o in fresh.objects]
+    assert files[0].read_bytes() != b"not a pickle"
+
+
+def test_the_cache_key_changes_with_the_dataset_files_and_the_arguments(tmp_path):
+    (tmp_path / "splits").mkdir()
+    (tmp_path / "splits" / "train.txt").write_text("a\n")
+    (tmp_path / "build").mkdir()
+    key = index_cache_key(tmp_path, "train", 1024, 0, DescriptorConfig())
+    (tmp_path / "build" / "shard.json").write_text("{}")  # the synthesis build is not what the index reads
+    assert index_cache_key(tmp_path, "train", 1024, 0, DescriptorConfig()) == key
+    assert index_cache_key(tmp_path, "val", 1024, 0, DescriptorConfig()) != key
+    assert index_cache_key(tmp_path, "train", 512, 0, DescriptorConfig()) != key
+    assert index_cache_key(tmp_path, "train", 1024, 1, DescriptorConfig()) != key
+    (tmp_path / "splits" / "train.txt").write_text("b\n")
+    assert index_cache_key(tmp_path, "train", 1024, 0, DescriptorConfig()) != key

@@ -38,10 +38,15 @@ CACHE_FORMAT = 1
 DEFAULT_PART = "body"
 
 
-def default_cache_dir() -> Path:
-    """$GRASPOPT_CACHE/coacd if that variable is set, else ~/.cache/graspopt/coacd."""
+def cache_root() -> Path:
+    """$GRASPOPT_CACHE if that variable is set, else ~/.cache/graspopt: where caches live."""
     root = os.environ.get("GRASPOPT_CACHE")
-    return (Path(root) if root else Path.home() / ".cache" / "graspopt") / "coacd"
+    return Path(root) if root else Path.home() / ".cache" / "graspopt"
+
+
+def default_cache_dir() -> Path:
+    """The COACD cache: `cache_root()` / coacd."""
+    return cache_root() / "coacd"
 
 
 def _read_mesh(path) -> tuple[np.ndarray, np.ndarray]:
