@@ -26,13 +26,18 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this checkout's 
 
 import graspopt  # noqa: F401,E402  (Drake's parser before coacd)
 from graspopt import objects
+from graspopt.configfile import load_config
 from graspopt.record import read_records
 from graspopt.synthesize import SynthesisConfig, synthesize
 
-# (hands, object categories (instance seed 0), seed, config overrides): one batch per (hand, object).
+# The legacy program (`graspopt.synthesize.LEGACY_PROGRAM`) as config-file keys.
+LEGACY = {"starts": "surface", "program": {"quality": "none"}, "screen": {"candidates": 1}}
+# (hands, object categories (instance seed 0), seed, config-file overrides): one batch per (hand,
+# object). The first two cases run the legacy program, the third the default one.
 CASES = (
-    (("barrett", "panda"), ("can", "mug"), 0, {}),
-    (("allegro",), ("box",), 3, {"starts": "antipodal"}),
+    (("barrett", "panda"), ("can", "mug"), 0, LEGACY),
+    (("allegro",), ("box",), 3, {**LEGACY, "starts": "antipodal"}),
+    (("jaco", "panda"), ("mug",), 0, {}),
 )
 ATTEMPTS_PER_BATCH = 3
 TIMING_KEYS = ("cpu_s", "wall_s")
@@ -43,7 +48,7 @@ def run_cases() -> dict:
     cases = []
     for hands, categories, seed, overrides in CASES:
         refs = [objects.make_object(category, 0).object_id for category in categories]
-        config = SynthesisConfig(attempts_per_batch=ATTEMPTS_PER_BATCH, max_batches=1, **overrides)
+        config = load_config({"attempts_per_batch": ATTEMPTS_PER_BATCH, "max_batches": 1, **overrides}, SynthesisConfig)
         with tempfile.TemporaryDirectory(prefix="same-grasps-") as folder:
             # num is above what one batch can keep: every batch runs, exactly max_batches = 1 each.
             summary = synthesize(list(hands), refs, ATTEMPTS_PER_BATCH + 1, seed, Path(folder), config, workers=1,

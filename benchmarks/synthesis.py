@@ -1,8 +1,11 @@
 """Synthesis benchmark: per hand over library objects, how many attempts give verified grasps, at what cost.
 
     python benchmarks/synthesis.py [--categories 10 | --objects mug,can,box] [--num 3] [--workers 2]
-        [--starts surface|antipodal] [--quality none|wrench] [--press constraint|cost [--press-cosine C]]
+        [--starts auto|surface|antipodal] [--quality wrench|none] [--press constraint|cost [--press-cosine C]]
         [--candidates K [--min-score S]]
+
+The program options default to `graspopt.synthesize`'s own (auto starts, the wrench energy, 3
+candidates), so a run without them measures what a user gets.
         [--dexgraspbench 10] [--profile]
         [--out benchmarks/out/synthesis]
 
@@ -48,7 +51,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import git_commit, median, table, wilson_interval  # noqa: E402
 
 from graspopt import hands, objects  # noqa: E402
-from graspopt.synthesize import SynthesisConfig, synthesize  # noqa: E402
+from graspopt.candidate import LiftScreenConfig  # noqa: E402
+from graspopt.starts import AntipodalConfig  # noqa: E402
+from graspopt.synthesis import ProgramConfig  # noqa: E402
+from graspopt.synthesize import STARTS, SynthesisConfig, synthesize  # noqa: E402
 from graspopt.workbench import get_workbench  # noqa: E402
 
 # (label, file suffix, function name, caller function name or None): cumulative CPU time of that
@@ -165,11 +171,12 @@ def main() -> int:
     parser.add_argument("--max-batches", type=int, default=2)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--hands", default="all")
-    parser.add_argument("--starts", choices=("surface", "antipodal"), default="surface")
+    parser.add_argument("--starts", choices=STARTS, default="auto",
+                        help="auto (default): each hand's spec.yaml synthesis_starts, as graspopt.synthesize does")
     parser.add_argument("--advance", action="store_true", help="antipodal starts: sphere-trace the hand in first")
     parser.add_argument("--ranked-starts", type=int, default=1, metavar="K",
                         help="antipodal starts: close K and keep the best by the start score")
-    parser.add_argument("--quality", choices=("none", "wrench"), default="none",
+    parser.add_argument("--quality", choices=("none", "wrench"), default="wrench",
                         help="grasp quality inside the NLP (graspopt.quality; ProgramConfig.quality)")
     parser.add_argument("--quality-weight", type=float, default=1.0, help="ProgramConfig.quality_weight")
     parser.add_argument("--quality-judge", action="store_true", help="ProgramConfig.quality_judge")
@@ -178,7 +185,7 @@ def main() -> int:
                              "(graspopt.press; ProgramConfig.press)")
     parser.add_argument("--press-cosine", type=float, default=0.5, help="ProgramConfig.press_cosine")
     parser.add_argument("--press-weight", type=float, default=10.0, help="ProgramConfig.press_weight (--press cost)")
-    parser.add_argument("--candidates", type=int, default=1, metavar="K",
+    parser.add_argument("--candidates", type=int, default=3, metavar="K",
                         help="project up to K closed starts per attempt, simulate the best by the lift score "
                              "(graspopt.candidate.LiftScreenConfig)")
     parser.add_argument("--min-score", type=int, default=0, help="LiftScreenConfig.min_score (0-4)")
@@ -221,22 +228,17 @@ def main() -> int:
         from unseen_set import unseen_objects
 
         categories, refs = map(list, zip(*unseen_objects(out)))
-    options = {}
-    if args.starts != "surface" or args.advance or args.ranked_starts > 1:  # a baseline also runs on a commit without `starts`
-        from graspopt.starts import AntipodalConfig
-
-        options = {"starts": args.starts, "antipodal": AntipodalConfig(advance=args.advance, ranked_starts=args.ranked_starts)}
-    if args.quality != "none" or args.press != "none":
-        from graspopt.synthesis import ProgramConfig
-
-        press = {"press": args.press, "press_cosine": args.press_cosine, "press_weight": args.press_weight} \
-            if args.press != "none" else {}  # a baseline also runs on a commit without `press`
-        options["program"] = ProgramConfig(quality=args.quality, quality_weight=args.quality_weight,
-                                           quality_judge=args.quality_judge, **press)
-    if args.candidates > 1 or args.min_score:
-        from graspopt.candidate import LiftScreenConfig
-
-        options["screen"] = LiftScreenConfig(candidates=args.candidates, min_score=args.min_score)
+    # Every program option explicit (the defaults are `SynthesisConfig`'s: auto starts, the wrench
+    # energy, 3 candidates), so the variant in the folder name is what ran.
+    press = {"press": args.press, "press_cosine": args.press_cosine, "press_weight": args.press_weight} \
+        if args.press != "none" else {}
+    options = {
+        "starts": args.starts,
+        "antipodal": AntipodalConfig(advance=args.advance, ranked_starts=args.ranked_starts),
+        "program": ProgramConfig(quality=args.quality, quality_weight=args.quality_weight,
+                                 quality_judge=args.quality_judge, **press),
+        "screen": LiftScreenConfig(candidates=args.candidates, min_score=args.min_score),
+    }
     if args.min_epsilon is not None:  # a baseline also runs on a commit without `min_epsilon`
         options["min_epsilon"] = args.min_epsilon
     config = SynthesisConfig(attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches, **options)

@@ -15,4 +15,10 @@ per_hand:
   panda:               # the parallel gripper's yield is ~8%: try longer
     max_batches: 10
 protocol: lift
+# The program that built the shipped dataset (graspopt.synthesize.LEGACY_PROGRAM), pinned so this
+# file rebuilds it grasp for grasp; the command's defaults have moved on (docs/benchmarks.md,
+# "Synthesis defaults").
+starts: surface
+program: {quality: none}
+screen: {candidates: 1}
 out: data/multigraspset_mini/build

@@ -218,12 +218,16 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
     """One seeded attempt: start, project, accept, verify. Returns a record dict or None (counted)."""
     spec, obj, _, bench = tools
     config = task.config
-    started = _antipodal_start(task, rng, attempt_index, tools) if config.starts == "antipodal" else None
-    if config.starts == "antipodal" and started is None:
+    mode = config.starts_for(spec)
+    started = _antipodal_start(task, rng, attempt_index, tools) if mode in ("antipodal", "both") else None
+    if mode == "antipodal" and started is None:
         stats["antipodal_fallback"] = stats.get("antipodal_fallback", 0) + 1
-    if started is not None:
-        started = (started[0], [started[1]])
-    part, closed = started or _start(task, rng, attempt_index, tools)
+    if mode == "both":  # the antipodal start first, then the surface start's rolls, for the screen to choose
+        part, closed = _start(task, rng, attempt_index, tools)
+        if started is not None:
+            part, closed = started[0], [started[1], *(closed if isinstance(closed, list) else [])]
+    else:
+        part, closed = (started[0], [started[1]]) if started is not None else _start(task, rng, attempt_index, tools)
     if closed is None or isinstance(closed, ProgramFailure):
         stats["no_surface_on_part" if closed is None else "approach_failed"] += 1
         return None

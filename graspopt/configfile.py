@@ -7,7 +7,9 @@ come from nested mappings, tuples from lists, ``float`` fields take integers, ``
 strings, ``Literal`` fields take one of their values, ``X | None`` takes null. An unknown key, a
 value of the wrong type or a value the dataclass itself refuses (its ``__post_init__``) is a
 `graspopt.cli.UserError` naming the file and the key (``program.max_iterations``), never a
-traceback. Fields not given keep their defaults.
+traceback. Fields not given keep their defaults; in a nested mapping, the defaults of the
+enclosing field (``program: {max_iterations: 40}`` changes one key of `SynthesisConfig`'s own
+default program, not of a bare `ProgramConfig()`).
 """
 
 from __future__ import annotations
@@ -42,7 +44,17 @@ def load_config(source: str | Path | Mapping[str, Any], cls: type[T], where: str
     return _dataclass(cls, values, where or "config", "")
 
 
-def _dataclass(cls, values, where: str, prefix: str):
+def _field_default(field: dataclasses.Field):
+    """A field's default value, or None if it has none."""
+    if field.default is not dataclasses.MISSING:
+        return field.default
+    if field.default_factory is not dataclasses.MISSING:
+        return field.default_factory()
+    return None
+
+
+def _dataclass(cls, values, where: str, prefix: str, base=None):
+    """``cls`` from a mapping; keys not given come from ``base`` (a ``cls`` instance) if set."""
     if isinstance(values, cls):
         return values
     if not isinstance(values, Mapping):
@@ -53,9 +65,15 @@ def _dataclass(cls, values, where: str, prefix: str):
     if unknown:
         raise UserError(f"{where}: unknown keys {[prefix + str(k) for k in unknown]}; known: {sorted(fields)}")
     hints = typing.get_type_hints(cls)
-    kwargs = {key: _value(hints[key], value, where, prefix + key) for key, value in values.items()}
+    kwargs = {}
+    for key, value in values.items():
+        default = _field_default(fields[key])
+        if dataclasses.is_dataclass(hints[key]) and isinstance(default, hints[key]):
+            kwargs[key] = _dataclass(hints[key], value, where, prefix + key + ".", default)
+        else:
+            kwargs[key] = _value(hints[key], value, where, prefix + key)
     try:
-        return cls(**kwargs)
+        return dataclasses.replace(base, **kwargs) if base is not None else cls(**kwargs)
     except (ValueError, TypeError) as error:
         raise UserError(f"{where}: {prefix.rstrip('.') + ': ' if prefix else ''}{error}") from None
 

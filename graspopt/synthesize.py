@@ -40,7 +40,7 @@ from graspopt.synthesis import ProgramConfig
 BATCH_CODE_VERSION = "graspopt.synthesize/batch-1"
 # Config fields that limit how many batches run but never change what a batch produces.
 NOT_BATCH_IDENTITY = ("max_batches",)
-STARTS = ("surface", "antipodal")  # how attempts start (`SynthesisConfig.starts`)
+STARTS = ("auto", "surface", "antipodal", "both")  # how attempts start (`SynthesisConfig.starts`)
 
 
 @dataclass(frozen=True)
@@ -63,13 +63,21 @@ class SynthesisConfig:
             the hand's closing axis up with the part's thinnest direction / uniformly random; the
             one whose closed fingers touch the object most goes on to the NLP.
         max_tilt_rad: free starts approach up to this far from the surface normal.
-        starts: "surface" (default: approach a random surface point of the part along its normal,
-            several rolls) or "antipodal" (`graspopt.starts`: the open hand around an antipodal
-            pair of the mesh, falling back to a surface start when the part has none).
+        starts: "auto" (default: the hand spec's ``synthesis_starts``, "both" unless the spec
+            says otherwise), "surface" (approach a random surface point of the part along its
+            normal, several rolls), "antipodal" (`graspopt.starts`: the open hand around an
+            antipodal pair of the mesh, falling back to a surface start when the part has none)
+            or "both" (the antipodal start, then the surface start's rolls, offered to ``screen``).
         antipodal: how antipodal starts are sampled (with ``starts="antipodal"``).
-        program: the grasp program's parameters (`graspopt.synthesis.ProgramConfig`).
+        program: the grasp program's parameters (`graspopt.synthesis.ProgramConfig`); synthesis
+            runs the wrench-quality energy inside the NLP by default (`graspopt.quality`).
         screen: which projected candidates go to the simulated lift
-            (`graspopt.candidate.LiftScreenConfig`; default: the best start's, as always).
+            (`graspopt.candidate.LiftScreenConfig`; default: up to 3 closed starts projected,
+            the best by the lift score simulated).
+
+    The defaults are the program measured best on the library and on pybullet's random meshes
+    (docs/benchmarks.md, "Synthesis defaults"); `LEGACY_PROGRAM` is the one before them, which
+    built Multi-GraspSet-mini.
     """
 
     attempts_per_batch: int = 8
@@ -84,16 +92,26 @@ class SynthesisConfig:
     rolls_aligned: int = 4
     rolls_free: int = 2
     max_tilt_rad: float = 1.1
-    starts: Literal["surface", "antipodal"] = "surface"
+    starts: Literal["auto", "surface", "antipodal", "both"] = "auto"
     antipodal: AntipodalConfig = field(default_factory=AntipodalConfig)
-    program: ProgramConfig = field(default_factory=ProgramConfig)
-    screen: LiftScreenConfig = field(default_factory=LiftScreenConfig)
+    program: ProgramConfig = field(default_factory=lambda: ProgramConfig(quality="wrench"))
+    screen: LiftScreenConfig = field(default_factory=lambda: LiftScreenConfig(candidates=3))
 
     @property
     def acceptance(self) -> "acceptance.AcceptanceConfig":
         """The shared acceptance rule's limits, as this config sets them."""
         return acceptance.AcceptanceConfig(self.max_penetration_cm, self.max_fc_residual, self.min_contact_fingers,
                                            self.min_epsilon)
+
+    def starts_for(self, spec) -> str:
+        """How this hand's attempts start: ``starts``, or with "auto" the spec's ``synthesis_starts``."""
+        return spec.synthesis_starts if self.starts == "auto" else self.starts
+
+
+# The program before the measured defaults (surface starts, no quality energy, one candidate): what
+# built Multi-GraspSet-mini (configs/multigraspset_mini.yaml pins it) and what a manifest that lacks
+# one of these keys ran (`run_identity`).
+LEGACY_PROGRAM = {"starts": "surface", "program": ProgramConfig(), "screen": LiftScreenConfig()}
 
 def check_request(hands: list[str], object_refs: list[str], config: SynthesisConfig, hand_dirs=()) -> None:
     """Refuse a part or contact request that no hand or object can meet, naming what exists."""
@@ -154,7 +172,9 @@ def run_identity(seed: int, config: SynthesisConfig, refs: list[str]) -> RunIden
         return {"code": BATCH_CODE_VERSION, "seed": seed, "config": values}
 
     digests = {ref: source_digest(ref) for ref in refs if Path(ref).exists()}
-    return RunIdentity(batch(config), batch(SynthesisConfig()), digests)
+    # A key a stored manifest lacks was added after it, with a default that kept the behaviour of
+    # its time: the legacy program's.
+    return RunIdentity(batch(config), batch(SynthesisConfig(**LEGACY_PROGRAM)), digests)
 
 
 def _build(hands, object_refs, seed, out, config, limits, workers, backend, address, hand_dirs, progress,

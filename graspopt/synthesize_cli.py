@@ -130,7 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--min-epsilon", type=float, metavar="EPS",
                         help="keep only grasps whose Ferrari-Canny epsilon exceeds EPS (0: force closure proper; "
                              "default: not tested, the force-closure QP residual decides)")
-    parser.add_argument("--starts", choices=STARTS, help="how attempts start (default surface)")
+    parser.add_argument("--starts", choices=STARTS,
+                        help="how attempts start: auto (default: each hand spec's synthesis_starts), surface, "
+                             "antipodal, or both (the candidate screen picks)")
     parser.add_argument("--workers", type=positive_int, help="local worker processes (default 1)")
     parser.add_argument("--backend", choices=BACKENDS, help="default local")
     parser.add_argument("--address", help="Ray cluster address (with --backend ray)")

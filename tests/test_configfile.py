@@ -1,5 +1,7 @@
 """`graspopt.configfile.load_config`: YAML to typed, nested, frozen dataclasses; mistakes named."""
 
+import dataclasses
+
 import pytest
 
 import graspopt  # noqa: F401
@@ -37,10 +39,16 @@ def test_literals_optionals_and_mappings_of_the_synthesis_config():
     config = load_config({"starts": "antipodal", "part": None, "contacts": {"thumb": "handle"},
                           "antipodal": {"advance": True}}, SynthesisConfig)
     assert config.starts == "antipodal" and config.contacts == {"thumb": "handle"} and config.antipodal.advance
-    with pytest.raises(UserError, match="starts: 'sideways' is not one of surface, antipodal"):
+    with pytest.raises(UserError, match="starts: 'sideways' is not one of auto, surface, antipodal"):
         load_config({"starts": "sideways"}, SynthesisConfig)
     with pytest.raises(UserError, match="contacts: expected"):
         load_config({"contacts": ["thumb"]}, SynthesisConfig)
+
+
+def test_a_nested_key_changes_only_that_key_of_the_enclosing_default():
+    config = load_config({"program": {"max_iterations": 40}, "screen": {"min_score": 1}}, SynthesisConfig)
+    assert config.program == dataclasses.replace(SynthesisConfig().program, max_iterations=40)
+    assert config.program.quality == "wrench" and config.screen.candidates == 3 and config.screen.min_score == 1
 
 
 def test_a_missing_file_is_a_user_error(tmp_path):

@@ -99,8 +99,14 @@ def test_antipodal_starts_give_the_panda_verified_grasps_the_same_for_the_same_s
     assert second["config"]["starts"] == "antipodal"
 
 
-def test_surface_starts_stay_the_default():
-    assert SynthesisConfig().starts == "surface"
+def test_each_hand_starts_as_its_spec_says_by_default():
+    from graspopt.hands import load_hand_spec
+
+    config = SynthesisConfig()
+    assert config.starts == "auto"
+    assert {hand: config.starts_for(load_hand_spec(hand)) for hand in ("allegro", "barrett", "jaco", "panda", "shadow")} \
+        == {"allegro": "surface", "barrett": "both", "jaco": "surface", "panda": "both", "shadow": "antipodal"}
+    assert SynthesisConfig(starts="surface").starts_for(load_hand_spec("panda")) == "surface"
 
 
 def test_the_allegro_thumb_and_its_fingers_sit_on_opposite_sides_of_the_closing_axis():
@@ -130,3 +136,24 @@ def test_a_pair_across_two_faces_puts_the_side_asked_for_on_the_second_face(impo
     # No pair has both points on the same face: restricted to -x and -x, there is none.
     assert starts.antipodal_starts(frame, surface, minus_x, imported_box.mesh, np.random.default_rng(0),
                                    second_mask=minus_x) == []
+
+
+def test_both_starts_offer_the_antipodal_start_first_then_the_surface_rolls(monkeypatch):
+    from graspopt import attempt
+    from graspopt.attempt import BatchTask, run_batch
+
+    ref = objects.make_object("can", 0).object_id
+    offered: dict[str, list] = {}
+
+    def capture(mode):
+        def choose(task, bench, closed):
+            offered.setdefault(mode, []).append(closed)
+            return "too_few_contacts"  # stop the attempt here: only the starts are looked at
+        return choose
+
+    for mode in ("antipodal", "both"):
+        monkeypatch.setattr(attempt, "_choose", capture(mode))
+        run_batch(BatchTask("panda", ref, 0, 0, SynthesisConfig(attempts_per_batch=1, max_batches=1, starts=mode)))
+    antipodal, both = offered["antipodal"][0], offered["both"][0]
+    assert len(antipodal) == 1 and len(both) >= 3  # one antipodal start, then the surface start's rolls
+    assert np.allclose(both[0].X_OH.GetAsMatrix4(), antipodal[0].X_OH.GetAsMatrix4()) and np.allclose(both[0].q, antipodal[0].q)

@@ -253,11 +253,15 @@ def test_the_committed_mini_build_matches_its_config_so_it_resumes_without_resyn
     from graspopt.runstate import identity_differences, read_manifest
     from graspopt.synthesize import run_identity
 
+    from graspopt.synthesize import LEGACY_PROGRAM
+    from graspopt.synthesize_cli import read_options
+
     root = Path(__file__).resolve().parents[1]
-    values = yaml.safe_load((root / "configs" / "multigraspset_mini.yaml").read_text())
-    config = SynthesisConfig(attempts_per_batch=values["attempts_per_batch"], max_batches=values["max_batches"],
-                             protocol=values["protocol"])
-    identity = run_identity(values["seed"], config, [])
+    path = root / "configs" / "multigraspset_mini.yaml"
+    values = yaml.safe_load(path.read_text())
+    run, config = read_options(["--config", str(path)])  # as the command reads it
+    assert (config.starts, config.program, config.screen) == tuple(LEGACY_PROGRAM.values())
+    identity = run_identity(run.seed, config, [])
     manifest = read_manifest(root / values["out"])
     assert identity_differences(manifest["batch"], identity.batch, identity.defaults) == []
 

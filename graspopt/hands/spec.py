@@ -19,6 +19,9 @@ from graspopt.record import PALM
 HAND_PATH_ENV = "GRASPOPT_HAND_PATH"
 SPEC_FILE = "spec.yaml"
 _POSE_TOL = 1e-6  # rad or m; open/closed poses must satisfy couplings and limits to this tolerance
+# How synthesis may start an attempt (`graspopt.synthesize.SynthesisConfig.starts`); a spec names
+# the one that suits its hand with ``synthesis_starts`` (docs/hand_spec.md).
+SYNTHESIS_STARTS = ("surface", "antipodal", "both")
 
 
 class HandError(ValueError):
@@ -76,6 +79,7 @@ class HandSpec:
     fingertips: dict[str, tuple[str, np.ndarray]]
     open_pose: np.ndarray  # (num_joints,)
     closed_pose: np.ndarray  # (num_joints,)
+    synthesis_starts: str = "both"  # how synthesis starts attempts with starts="auto" (SYNTHESIS_STARTS)
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -266,7 +270,16 @@ def _build_spec(raw: dict, path: Path) -> HandSpec:
         joints=joints, couplings=couplings, fingers=fingers, contact_candidates=tuple(candidates),
         fingertips=fingertips,
         open_pose=_pose_vector(_require(raw, "open_pose", dict, str(path)), joints, couplings, "open_pose"),
-        closed_pose=_pose_vector(_require(raw, "closed_pose", dict, str(path)), joints, couplings, "closed_pose"))
+        closed_pose=_pose_vector(_require(raw, "closed_pose", dict, str(path)), joints, couplings, "closed_pose"),
+        synthesis_starts=_synthesis_starts(raw, str(path)))
+
+
+def _synthesis_starts(raw: dict, where: str) -> str:
+    """The spec's optional ``synthesis_starts`` (default "both"), checked."""
+    value = raw.get("synthesis_starts", "both")
+    if value not in SYNTHESIS_STARTS:
+        raise HandError(f"{where}: synthesis_starts must be one of {list(SYNTHESIS_STARTS)}, got {value!r}")
+    return str(value)
 
 
 # ----------------------------------------------------------------------------- plants

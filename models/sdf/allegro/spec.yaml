@@ -12,6 +12,10 @@ notes: >-
   proximal links and thumb links 13/14, which overlap it by design; fingertips and middle
   phalanges still collide with the palm and with each other. Units m, rad, kg.
 approach_axis_H: [1, 0, 0]
+# Synthesis starts this hand's attempts from surface points: of 160 library + 216 pybullet attempts,
+# surface starts kept 36 + 104 grasps, antipodal pairs 41 + 64, both kinds 41 + 87
+# (docs/benchmarks.md, "Synthesis defaults").
+synthesis_starts: surface
 palm_point_H: [0.0111, 0.0, 0.06]
 joints:
   - {name: joint_0, lower: -0.47, upper: 0.47}

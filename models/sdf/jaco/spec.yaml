@@ -14,6 +14,10 @@ notes: >-
   collision spheres (pad side = +y of the finger frames). Collision filter: palm vs proximal
   links (their bases sit inside the palm shell). Units m, rad, kg.
 approach_axis_H: [0, 0, -1]
+# Synthesis starts this hand's attempts from surface points: of 160 library + 216 pybullet attempts,
+# surface starts kept 53 + 124 grasps, antipodal pairs 34 + 102, both kinds 48 on the library
+# (docs/benchmarks.md, "Synthesis defaults").
+synthesis_starts: surface
 palm_point_H: [0.0, 0.0, -0.11]
 joints:
   - {name: joint_finger_1, lower: 0.0, upper: 1.51}

@@ -13,6 +13,10 @@ notes: >-
   Collision filter: palm + LF metacarpal vs all proximal links and the LF knuckle (they overlap by
   design); and thproximal vs thmiddle (they overlap across the zero-length thhub); middle and distal phalanges collide with the palm and each other. Units m, rad, kg.
 approach_axis_H: [0, -1, 0]
+# Synthesis starts this hand's attempts from antipodal pairs: of 160 library + 216 pybullet attempts,
+# antipodal pairs kept 61 + 89 grasps, surface starts 39 + 94 at about twice the CPU, both kinds 54
+# on the library (docs/benchmarks.md, "Synthesis defaults").
+synthesis_starts: antipodal
 palm_point_H: [0.011, -0.0111, 0.055]
 joints:
   - {name: rh_FFJ4, lower: -0.349066, upper: 0.349066}
