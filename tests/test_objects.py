@@ -243,22 +243,27 @@ def test_coacd_cache_makes_the_second_load_skip_the_decomposition_and_match(tmp_
 
 
 @pytest.mark.parametrize("failure", ["abort", "raise"])
-def test_a_crash_inside_coacd_becomes_a_clear_error_and_the_caller_lives_on(tmp_path, monkeypatch, failure):
-    """COACD's C++ asserts on some real meshes and aborts its process: it runs in a child."""
+def test_a_crash_inside_coacd_becomes_a_clear_error_and_the_caller_lives_on(tmp_path, monkeypatch, capfd, failure):
+    """COACD's C++ asserts on some real meshes and aborts its process: it runs in a child, whose
+    assertion text is quoted in the error instead of landing on the caller's terminal."""
     import os
 
     from graspopt.objects import importer
 
     def broken(*args, **kwargs):
         if failure == "abort":
+            os.write(2, b"intersection.h:664: isect2: Assertion `d0 != d2' failed.\n")
             os.abort()  # what a failed assertion inside COACD does
         raise RuntimeError("bad triangle")
 
     monkeypatch.setattr(importer.coacd, "run_coacd", broken)
-    expected = "COACD crashed on part '[a-z_]+' .*clean the mesh" if failure == "abort" else "COACD failed.*bad triangle"
+    expected = "COACD crashed on part '[a-z_]+' .*clean the mesh.*it said: .*Assertion" if failure == "abort" \
+        else "COACD failed.*bad triangle"
+    capfd.readouterr()
     with pytest.raises(ObjectError, match=expected):
         import_mesh(FIXTURES / "peg.obj", face_labels=FIXTURES / "peg_labels.json", cache_dir=tmp_path,
                     coacd_options=FAST_COACD)
+    assert "Assertion" not in capfd.readouterr().err
     monkeypatch.undo()
     obj = import_mesh(FIXTURES / "peg.obj", face_labels=FIXTURES / "peg_labels.json", cache_dir=tmp_path,
                       coacd_options=FAST_COACD)

@@ -14,6 +14,7 @@ import json
 import logging
 import os
 import pickle
+import tempfile
 import time
 from pathlib import Path
 
@@ -277,29 +278,34 @@ def _isolated_coacd(name: str, vertices: np.ndarray, faces: np.ndarray, options:
     if not hasattr(os, "fork"):
         return _run_coacd(vertices, faces, options)
     read_end, write_end = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the child: decompose, send, leave without running the parent's exit handlers
-        code = 0
-        try:
-            faulthandler.disable()  # a crash here is reported by the parent, not as a traceback dump
-            os.close(read_end)
-            payload = pickle.dumps(_run_coacd(vertices, faces, options))
-        except BaseException as error:  # noqa: BLE001 - the parent re-raises it as an ObjectError
-            payload, code = pickle.dumps(f"{type(error).__name__}: {error}"), 3
-        try:
-            with os.fdopen(write_end, "wb") as pipe:
-                pipe.write(payload)
-        finally:
-            os._exit(code)
-    os.close(write_end)
-    with os.fdopen(read_end, "rb") as pipe:
-        payload = pipe.read()
-    _, status = os.waitpid(pid, 0)
+    with tempfile.TemporaryFile() as errors:  # the child's stderr: COACD's own assertion text
+        pid = os.fork()
+        if pid == 0:  # the child: decompose, send, leave without running the parent's exit handlers
+            code = 0
+            try:
+                faulthandler.disable()  # a crash here is reported by the parent, not as a traceback dump
+                os.dup2(errors.fileno(), 2)
+                os.close(read_end)
+                payload = pickle.dumps(_run_coacd(vertices, faces, options))
+            except BaseException as error:  # noqa: BLE001 - the parent re-raises it as an ObjectError
+                payload, code = pickle.dumps(f"{type(error).__name__}: {error}"), 3
+            try:
+                with os.fdopen(write_end, "wb") as pipe:
+                    pipe.write(payload)
+            finally:
+                os._exit(code)
+        os.close(write_end)
+        with os.fdopen(read_end, "rb") as pipe:
+            payload = pipe.read()
+        _, status = os.waitpid(pid, 0)
+        errors.seek(0)
+        said = [line.strip() for line in errors.read().decode(errors="replace").splitlines() if line.strip()]
     if os.WIFSIGNALED(status):
+        detail = f"; it said: {said[-1][-160:]}" if said else ""
         raise ObjectError(
             f"COACD crashed on part {name!r} (signal {os.WTERMSIG(status)}: an internal assertion, usually on "
             "near-degenerate or self-intersecting triangles); clean the mesh (remesh it, or merge near-duplicate "
-            "vertices and drop degenerate faces) and import it again")
+            f"vertices and drop degenerate faces) and import it again{detail}")
     result = pickle.loads(payload) if payload else "no output"
     if os.WEXITSTATUS(status) != 0 or isinstance(result, str):
         raise ObjectError(f"COACD failed on part {name!r}: {result}")
