@@ -4,7 +4,8 @@ An attempt picks a part and a surface point (or an antipodal pair), closes the h
 the best of a few rolls, projects it onto the grasp program's constraints, applies the shared
 acceptance rule (`graspopt.acceptance`) and runs the verification protocol. With
 ``SynthesisConfig.screen`` (`graspopt.candidate.LiftScreenConfig`) it projects several of its
-closed starts and simulates only the best by a cheap lift score. `run_batch` is pure
+closed starts and simulates the best by a cheap lift score (and, with ``screen.simulate`` > 1,
+the next best when it fails). `run_batch` is pure
 given its `BatchTask`: the batch's generator depends only on (seed, hand, object, batch), so the
 same task gives the same grasps on any process or backend (`graspopt.scheduler`).
 """
@@ -189,29 +190,41 @@ def _candidate(task: BatchTask, bench, closed: HandPose) -> Candidate | str:
     return rejection(measured, config, len(spec.fingers)) or Candidate(projected, position, quaternion, measured)
 
 
-def _choose(task: BatchTask, bench, starts: list[HandPose]) -> Candidate | str:
-    """The candidate of an attempt to simulate (`graspopt.candidate.LiftScreenConfig`), or the
-    statistics key of why there is none (the first start's rejection, or "screened_out")."""
+def _ranked(task: BatchTask, bench, starts: list[HandPose], reasons: list[str]):
+    """The accepted candidates of an attempt in the order they are to be simulated
+    (`graspopt.candidate.LiftScreenConfig`), projected lazily.
+
+    Starts are projected in order until one scores `MAX_LIFT_SCORE` (or none are left); the best
+    candidate so far by `lift_score` (the earliest among ties) is yielded, and projection resumes
+    only if another candidate is asked for. Candidates scoring below ``screen.min_score`` are
+    not yielded. Each rejected start's statistics key is appended to ``reasons``."""
     from graspopt.candidate import MAX_LIFT_SCORE, lift_score, static_features
 
     screen = task.config.screen
-    best: Candidate | None = None
-    first_reason: str | None = None
-    for closed in starts[: screen.candidates]:
-        found = _candidate(task, bench, closed)
-        if isinstance(found, str):
-            first_reason = first_reason or found
-            continue
+    pending, accepted = list(starts[: screen.candidates]), []
+    while pending or accepted:
+        while pending:
+            found = _candidate(task, bench, pending.pop(0))
+            if isinstance(found, str):
+                reasons.append(found)
+                continue
+            if not screen.active:
+                yield found
+                break
+            found.lift = lift_score(static_features(bench, found.pose.X_OH, found.pose.q, found.measured), screen)
+            accepted.append(found)
+            if found.lift[0] == MAX_LIFT_SCORE:
+                break
         if not screen.active:
-            return found
-        found.lift = lift_score(static_features(bench, found.pose.X_OH, found.pose.q, found.measured), screen)
-        if best is None or found.lift > best.lift:
-            best = found
-        if best.lift[0] == MAX_LIFT_SCORE:
-            break
-    if best is None:
-        return first_reason or "too_few_contacts"
-    return best if best.lift[0] >= screen.min_score else "screened_out"
+            continue
+        if not accepted:
+            return
+        best = max(accepted, key=lambda candidate: candidate.lift)
+        accepted.remove(best)
+        if best.lift[0] < screen.min_score:
+            reasons.append("screened_out")
+            return
+        yield best
 
 
 def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> dict | None:
@@ -231,17 +244,26 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
     if closed is None or isinstance(closed, ProgramFailure):
         stats["no_surface_on_part" if closed is None else "approach_failed"] += 1
         return None
-    chosen = _choose(task, bench, closed)
-    if isinstance(chosen, str):
-        stats[chosen] = stats.get(chosen, 0) + 1
+    reasons: list[str] = []
+    chosen = result = None
+    for simulated, candidate in enumerate(_ranked(task, bench, closed, reasons)):
+        if simulated:
+            stats["resimulated"] = stats.get("resimulated", 0) + 1
+        chosen = candidate
+        result = bench.verifier(config.protocol).verify(chosen.pose.X_OH, chosen.pose.q)
+        LOG.debug("attempt %d: %s (residual %.3f, eps %.4f, contacts %s)", attempt_index,
+                  result.reason or "verified", chosen.measured["fc_residual"], chosen.measured["epsilon"],
+                  chosen.measured["contacts"])
+        if result.passed or simulated + 1 == config.screen.simulate:
+            break  # before the generator projects another candidate
+    if chosen is None:
+        reason = "screened_out" if "screened_out" in reasons else (reasons[0] if reasons else "too_few_contacts")
+        stats[reason] = stats.get(reason, 0) + 1
         return None
-    projected, measured = chosen.pose, chosen.measured
-    result = bench.verifier(config.protocol).verify(projected.X_OH, projected.q)
-    LOG.debug("attempt %d: %s (residual %.3f, eps %.4f, contacts %s)", attempt_index, result.reason or "verified",
-              measured["fc_residual"], measured["epsilon"], measured["contacts"])
     if not result.passed:
         stats["failed_verification"] += 1
         return None
+    projected, measured = chosen.pose, chosen.measured
     stats["verified"] += 1
     screened = {"lift_score": chosen.lift[0]} if chosen.lift is not None else {}
     record = GraspRecord(

@@ -167,7 +167,9 @@ class LiftScreenConfig:
     passes the acceptance rule, as synthesis always did. With ``candidates`` > 1 it projects
     up to that many of its closed starts (best start score first), scores each accepted one
     with `lift_score` and simulates only the best (stopping early at a full score); with
-    ``min_score`` > 0 it simulates nothing when the best scores below it.
+    ``min_score`` > 0 it simulates nothing when the best scores below it. With ``simulate`` > 1
+    an attempt whose simulated candidate fails simulates its next best accepted candidate, up to
+    that many simulations (a failing lift stops early and is cheap); the first to pass is kept.
 
     Attributes:
         candidates: closed starts of an attempt that may be projected and measured (>= 1).
@@ -176,6 +178,8 @@ class LiftScreenConfig:
         min_press: a point when every touching finger's contact is pressed in at least this
             squarely by closing (`pressing`, a cosine).
         min_near_links: a point when at least this many links not in contact are within 1 cm.
+        simulate: accepted candidates of an attempt that may be simulated, best score first,
+            until one passes (>= 1; at most ``candidates``).
     """
 
     candidates: int = 1
@@ -183,11 +187,14 @@ class LiftScreenConfig:
     max_fc_residual: float = 0.1
     min_press: float = 0.3
     min_near_links: int = 1
+    simulate: int = 1
 
     def __post_init__(self) -> None:
         if self.candidates < 1 or not 0 <= self.min_score <= MAX_LIFT_SCORE:
             raise ValueError(f"candidates must be >= 1 and min_score in [0, {MAX_LIFT_SCORE}], "
                              f"got {self.candidates}, {self.min_score}")
+        if not 1 <= self.simulate <= self.candidates:
+            raise ValueError(f"simulate must be in [1, candidates = {self.candidates}], got {self.simulate}")
 
     @property
     def active(self) -> bool:

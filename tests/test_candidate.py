@@ -101,21 +101,56 @@ def _fake_candidates(monkeypatch, outcomes):
     return tried
 
 
-def test_the_screen_simulates_its_best_scoring_candidate(monkeypatch):
+def _simulation_order(screen, starts, take=None):
+    """The starts whose candidates the attempt would simulate, in order (the first ``take``
+    asked for), and the rejection keys recorded on the way."""
+    reasons = []
+    order = []
+    for candidate in attempt._ranked(_Task(screen), None, starts, reasons):
+        order.append(candidate.pose.X_OH)
+        if len(order) == take:
+            break
+    return order, reasons
+
+
+def test_the_screen_simulates_its_best_scoring_candidate_first(monkeypatch):
     tried = _fake_candidates(monkeypatch, {"s0": (2, 0.0), "s1": "penetrating", "s2": (3, 0.01), "s3": (4, 0.1)})
-    chosen = attempt._choose(_Task(LiftScreenConfig(candidates=3)), None, ["s0", "s1", "s2", "s3"])
-    assert chosen.pose.X_OH == "s2" and tried == ["s0", "s1", "s2"]  # at most `candidates` projected
+    order, reasons = _simulation_order(LiftScreenConfig(candidates=3), ["s0", "s1", "s2", "s3"], take=1)
+    assert order == ["s2"] and tried == ["s0", "s1", "s2"]  # at most `candidates` projected
+    assert reasons == ["penetrating"]
 
 
-def test_the_screen_stops_at_a_full_score_and_drops_low_scores(monkeypatch):
-    tried = _fake_candidates(monkeypatch, {"s0": (MAX_LIFT_SCORE, 0.0), "s1": (MAX_LIFT_SCORE, 0.5)})
-    assert attempt._choose(_Task(LiftScreenConfig(candidates=2)), None, ["s0", "s1"]).pose.X_OH == "s0"
+def test_the_next_best_candidates_follow_in_score_order(monkeypatch):
+    _fake_candidates(monkeypatch, {"s0": (2, 0.0), "s1": (3, 0.0), "s2": (3, 0.01)})
+    order, _ = _simulation_order(LiftScreenConfig(candidates=3, simulate=3), ["s0", "s1", "s2"])
+    assert order == ["s2", "s1", "s0"]
+
+
+def test_the_screen_stops_at_a_full_score_and_projects_the_rest_only_when_asked(monkeypatch):
+    tried = _fake_candidates(monkeypatch, {"s0": (MAX_LIFT_SCORE, 0.0), "s1": (MAX_LIFT_SCORE, 0.5), "s2": (1, 0.0)})
+    screen = LiftScreenConfig(candidates=3, simulate=3)
+    assert _simulation_order(screen, ["s0", "s1", "s2"], take=1)[0] == ["s0"]
     assert tried == ["s0"]
+    tried.clear()
+    assert _simulation_order(screen, ["s0", "s1", "s2"])[0] == ["s0", "s1", "s2"]
+    assert tried == ["s0", "s1", "s2"]
+
+
+def test_candidates_below_the_minimum_score_are_never_simulated(monkeypatch):
     _fake_candidates(monkeypatch, {"s0": (2, 0.0)})
-    assert attempt._choose(_Task(LiftScreenConfig(min_score=3)), None, ["s0"]) == "screened_out"
+    assert _simulation_order(LiftScreenConfig(min_score=3), ["s0"]) == ([], ["screened_out"])
+    _fake_candidates(monkeypatch, {"s0": (3, 0.0), "s1": (2, 0.0)})
+    assert _simulation_order(LiftScreenConfig(candidates=2, min_score=3, simulate=2), ["s0", "s1"])[0] == ["s0"]
 
 
 def test_without_the_screen_the_first_start_decides(monkeypatch):
     tried = _fake_candidates(monkeypatch, {"s0": "not_force_closure", "s1": (4, 0.1)})
-    assert attempt._choose(_Task(LiftScreenConfig()), None, ["s0", "s1"]) == "not_force_closure"
+    assert _simulation_order(LiftScreenConfig(), ["s0", "s1"]) == ([], ["not_force_closure"])
     assert tried == ["s0"]
+
+
+def test_more_simulations_than_candidates_are_refused():
+    with pytest.raises(ValueError, match="simulate"):
+        LiftScreenConfig(candidates=2, simulate=3)
+    with pytest.raises(ValueError, match="simulate"):
+        LiftScreenConfig(simulate=0)
