@@ -10,6 +10,13 @@ frame), quaternion (wxyz), joints (rad or m), contacts and whether it passed ver
 (hand, object) the attempt counters (timings excluded). ``sha256`` is taken over that JSON, floats
 written with Python's round-trip repr, so equal digests mean bit-identical grasps.
 ``--check FILE`` compares with a recorded golden and exits 1 on any difference, naming the first.
+
+The check is exact, so it is a same-machine check for the third case: the wrench energy
+(`graspopt.quality`) goes through numpy's BLAS, whose kernels (and so the last bits of a sum)
+depend on the CPU. The golden was recorded on the session-9 machine; on an AMD EPYC machine (session
+10) the two legacy cases are identical and the third differs by about 1e-5 m in the wrist
+positions, one contact label with it, its counters the same. To check a refactor, run the
+script on the same machine before and after it (``--out``) and compare the digests.
 """
 
 from __future__ import annotations

@@ -260,6 +260,7 @@ def main() -> int:
         attempts = sum(row["attempts"] for row in stats)
         verified = sum(row["verified"] for row in stats)
         cpu = sum(row["cpu_s"] for row in stats)
+        simulations = sum(row["verified"] + row["failed_verification"] + row.get("resimulated", 0) for row in stats)
         per_grasp = [row["cpu_s"] / row["verified"] for row in stats if row["verified"]]
         kept = [g for g in grasps if g["hand"] == hand]
         parts_touched = {(g["object"]["id"], part) for g in kept for part in g.get("contacts", {}).values()}
@@ -267,7 +268,8 @@ def main() -> int:
         low, high = wilson_interval(verified, attempts)
         epsilon = [g["metrics"]["epsilon"] for g in kept]
         row = [
-            hand, len(refs), attempts, verified, f"{100 * verified / max(1, attempts):.1f}% [{100 * low:.0f}-{100 * high:.0f}]",
+            hand, len(refs), attempts, simulations, verified,
+            f"{100 * verified / max(1, attempts):.1f}% [{100 * low:.0f}-{100 * high:.0f}]",
             cpu / verified if verified else float("nan"), median(per_grasp),
             f"{sum(e > 0 for e in epsilon)}/{len(epsilon)}", median(epsilon), quartiles(epsilon),
             max((g["metrics"]["penetration_cm"] for g in kept), default=float("nan")),
@@ -280,7 +282,7 @@ def main() -> int:
     print(f"# synthesis @ {commit}: starts {variant}; categories {', '.join(categories)}; seed 0; "
           f"{args.attempts_per_batch} attempts x <= {args.max_batches} batches per (hand, object), {args.num} wanted; "
           f"{1 if profiler else args.workers} workers; {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
-    header = ["hand", "objects", "attempts", "verified", "yield [95% CI]", "CPU s / verified (total)",
+    header = ["hand", "objects", "attempts", "simulations", "verified", "yield [95% CI]", "CPU s / verified (total)",
               "median CPU s / verified (objects)", "kept eps > 0", "median epsilon", "eps p25/p75/max", "max pen cm",
               "parts touched"]
     if args.dexgraspbench:
