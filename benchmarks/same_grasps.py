@@ -13,8 +13,9 @@ written with Python's round-trip repr, so equal digests mean bit-identical grasp
 
 The check is exact, so it is a same-machine check for the third case: the wrench energy
 (`graspopt.quality`) goes through numpy's BLAS, whose kernels (and so the last bits of a sum)
-depend on the CPU. The golden was recorded on the session-9 machine; on an AMD EPYC machine (session
-10) the two legacy cases are identical and the third differs by about 1e-5 m in the wrist
+depend on the CPU. The golden was recorded on an AMD EPYC machine (session 11, with the default
+screen simulating up to 3 candidates); on another CPU (the session-9 machine against an AMD EPYC
+one) the two legacy cases were identical and the third differed by about 1e-5 m in the wrist
 positions, one contact label with it, its counters the same. To check a refactor, run the
 script on the same machine before and after it (``--out``) and compare the digests.
 """

@@ -7,7 +7,7 @@
         [--out benchmarks/out/synthesis]
 
 The program options default to `graspopt.synthesize`'s own (auto starts, the wrench energy, 3
-candidates, one simulation per attempt), so a run without them measures what a user gets.
+candidates simulated best first until one passes), so a run without them measures what a user gets.
 
 For each hand and each object (library category, instance seed 0) it runs `graspopt.synthesize`
 (resumable: a second run with the same options reuses the shards; the default --out names the
@@ -186,12 +186,12 @@ def main() -> int:
     parser.add_argument("--press-cosine", type=float, default=0.5, help="ProgramConfig.press_cosine")
     parser.add_argument("--press-weight", type=float, default=10.0, help="ProgramConfig.press_weight (--press cost)")
     parser.add_argument("--candidates", type=int, default=3, metavar="K",
-                        help="project up to K closed starts per attempt, simulate the best by the lift score "
+                        help="project up to K closed starts per attempt, simulated best lift score first "
                              "(graspopt.candidate.LiftScreenConfig)")
     parser.add_argument("--min-score", type=int, default=0, help="LiftScreenConfig.min_score (0-4)")
-    parser.add_argument("--simulate", type=int, default=1, metavar="S",
+    parser.add_argument("--simulate", type=int, metavar="S",
                         help="simulate up to S accepted candidates of an attempt, best score first, until one "
-                             "passes (LiftScreenConfig.simulate, <= K)")
+                             "passes (LiftScreenConfig.simulate; default K)")
     parser.add_argument("--min-epsilon", type=float, help="SynthesisConfig.min_epsilon (kept grasps: epsilon above it)")
     parser.add_argument("--dexgraspbench", type=int, default=0, metavar="N",
                         help="re-verify up to N kept grasps per hand with the dexgraspbench protocol")
@@ -217,9 +217,10 @@ def main() -> int:
         variant += "-judge" if args.quality_judge else ""
     if args.press != "none":
         variant += f"-press-{args.press}{args.press_cosine:g}" + (f"w{args.press_weight:g}" if args.press == "cost" else "")
+    simulate = args.simulate or args.candidates
     if args.candidates > 1 or args.min_score:
         variant += f"-screen{args.candidates}" + (f"-min{args.min_score}" if args.min_score else "")
-        variant += f"-sim{args.simulate}" if args.simulate > 1 else ""
+        variant += f"-sim{simulate}" if simulate > 1 else ""
     if args.min_epsilon is not None:
         variant += f"-eps{args.min_epsilon:g}"
     out = args.out or Path(f"benchmarks/out/synthesis-{variant}")
@@ -241,7 +242,7 @@ def main() -> int:
         "antipodal": AntipodalConfig(advance=args.advance, ranked_starts=args.ranked_starts),
         "program": ProgramConfig(quality=args.quality, quality_weight=args.quality_weight,
                                  quality_judge=args.quality_judge, **press),
-        "screen": LiftScreenConfig(candidates=args.candidates, min_score=args.min_score, simulate=args.simulate),
+        "screen": LiftScreenConfig(candidates=args.candidates, min_score=args.min_score, simulate=simulate),
     }
     if args.min_epsilon is not None:  # a baseline also runs on a commit without `min_epsilon`
         options["min_epsilon"] = args.min_epsilon

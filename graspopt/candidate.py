@@ -179,7 +179,8 @@ class LiftScreenConfig:
             squarely by closing (`pressing`, a cosine).
         min_near_links: a point when at least this many links not in contact are within 1 cm.
         simulate: accepted candidates of an attempt that may be simulated, best score first,
-            until one passes (>= 1; at most ``candidates``).
+            until one passes (>= 1; a value above ``candidates`` simulates every candidate, so a
+            config that lowers ``candidates`` alone stays valid).
     """
 
     candidates: int = 1
@@ -193,8 +194,8 @@ class LiftScreenConfig:
         if self.candidates < 1 or not 0 <= self.min_score <= MAX_LIFT_SCORE:
             raise ValueError(f"candidates must be >= 1 and min_score in [0, {MAX_LIFT_SCORE}], "
                              f"got {self.candidates}, {self.min_score}")
-        if not 1 <= self.simulate <= self.candidates:
-            raise ValueError(f"simulate must be in [1, candidates = {self.candidates}], got {self.simulate}")
+        if self.simulate < 1:
+            raise ValueError(f"simulate must be >= 1, got {self.simulate}")
 
     @property
     def active(self) -> bool:

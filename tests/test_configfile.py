@@ -49,6 +49,12 @@ def test_a_nested_key_changes_only_that_key_of_the_enclosing_default():
     config = load_config({"program": {"max_iterations": 40}, "screen": {"min_score": 1}}, SynthesisConfig)
     assert config.program == dataclasses.replace(SynthesisConfig().program, max_iterations=40)
     assert config.program.quality == "wrench" and config.screen.candidates == 3 and config.screen.min_score == 1
+    assert config.screen.simulate == 3
+
+
+def test_lowering_the_candidates_alone_keeps_the_screen_valid():
+    config = load_config({"screen": {"candidates": 1}}, SynthesisConfig)
+    assert config.screen.candidates == 1 and not config.screen.active
 
 
 def test_a_missing_file_is_a_user_error(tmp_path):
