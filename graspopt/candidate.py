@@ -179,8 +179,8 @@ class LiftScreenConfig:
             squarely by closing (`pressing`, a cosine).
         min_near_links: a point when at least this many links not in contact are within 1 cm.
         simulate: accepted candidates of an attempt that may be simulated, best score first,
-            until one passes (>= 1; a value above ``candidates`` simulates every candidate, so a
-            config that lowers ``candidates`` alone stays valid).
+            until one passes (>= 1; a value above ``candidates`` is lowered to it, so a config
+            that lowers ``candidates`` alone stays valid and names the screen it runs).
     """
 
     candidates: int = 1
@@ -196,6 +196,7 @@ class LiftScreenConfig:
                              f"got {self.candidates}, {self.min_score}")
         if self.simulate < 1:
             raise ValueError(f"simulate must be >= 1, got {self.simulate}")
+        object.__setattr__(self, "simulate", min(self.simulate, self.candidates))
 
     @property
     def active(self) -> bool:

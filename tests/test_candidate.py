@@ -150,6 +150,7 @@ def test_without_the_screen_the_first_start_decides(monkeypatch):
 
 
 def test_more_simulations_than_candidates_simulate_every_candidate(monkeypatch):
+    assert LiftScreenConfig(candidates=2, simulate=5) == LiftScreenConfig(candidates=2, simulate=2)
     _fake_candidates(monkeypatch, {"s0": (2, 0.0), "s1": (3, 0.0), "s2": (4, 0.0)})
     assert _simulation_order(LiftScreenConfig(candidates=2, simulate=5), ["s0", "s1", "s2"])[0] == ["s1", "s0"]
 

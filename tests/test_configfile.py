@@ -5,6 +5,7 @@ import dataclasses
 import pytest
 
 import graspopt  # noqa: F401
+from graspopt.candidate import LiftScreenConfig
 from graspopt.cli import UserError
 from graspopt.configfile import load_config
 from graspopt.refine import RefineConfig
@@ -54,7 +55,7 @@ def test_a_nested_key_changes_only_that_key_of_the_enclosing_default():
 
 def test_lowering_the_candidates_alone_keeps_the_screen_valid():
     config = load_config({"screen": {"candidates": 1}}, SynthesisConfig)
-    assert config.screen.candidates == 1 and not config.screen.active
+    assert config.screen == LiftScreenConfig(candidates=1)  # the legacy screen, as the mini config pins it
 
 
 def test_a_missing_file_is_a_user_error(tmp_path):

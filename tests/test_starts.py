@@ -146,13 +146,14 @@ def test_both_starts_offer_the_antipodal_start_first_then_the_surface_rolls(monk
     offered: dict[str, list] = {}
 
     def capture(mode):
-        def choose(task, bench, closed):
+        def ranked(task, bench, closed, reasons):
             offered.setdefault(mode, []).append(closed)
-            return "too_few_contacts"  # stop the attempt here: only the starts are looked at
-        return choose
+            reasons.append("too_few_contacts")  # stop the attempt here: only the starts are looked at
+            return iter(())
+        return ranked
 
     for mode in ("antipodal", "both"):
-        monkeypatch.setattr(attempt, "_choose", capture(mode))
+        monkeypatch.setattr(attempt, "_ranked", capture(mode))
         run_batch(BatchTask("panda", ref, 0, 0, SynthesisConfig(attempts_per_batch=1, max_batches=1, starts=mode)))
     antipodal, both = offered["antipodal"][0], offered["both"][0]
     assert len(antipodal) == 1 and len(both) >= 3  # one antipodal start, then the surface start's rolls
