@@ -14,7 +14,7 @@ written with Python's round-trip repr, so equal digests mean bit-identical grasp
 The check is exact, so it is a same-machine check for the third case: the wrench energy
 (`graspopt.quality`) goes through numpy's BLAS, whose kernels (and so the last bits of a sum)
 depend on the CPU. The golden was recorded on an AMD EPYC machine (session 11, with the default
-screen simulating up to 3 candidates); on another CPU (the session-9 machine against an AMD EPYC
+screen simulating up to 5 candidates); on another CPU (the session-9 machine against an AMD EPYC
 one) the two legacy cases were identical and the third differed by about 1e-5 m in the wrist
 positions, one contact label with it, its counters the same. To check a refactor, run the
 script on the same machine before and after it (``--out``) and compare the digests.

@@ -6,7 +6,7 @@
         [--dexgraspbench 10] [--profile]
         [--out benchmarks/out/synthesis]
 
-The program options default to `graspopt.synthesize`'s own (auto starts, the wrench energy, 3
+The program options default to `graspopt.synthesize`'s own (auto starts, the wrench energy, 5
 candidates simulated best first until one passes), so a run without them measures what a user gets.
 
 For each hand and each object (library category, instance seed 0) it runs `graspopt.synthesize`
@@ -185,7 +185,7 @@ def main() -> int:
                              "(graspopt.press; ProgramConfig.press)")
     parser.add_argument("--press-cosine", type=float, default=0.5, help="ProgramConfig.press_cosine")
     parser.add_argument("--press-weight", type=float, default=10.0, help="ProgramConfig.press_weight (--press cost)")
-    parser.add_argument("--candidates", type=int, default=3, metavar="K",
+    parser.add_argument("--candidates", type=int, default=5, metavar="K",
                         help="project up to K closed starts per attempt, simulated best lift score first "
                              "(graspopt.candidate.LiftScreenConfig)")
     parser.add_argument("--min-score", type=int, default=0, help="LiftScreenConfig.min_score (0-4)")
@@ -234,7 +234,7 @@ def main() -> int:
 
         categories, refs = map(list, zip(*unseen_objects(out)))
     # Every program option explicit (the defaults are `SynthesisConfig`'s: auto starts, the wrench
-    # energy, 3 candidates), so the variant in the folder name is what ran.
+    # energy, 5 candidates), so the variant in the folder name is what ran.
     press = {"press": args.press, "press_cosine": args.press_cosine, "press_weight": args.press_weight} \
         if args.press != "none" else {}
     options = {

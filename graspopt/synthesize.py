@@ -72,7 +72,7 @@ class SynthesisConfig:
         program: the grasp program's parameters (`graspopt.synthesis.ProgramConfig`); synthesis
             runs the wrench-quality energy inside the NLP by default (`graspopt.quality`).
         screen: which projected candidates go to the simulated lift
-            (`graspopt.candidate.LiftScreenConfig`; default: up to 3 closed starts projected and
+            (`graspopt.candidate.LiftScreenConfig`; default: up to 5 closed starts projected and
             simulated best lift score first, until one passes).
 
     The defaults are the program measured best on the library and on pybullet's random meshes
@@ -95,7 +95,7 @@ class SynthesisConfig:
     starts: Literal["auto", "surface", "antipodal", "both"] = "auto"
     antipodal: AntipodalConfig = field(default_factory=AntipodalConfig)
     program: ProgramConfig = field(default_factory=lambda: ProgramConfig(quality="wrench"))
-    screen: LiftScreenConfig = field(default_factory=lambda: LiftScreenConfig(candidates=3, simulate=3))
+    screen: LiftScreenConfig = field(default_factory=lambda: LiftScreenConfig(candidates=5, simulate=5))
 
     @property
     def acceptance(self) -> "acceptance.AcceptanceConfig":

@@ -49,8 +49,8 @@ def test_literals_optionals_and_mappings_of_the_synthesis_config():
 def test_a_nested_key_changes_only_that_key_of_the_enclosing_default():
     config = load_config({"program": {"max_iterations": 40}, "screen": {"min_score": 1}}, SynthesisConfig)
     assert config.program == dataclasses.replace(SynthesisConfig().program, max_iterations=40)
-    assert config.program.quality == "wrench" and config.screen.candidates == 3 and config.screen.min_score == 1
-    assert config.screen.simulate == 3
+    assert config.program.quality == "wrench" and config.screen.candidates == 5 and config.screen.min_score == 1
+    assert config.screen.simulate == 5
 
 
 def test_lowering_the_candidates_alone_keeps_the_screen_valid():
