@@ -185,9 +185,10 @@ def main() -> int:
                              "(graspopt.press; ProgramConfig.press)")
     parser.add_argument("--press-cosine", type=float, default=0.5, help="ProgramConfig.press_cosine")
     parser.add_argument("--press-weight", type=float, default=10.0, help="ProgramConfig.press_weight (--press cost)")
-    parser.add_argument("--candidates", type=int, default=5, metavar="K",
+    defaults = SynthesisConfig()
+    parser.add_argument("--candidates", type=int, default=defaults.screen.candidates, metavar="K",
                         help="project up to K closed starts per attempt, simulated best lift score first "
-                             "(graspopt.candidate.LiftScreenConfig)")
+                             f"(graspopt.candidate.LiftScreenConfig; default {defaults.screen.candidates})")
     parser.add_argument("--min-score", type=int, default=0, help="LiftScreenConfig.min_score (0-4)")
     parser.add_argument("--simulate", type=int, metavar="S",
                         help="simulate up to S accepted candidates of an attempt, best score first, until one "
@@ -217,10 +218,14 @@ def main() -> int:
         variant += "-judge" if args.quality_judge else ""
     if args.press != "none":
         variant += f"-press-{args.press}{args.press_cosine:g}" + (f"w{args.press_weight:g}" if args.press == "cost" else "")
-    simulate = args.simulate or args.candidates
-    if args.candidates > 1 or args.min_score:
-        variant += f"-screen{args.candidates}" + (f"-min{args.min_score}" if args.min_score else "")
-        variant += f"-sim{simulate}" if simulate > 1 else ""
+    try:
+        screen = LiftScreenConfig(candidates=args.candidates, min_score=args.min_score,
+                                  simulate=args.candidates if args.simulate is None else args.simulate)
+    except ValueError as error:
+        parser.error(f"--candidates/--min-score/--simulate: {error}")
+    if screen.active:
+        variant += f"-screen{screen.candidates}" + (f"-min{screen.min_score}" if screen.min_score else "")
+        variant += f"-sim{screen.simulate}" if screen.simulate > 1 else ""
     if args.min_epsilon is not None:
         variant += f"-eps{args.min_epsilon:g}"
     out = args.out or Path(f"benchmarks/out/synthesis-{variant}")
@@ -242,7 +247,7 @@ def main() -> int:
         "antipodal": AntipodalConfig(advance=args.advance, ranked_starts=args.ranked_starts),
         "program": ProgramConfig(quality=args.quality, quality_weight=args.quality_weight,
                                  quality_judge=args.quality_judge, **press),
-        "screen": LiftScreenConfig(candidates=args.candidates, min_score=args.min_score, simulate=simulate),
+        "screen": screen,
     }
     if args.min_epsilon is not None:  # a baseline also runs on a commit without `min_epsilon`
         options["min_epsilon"] = args.min_epsilon

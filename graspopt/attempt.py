@@ -4,8 +4,8 @@ An attempt picks a part and a surface point (or an antipodal pair), closes the h
 the best of a few rolls, projects it onto the grasp program's constraints, applies the shared
 acceptance rule (`graspopt.acceptance`) and runs the verification protocol. With
 ``SynthesisConfig.screen`` (`graspopt.candidate.LiftScreenConfig`) it projects several of its
-closed starts and simulates the best by a cheap lift score (and, with ``screen.simulate`` > 1,
-the next best when it fails). `run_batch` is pure
+closed starts and simulates them best first by a cheap lift score, up to ``screen.simulate``
+of them, until one passes. `run_batch` is pure
 given its `BatchTask`: the batch's generator depends only on (seed, hand, object, batch), so the
 same task gives the same grasps on any process or backend (`graspopt.scheduler`).
 """
@@ -227,6 +227,20 @@ def _ranked(task: BatchTask, bench, starts: list[HandPose], reasons: list[str]):
         yield best
 
 
+def _first_to_pass(candidates, verify, limit: int):
+    """Simulate ``candidates`` (an iterator, best first) with ``verify`` until one passes or
+    ``limit`` have been simulated; the iterator is not advanced past the last one simulated (it
+    projects lazily). Returns (the last candidate simulated, its result, how many were
+    simulated), (None, None, 0) when there was none."""
+    chosen = result = None
+    simulated = 0
+    for simulated, chosen in enumerate(candidates, start=1):
+        result = verify(chosen)
+        if result.passed or simulated == limit:
+            break
+    return chosen, result, simulated
+
+
 def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> dict | None:
     """One seeded attempt: start, project, accept, verify. Returns a record dict or None (counted)."""
     spec, obj, _, bench = tools
@@ -245,17 +259,17 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
         stats["no_surface_on_part" if closed is None else "approach_failed"] += 1
         return None
     reasons: list[str] = []
-    chosen = result = None
-    for simulated, candidate in enumerate(_ranked(task, bench, closed, reasons)):
-        if simulated:
-            stats["resimulated"] = stats.get("resimulated", 0) + 1
-        chosen = candidate
-        result = bench.verifier(config.protocol).verify(chosen.pose.X_OH, chosen.pose.q)
+
+    def verify(candidate: Candidate):
+        result = bench.verifier(config.protocol).verify(candidate.pose.X_OH, candidate.pose.q)
         LOG.debug("attempt %d: %s (residual %.3f, eps %.4f, contacts %s)", attempt_index,
-                  result.reason or "verified", chosen.measured["fc_residual"], chosen.measured["epsilon"],
-                  chosen.measured["contacts"])
-        if result.passed or simulated + 1 == config.screen.simulate:
-            break  # before the generator projects another candidate
+                  result.reason or "verified", candidate.measured["fc_residual"], candidate.measured["epsilon"],
+                  candidate.measured["contacts"])
+        return result
+
+    chosen, result, simulated = _first_to_pass(_ranked(task, bench, closed, reasons), verify, config.screen.simulate)
+    if simulated > 1:
+        stats["resimulated"] = stats.get("resimulated", 0) + simulated - 1
     if chosen is None:
         reason = "screened_out" if "screened_out" in reasons else (reasons[0] if reasons else "too_few_contacts")
         stats[reason] = stats.get(reason, 0) + 1

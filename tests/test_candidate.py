@@ -158,3 +158,38 @@ def test_more_simulations_than_candidates_simulate_every_candidate(monkeypatch):
 def test_zero_simulations_are_refused():
     with pytest.raises(ValueError, match="simulate"):
         LiftScreenConfig(simulate=0)
+
+
+def _verifier(passing):
+    """A stand-in `verify` that passes the named candidates and records what it simulated."""
+    simulated = []
+
+    def verify(candidate):
+        simulated.append(candidate)
+        return SimpleNamespace(passed=candidate in passing)
+    return verify, simulated
+
+
+def _lazy(names, projected):
+    for name in names:
+        projected.append(name)
+        yield name
+
+
+def test_a_failed_lift_falls_back_to_the_next_candidate_until_one_passes():
+    verify, simulated = _verifier({"c1"})
+    projected = []
+    chosen, result, count = attempt._first_to_pass(_lazy(["c0", "c1", "c2"], projected), verify, limit=3)
+    assert (chosen, result.passed, count) == ("c1", True, 2) and simulated == ["c0", "c1"]
+    assert projected == ["c0", "c1"]  # the candidate after the one that passed is never projected
+
+
+def test_the_fallback_stops_at_its_simulation_limit():
+    verify, simulated = _verifier({"c2"})
+    chosen, result, count = attempt._first_to_pass(iter(["c0", "c1", "c2"]), verify, limit=2)
+    assert (chosen, result.passed, count) == ("c1", False, 2) and simulated == ["c0", "c1"]
+
+
+def test_an_attempt_without_candidates_simulates_nothing():
+    verify, simulated = _verifier(set())
+    assert attempt._first_to_pass(iter(()), verify, limit=3) == (None, None, 0) and simulated == []
