@@ -13,11 +13,19 @@ bins the wrist position in that same frame (unit: cloud radii), so the LM predic
 the frame it sees and the decoded position is scaled back by the cloud's radius. A codec with
 ``position_frame = "object"`` (codec.json version 1, e.g. models/graspllm/tiny-mini) bins the
 position in metres, ``p_S - origin_S``.
+
+**Position anchor.** The binned position is that of a point A fixed in the hand frame H:
+``p_A = p_H + R_OH a_H``. With ``a_H = 0`` (every codec before version 3, e.g. tiny-mini) it is
+the wrist origin, which sits 5-12 cm off the object, so an error in the rotation the LM predicts
+swings the fingers by that lever arm. A codec fitted with ``anchor="grasp_centre"`` takes, per
+hand, ``a_H`` = the mean over the training grasps of the contact centroid in H
+(`grasp_centre_offsets`): the position it bins lies among the points the encoder reads, and
+decoding puts the wrist back at ``p_H = p_A - R_OH a_H``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
@@ -31,7 +39,8 @@ POSITION_FRAMES = ("object", "cloud")
 # Default wrist position bounds for a hand with no data yet: metres (object frame) or cloud radii.
 DEFAULT_POSITION_BOUND_M = 0.35
 DEFAULT_POSITION_BOUND_RADII = 3.0
-CODEC_VERSION = 2  # version 1: no position_frame field, positions in metres ("object")
+CODEC_VERSION = 3  # 1: no position_frame field, positions in metres ("object"); 2: no anchors
+ANCHORS = ("wrist", "grasp_centre")
 
 
 class CodecError(ValueError):
@@ -121,17 +130,24 @@ def from_frame(values: np.ndarray, frame: CloudFrame, position_frame: str) -> np
     return out
 
 
-def grasp_values(record: GraspRecord, spec) -> np.ndarray:
-    """A record's grasp values (see the module docstring), shape (9 + independent joints,)."""
+def grasp_values(record: GraspRecord, spec, anchor_H: Sequence[float] | None = None) -> np.ndarray:
+    """A record's grasp values (see the module docstring), shape (9 + independent joints,).
+    ``anchor_H`` (3,) metres in the hand frame: the point whose position (in S) is the first
+    three values, ``p_H + R_OH anchor_H``; None is the wrist origin."""
     if record.hand != spec.name:
         raise CodecError(f"record is for hand '{record.hand}', codec spec is '{spec.name}'")
     R = record.X_OH().rotation().matrix()
     q_ind = spec.reduce(np.array([record.joints[name] for name in spec.joint_names], dtype=float))
-    return np.concatenate([np.asarray(record.position_m, float), rotation_to_6d(R), q_ind])
+    position = np.asarray(record.position_m, float)
+    if anchor_H is not None:
+        position = position + R @ np.asarray(anchor_H, float)
+    return np.concatenate([position, rotation_to_6d(R), q_ind])
 
 
-def record_from_values(values: np.ndarray, spec, object_ref: ObjectRef, **fields: Any) -> GraspRecord:
-    """Inverse of `grasp_values`: a record with followers recomputed and joints clipped to limits."""
+def record_from_values(values: np.ndarray, spec, object_ref: ObjectRef, anchor_H: Sequence[float] | None = None,
+                       **fields: Any) -> GraspRecord:
+    """Inverse of `grasp_values` (same ``anchor_H``): a record with followers recomputed and
+    joints clipped to limits."""
     values = np.asarray(values, dtype=float).reshape(-1)
     expected = len(WRIST_VALUE_NAMES) + spec.num_independent
     if values.size != expected:
@@ -140,7 +156,9 @@ def record_from_values(values: np.ndarray, spec, object_ref: ObjectRef, **fields
         raise CodecError("grasp values contain NaN or infinity")
     from pydrake.math import RigidTransform, RotationMatrix
 
-    X_OH = RigidTransform(RotationMatrix(rotation_from_6d(values[3:9])), values[:3])
+    R = rotation_from_6d(values[3:9])
+    position = values[:3] if anchor_H is None else values[:3] - R @ np.asarray(anchor_H, float)
+    X_OH = RigidTransform(RotationMatrix(R), position)
     _, position, wxyz = stored_pose(X_OH)
     joints = np.clip(spec.expand(values[9:]), spec.lower, spec.upper)
     return vector_to_record(np.concatenate([position, wxyz, joints]), spec, object_ref, **fields)
@@ -232,14 +250,32 @@ def from_bins(bins: Sequence[int], bounds: HandBounds, num_bins: int = NUM_BINS)
 @dataclass(frozen=True)
 class GraspCodec:
     """Grasps <-> bins for several hands. ``bounds`` by hand name; ``num_bins`` per value;
-    ``position_frame`` "object" (metres) or "cloud" (radii of the cloud the encoder reads)."""
+    ``position_frame`` "object" (metres) or "cloud" (radii of the cloud the encoder reads);
+    ``anchors``: hand -> the point a_H (3,) metres in the hand frame whose position is binned (see
+    the module docstring); a hand without one bins its wrist origin."""
 
     bounds: Mapping[str, HandBounds]
     num_bins: int = NUM_BINS
     position_frame: str = "object"
+    anchors: Mapping[str, tuple[float, float, float]] = field(default_factory=dict)
 
     def __post_init__(self):
         check_position_frame(self.position_frame)
+        anchors = {}
+        for hand, offset in dict(self.anchors).items():
+            offset = tuple(float(v) for v in np.asarray(offset, float).reshape(-1))
+            if len(offset) != 3 or not np.all(np.isfinite(offset)):
+                raise CodecError(f"{hand}: a position anchor is 3 finite numbers (metres in the hand frame)")
+            anchors[str(hand)] = offset
+        object.__setattr__(self, "anchors", anchors)
+
+    def anchor(self, hand: str) -> tuple[float, float, float] | None:
+        """The hand's position anchor a_H (metres, hand frame), or None for the wrist origin."""
+        return self.anchors.get(hand)
+
+    def raw_values(self, record: GraspRecord, spec) -> np.ndarray:
+        """A record's grasp values with this codec's anchor, the position in metres in S."""
+        return grasp_values(record, spec, self.anchor(record.hand))
 
     @property
     def hands(self) -> tuple[str, ...]:
@@ -262,7 +298,7 @@ class GraspCodec:
 
     def values(self, record: GraspRecord, spec, frame: CloudFrame | None = None) -> np.ndarray:
         """A record's grasp values with the position in this codec's frame (see `to_frame`)."""
-        return to_frame(grasp_values(record, spec), self._frame(frame), self.position_frame)
+        return to_frame(self.raw_values(record, spec), self._frame(frame), self.position_frame)
 
     def encode(self, record: GraspRecord, spec, frame: CloudFrame | None = None) -> np.ndarray:
         """A record's bins, shape (num_values(hand),). ``frame``: the cloud the model reads
@@ -274,21 +310,27 @@ class GraspCodec:
         """Bins back to a record: wrist pose in S (metres; the frame ``frame.origin_S`` is given
         in), joints within limits."""
         values = from_frame(from_bins(bins, self._bounds(hand), self.num_bins), self._frame(frame), self.position_frame)
-        return record_from_values(values, spec, object_ref, **fields)
+        return record_from_values(values, spec, object_ref, self.anchor(hand), **fields)
 
     def to_json(self) -> dict[str, Any]:
-        return {"version": CODEC_VERSION, "position_frame": self.position_frame, "num_bins": self.num_bins,
+        """codec.json: version 2 when no hand has an anchor (the files of earlier codecs, byte for
+        byte), else version 3 with ``anchors``."""
+        data = {"version": 3 if self.anchors else 2, "position_frame": self.position_frame, "num_bins": self.num_bins,
                 "bounds": [self.bounds[h].to_json() for h in self.hands]}
+        if self.anchors:
+            data["anchors"] = {hand: list(offset) for hand, offset in sorted(self.anchors.items())}
+        return data
 
     @staticmethod
     def from_json(data: Mapping[str, Any]) -> "GraspCodec":
-        """Read codec.json: version 2, or version 1 (no position_frame: positions in metres)."""
+        """Read codec.json: version 3, 2 (no anchors) or 1 (no position_frame: positions in metres)."""
         version = data.get("version")
-        if version not in (1, CODEC_VERSION):
-            raise CodecError(f"grasp codec version {version!r} is not 1 or {CODEC_VERSION}")
+        if version not in (1, 2, CODEC_VERSION):
+            raise CodecError(f"grasp codec version {version!r} is not 1, 2 or {CODEC_VERSION}")
         frame = "object" if version == 1 else str(data.get("position_frame"))
         bounds = {b["hand"]: HandBounds.from_json(b) for b in data["bounds"]}
-        return GraspCodec(bounds, int(data["num_bins"]), check_position_frame(frame))
+        anchors = dict(data.get("anchors") or {}) if version == 3 else {}
+        return GraspCodec(bounds, int(data["num_bins"]), check_position_frame(frame), anchors)
 
 
 def yaw_matrix(angle_rad: float) -> np.ndarray:
@@ -325,9 +367,24 @@ def yaw_symmetric(bounds: HandBounds, values: np.ndarray, margin: float = 0.05) 
     return HandBounds(bounds.hand, bounds.names, lower, upper)
 
 
+def grasp_centre_offsets(records: Iterable[GraspRecord]) -> dict[str, tuple[float, float, float]]:
+    """hand -> the mean, over its records with contacts, of the contact centroid in the hand
+    frame H (metres): ``R_OH^T (mean_i c_i - p_H)`` with c_i the records' ``contact_details``
+    points (object frame). A point fixed in H that sits where the hand holds things."""
+    sums: dict[str, list] = {}
+    for record in records:
+        points = [d["point_O"] for d in record.contact_details if "point_O" in d]
+        if not points:
+            continue
+        R = record.X_OH().rotation().matrix()
+        centroid_H = R.T @ (np.mean(np.asarray(points, float), axis=0) - np.asarray(record.position_m, float))
+        sums.setdefault(record.hand, []).append(centroid_H)
+    return {hand: tuple(float(v) for v in np.mean(rows, axis=0)) for hand, rows in sorted(sums.items())}
+
+
 def fit_codec(records: Iterable[GraspRecord], specs: Mapping[str, Any], num_bins: int = NUM_BINS,
               margin: float = 0.05, yaw_invariant: bool = False, position_frame: str = "object",
-              frames: Mapping[str, Sequence[CloudFrame]] | None = None) -> GraspCodec:
+              frames: Mapping[str, Sequence[CloudFrame]] | None = None, anchor: str = "wrist") -> GraspCodec:
     """A codec whose bounds cover ``records`` (normally the training split); hands in ``specs``
     without records get `default_bounds`. ``yaw_invariant``: the bounds also cover the grasps
     turned by any angle about z (training with yaw augmentation, see `rotate_about_z`).
@@ -335,13 +392,20 @@ def fit_codec(records: Iterable[GraspRecord], specs: Mapping[str, Any], num_bins
     ``frames``: the cloud frames each object is shown in (object id -> frames; e.g. its full
     cloud and its partial views); every record is fitted in every frame of its object. Needed
     when ``position_frame`` is "cloud"; without it the identity frame is used.
+
+    ``anchor``: "wrist" bins the wrist origin; "grasp_centre" bins each hand's mean contact
+    centroid (`grasp_centre_offsets` of ``records``; a hand without contacts keeps its wrist).
     """
     check_position_frame(position_frame)
+    if anchor not in ANCHORS:
+        raise CodecError(f"unknown position anchor {anchor!r}; expected one of {ANCHORS}")
+    records = list(records)
+    anchors = grasp_centre_offsets(records) if anchor == "grasp_centre" else {}
     values: dict[str, list[np.ndarray]] = {hand: [] for hand in specs}
     for record in records:
         if record.hand not in specs:
             raise CodecError(f"record {record.record_id} is for hand '{record.hand}', which has no spec here")
-        raw = grasp_values(record, specs[record.hand])
+        raw = grasp_values(record, specs[record.hand], anchors.get(record.hand))
         if frames is None and position_frame == "cloud":
             raise CodecError("a codec in the cloud frame is fitted with the objects' cloud frames")
         object_frames = (IDENTITY_FRAME,) if frames is None else frames.get(record.object.id) or ()
@@ -354,4 +418,4 @@ def fit_codec(records: Iterable[GraspRecord], specs: Mapping[str, Any], num_bins
         bounds[hand] = fit_bounds(specs[hand], table, margin, position_frame)
         if yaw_invariant:
             bounds[hand] = yaw_symmetric(bounds[hand], table, margin)
-    return GraspCodec(bounds, num_bins, position_frame)
+    return GraspCodec(bounds, num_bins, position_frame, {h: a for h, a in anchors.items() if h in specs})

@@ -17,7 +17,7 @@ import numpy as np
 
 from llm_frontend.constants import IGNORE_INDEX
 from llm_frontend.pointcloud import ObjectCloud, cloud_from_object, partial_view_cloud
-from llm_frontend.codec import CloudFrame, GraspCodec, grasp_values, rotate_about_z, to_bins, to_frame, yaw_matrix
+from llm_frontend.codec import CloudFrame, GraspCodec, rotate_about_z, to_bins, to_frame, yaw_matrix
 from llm_frontend.tokenizer import SpecialIds, encode_conversation
 
 
@@ -25,7 +25,7 @@ from llm_frontend.tokenizer import SpecialIds, encode_conversation
 class Example:
     """One conversation ready for the model: ``input_ids``/``labels`` (T,), its object and kind.
 
-    ``grasps`` holds (hand, grasp values with the position in metres in O) of the conversation's
+    ``grasps`` holds (hand, grasp values with the anchor's position in metres in O) of the conversation's
     grasps in order of appearance, so that an augmented copy (`augmented`) can re-bin them.
     """
 
@@ -118,7 +118,7 @@ def make_examples(rows: Sequence[Mapping], records_by_id: Mapping, specs: Mappin
         input_ids, labels = encode_conversation(row["conversations"], bins, tokenizer, ids, cloud.radius_m)
         if max_length is not None and len(input_ids) > max_length:
             continue
-        values = tuple((r.hand, tuple(grasp_values(r, specs[r.hand]).tolist())) for r in grasps)
+        values = tuple((r.hand, tuple(codec.raw_values(r, specs[r.hand]).tolist())) for r in grasps)
         examples.append(Example(row["id"], row["object_id"], row["hand"], row["type"], row["level"],
                                 tuple(input_ids), tuple(labels), values))
     return examples

@@ -86,6 +86,9 @@ class TrainConfig:
             codec's x/y bounds are then symmetric (`codec.yaw_symmetric`).
         position_frame: where the codec bins the wrist position: "cloud" (in radii of the cloud
             the encoder reads, `codec.CloudFrame`) or "object" (metres in O; tiny-mini's codec).
+        position_anchor: which point of the hand the position bins place: "wrist" (the hand
+            frame's origin; tiny-mini) or "grasp_centre" (each hand's mean contact centroid in its
+            frame, fitted on the training grasps; `codec.grasp_centre_offsets`).
         partial_view_probability: chance (seeded per step and example) that a training example
             is shown on a single-view partial cloud of its object (`pointcloud.partial_view_cloud`)
             instead of its full cloud; 0 turns the augmentation off.
@@ -126,6 +129,7 @@ class TrainConfig:
     hands: tuple[str, ...] | None = None
     augment_yaw: bool = True
     position_frame: str = "cloud"
+    position_anchor: str = "wrist"
     partial_view_probability: float = 0.0
     partial_views: int = 4
     encoder_init: str | None = None
@@ -146,6 +150,8 @@ class TrainConfig:
             raise ValueError("batch_size must be >= 1 and num_points >= 32")
         if self.position_frame not in ("cloud", "object"):
             raise ValueError(f"position_frame must be 'cloud' or 'object', got {self.position_frame!r}")
+        if self.position_anchor not in ("wrist", "grasp_centre"):
+            raise ValueError(f"position_anchor must be 'wrist' or 'grasp_centre', got {self.position_anchor!r}")
         if not 0.0 <= self.partial_view_probability <= 1.0 or self.partial_views < 1:
             raise ValueError("partial_view_probability must be in [0, 1] and partial_views >= 1")
         if not 2 <= self.num_bins <= 4096:
@@ -215,7 +221,7 @@ def prepare_corpus(config: TrainConfig, progress: bool = True) -> Corpus:
     frames = {object_id: [cloud.frame] + [view.frame for view in views.get(object_id, [])]
               for object_id, cloud in clouds.items()}
     codec = fit_codec(train_records, specs, num_bins=config.num_bins, yaw_invariant=config.augment_yaw,
-                      position_frame=config.position_frame, frames=frames)
+                      position_frame=config.position_frame, frames=frames, anchor=config.position_anchor)
     if config.lm == "tiny":
         corpus = tok.conversation_corpus(row["conversations"] for row in rows["train"])
         tokenizer = tok.train_text_tokenizer(corpus, hand_names, vocab_size=config.tiny.vocab_size,

@@ -1,4 +1,5 @@
-"""The numpy grasp codec: the wrist position in the cloud's frame, and old (version 1) codecs."""
+"""The numpy grasp codec: the wrist position in the cloud's frame, the grasp-centre anchor, and old
+(version 1 and 2) codecs."""
 
 import json
 from pathlib import Path
@@ -68,11 +69,57 @@ def test_codec_json_carries_version_and_position_frame(spec):
     codec = C.fit_codec(_records(spec, 5), {"allegro": spec}, position_frame="cloud",
                         frames={"mug-s0-test": [C.CloudFrame(np.zeros(3), 0.1)]})
     data = codec.to_json()
-    assert data["version"] == C.CODEC_VERSION == 2 and data["position_frame"] == "cloud"
+    assert data["version"] == 2 and data["position_frame"] == "cloud" and "anchors" not in data  # as before anchors
     again = C.GraspCodec.from_json(json.loads(json.dumps(data)))
     assert again.position_frame == "cloud" and np.array_equal(again.bounds["allegro"].lower, codec.bounds["allegro"].lower)
     with pytest.raises(C.CodecError, match="version 7"):
         C.GraspCodec.from_json({**data, "version": 7})
+
+
+def _with_contacts(record, offset_H):
+    """The record with two contact points whose centroid sits at ``offset_H`` (m) in its hand frame."""
+    import dataclasses
+
+    X = record.X_OH()
+    points = [X.multiply(np.asarray(offset_H) + d) for d in ([0.01, 0, 0], [-0.01, 0, 0])]
+    return dataclasses.replace(record, contact_details=[{"point_O": list(p), "part": "body"} for p in points])
+
+
+def test_grasp_centre_offsets_are_the_mean_contact_centroid_in_the_hand_frame(spec):
+    records = [_with_contacts(r, offset) for r, offset in zip(_records(spec, 2), ([0.05, 0.0, 0.1], [0.03, 0.02, 0.12]))]
+    offsets = C.grasp_centre_offsets(records + _records(spec, 1))  # a record without contacts does not count
+    assert np.allclose(offsets["allegro"], [0.04, 0.01, 0.11], atol=1e-12)
+
+
+def test_a_grasp_centre_codec_bins_the_centre_and_decodes_the_wrist_back(spec):
+    offset = np.array([0.04, 0.01, 0.11])
+    records = [_with_contacts(r, offset) for r in _records(spec)]
+    codec = C.fit_codec(records, {"allegro": spec}, anchor="grasp_centre")
+    assert np.allclose(codec.anchor("allegro"), offset)
+    wrist = C.fit_codec(records, {"allegro": spec})
+    assert wrist.anchor("allegro") is None
+    for record in records:
+        centre_O = record.X_OH().multiply(offset)
+        assert np.allclose(codec.values(record, spec)[:3], centre_O)  # the binned point is the grasp centre
+        back = codec.decode("allegro", codec.encode(record, spec), spec, record.object)
+        # half a position bin, plus the anchor's lever arm times the rotation's binning error
+        assert np.linalg.norm(back.position_m - record.position_m) < 0.004
+        assert np.allclose(back.X_OH().multiply(offset), centre_O, atol=0.002)
+    with pytest.raises(C.CodecError, match="unknown position anchor"):
+        C.fit_codec(records, {"allegro": spec}, anchor="palm")
+
+
+def test_codec_json_version_3_carries_the_anchors_and_decodes_identically(spec):
+    records = [_with_contacts(r, [0.04, 0.01, 0.11]) for r in _records(spec, 5)]
+    codec = C.fit_codec(records, {"allegro": spec}, anchor="grasp_centre")
+    data = json.loads(json.dumps(codec.to_json()))
+    assert data["version"] == C.CODEC_VERSION == 3 and set(data["anchors"]) == {"allegro"}
+    again = C.GraspCodec.from_json(data)
+    bins = np.arange(codec.num_values("allegro")) * 11 % NUM_BINS
+    one, two = (c.decode("allegro", bins, spec, ObjectRef("x")) for c in (codec, again))
+    assert np.array_equal(one.position_m, two.position_m) and one.joints == two.joints
+    with pytest.raises(C.CodecError, match="3 finite numbers"):
+        C.GraspCodec.from_json({**data, "anchors": {"allegro": [0.0, float("nan"), 0.0]}})
 
 
 def test_the_shipped_version_1_codec_reads_as_metres_in_the_object_frame_and_decodes_as_before(spec):
