@@ -36,6 +36,8 @@ from llm_frontend.comparison import ComparisonConfig, Request  # noqa: E402
 
 DEFAULT_PAIRS = ("lm_best:retrieval", "lm_best_fallback:retrieval", "lm_best_fallback:lm_best", "lm_best:synthesis")
 DEFAULT_ROWS = ("gt", "retrieval", "synthesis", "lm_raw", "lm_refined", "lm_best")
+MODEL_FREE_ROWS = ("gt", "retrieval", "synthesis")  # what they deliver does not depend on the LM
+MODEL_KEYS = ("model", "model_crc32", "split_models")  # the identity keys that name the LM(s)
 
 
 def read_log(path: Path) -> tuple[dict | None, dict[tuple[str, str], dict]]:
@@ -69,6 +71,19 @@ def check_identity(found: dict | None, wanted: dict, path: Path) -> None:
         differing = sorted(k for k in set(found) | set(wanted) if found.get(k) != wanted.get(k))
         raise UserError(f"{path} holds results of another run (differs in {', '.join(differing)}); "
                         "pass another --out or delete it")
+
+
+def reused_results(path: Path, identity: dict, rows) -> dict[tuple[str, str], dict]:
+    """The results of the model-free rows (`MODEL_FREE_ROWS`) among ``rows`` in another results
+    file, whose run must equal ``identity`` except for the model (same dataset, split, seed,
+    sampling and synthesis budget, so the same requests and deliveries). Each keeps its commit."""
+    other, results = read_log(path)
+    if other is None:
+        raise UserError(f"--reuse {path}: not a results file of benchmarks/frontend.py")
+    differing = sorted(k for k in (set(other) | set(identity)) - set(MODEL_KEYS) if other.get(k) != identity.get(k))
+    if differing:
+        raise UserError(f"--reuse {path}: its run differs in {', '.join(differing)}, not only in the model")
+    return {key: entry for key, entry in results.items() if key[0] in MODEL_FREE_ROWS and key[0] in rows}
 
 
 def _task(task: tuple[ComparisonConfig, Request, tuple[str, ...]]) -> list[dict]:
@@ -136,6 +151,9 @@ def parse_args(argv):
                         help="the score the paired differences compare (repeatable; default intent)")
     parser.add_argument("--synthesis-budget", default="4,8,2", help="grasps, attempts per batch, batches per (hand, object)")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/out/frontend/results.jsonl"))
+    parser.add_argument("--reuse", type=Path, action="append", default=[], metavar="FILE",
+                        help="take the model-free rows' results (gt, retrieval, synthesis) from another results file "
+                             "of the same run with another model, instead of recomputing them (repeatable)")
     parser.add_argument("--workers", type=positive_int, default=1, help="worker processes")
     parser.add_argument("--resamples", type=positive_int, default=1000, help="bootstrap resamples")
     parser.add_argument("--quiet", action="store_true")
@@ -178,6 +196,11 @@ def main(argv: list[str] | None = None) -> int:
     check_identity(found, identity, args.out)
     if found is None:
         append_line(args.out, {"run": identity})
+    for path in args.reuse:
+        for key, entry in reused_results(path, identity, rows).items():
+            if key not in done:
+                append_line(args.out, entry)
+                done[key] = entry
     commit = git_commit()
     started = time.perf_counter()
     todo = [(config, r, tuple(row for row in rows if (row, r.conversation) not in done)) for r in requests]

@@ -403,3 +403,26 @@ def test_a_finger_touching_two_parts_makes_the_contact_asked_for_on_either():
     assert not meets_instruction(data, "handle", {"thumb": "handle", "index": "handle"})
     assert meets_instruction(data, "body", {"thumb": "body", "index": "body"})
     assert instruction_scores({"contact_details": []}, "rim", {"thumb": "rim"}) == {"part": False, "fingers": 0.0}
+
+
+def test_reuse_takes_only_model_free_rows_and_only_from_the_same_run_with_another_model(tmp_path):
+    import importlib.util
+
+    from graspopt.cli import UserError
+
+    spec = importlib.util.spec_from_file_location("frontend_bench", ROOT / "benchmarks" / "frontend.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    identity = {"model": "a", "model_crc32": 1, "split_models": {}, "dataset": "d", "split": "test", "seed": 0}
+    other = tmp_path / "other.jsonl"
+    lines = [{"run": {**identity, "model": "b", "model_crc32": 2}}] + [
+        {"row": row, "conversation": "c1", "score": {"suc": True}, "commit": "abc"} for row in ("gt", "retrieval", "lm_raw")]
+    other.write_text("".join(json.dumps(line) + "\n" for line in lines))
+    reused = bench.reused_results(other, identity, ("gt", "retrieval", "lm_raw", "lm_best"))
+    assert sorted(reused) == [("gt", "c1"), ("retrieval", "c1")]  # the LM's own rows are never reused
+    assert reused[("gt", "c1")]["commit"] == "abc"  # each result keeps the commit it was computed at
+    assert sorted(bench.reused_results(other, identity, ("gt",))) == [("gt", "c1")]  # only rows asked for
+    with pytest.raises(UserError, match="differs in seed"):
+        bench.reused_results(other, {**identity, "seed": 1}, ("gt",))
+    with pytest.raises(UserError, match="not a results file"):
+        bench.reused_results(tmp_path / "missing.jsonl", identity, ("gt",))
