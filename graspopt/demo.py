@@ -5,7 +5,7 @@
 Runs `graspopt.synthesize` (Drake NLP + force-closure QP + simulated lift, all on the CPU) for the
 Panda gripper and the Barrett hand on the library mug (seed 0), writes the grasp records, the
 attempt summary and one MeshCat HTML file per hand (one grasp per second of its animation).
-Then the language step: the shipped front-end model (`models/graspllm/tiny-mini`) answers an
+Then the language step: the shipped front-end model (`models/graspllm/tiny-centre-mini`) answers an
 instruction on the same mug, and `llm_frontend.generate --refine` refines and verifies its
 proposals (`language.jsonl`, `language.html`).
 """
@@ -26,7 +26,7 @@ DEFAULT_OBJECT = "mug"
 DEFAULT_INSTRUCTION = "Use the Barrett hand to grasp the mug by its body."
 
 
-SHIPPED_MODEL = Path(__file__).resolve().parents[1] / "models" / "graspllm" / "tiny-mini"
+SHIPPED_MODEL = Path(__file__).resolve().parents[1] / "models" / "graspllm" / "tiny-centre-mini"
 
 
 def language_step(out: Path, object_id: str, instruction: str, num: int, seed: int) -> int:

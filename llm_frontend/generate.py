@@ -37,7 +37,7 @@ from llm_frontend.best_of_n import (ORDERS, BestOfNConfig, BestOfNError, Fallbac
 
 LOG = logging.getLogger("llm_frontend.generate")
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED_MODEL = ROOT / "models" / "graspllm" / "tiny-mini"
+SHIPPED_MODEL = ROOT / "models" / "graspllm" / "tiny-centre-mini"
 SHIPPED_DATASET = ROOT / "data" / "multigraspset_mini"  # Multi-GraspSet-mini, the shipped model's training data
 FALLBACKS = ("retrieval", "none")
 DEFAULT_FALLBACK_NUM = 2  # retrieved training grasps tried when none of the proposals verified
@@ -336,7 +336,7 @@ def main(argv: list[str] | None = None) -> int:
         epilog=__doc__.split("\n\n")[1], formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--model", type=Path, default=SHIPPED_MODEL,
                         help="a trained bundle folder (llm_frontend.train's out/model); default: the shipped "
-                             "models/graspllm/tiny-mini")
+                             "models/graspllm/tiny-centre-mini")
     parser.add_argument("--instruction", required=True, help="what to do, in English")
     parser.add_argument("--object", help="library id (mug-s0-188d427e), category (mug) or mesh file (.obj/.stl/.ply)")
     parser.add_argument("--points", help="a point cloud file (.npy/.xyz/.txt/.pcd/.ply) instead of --object; "

@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "docs" / "examples" / "grasps.jsonl"
 VERIFIED = ROOT / "tests" / "fixtures" / "grasps" / "barrett_can.jsonl"
 DATASET = ROOT / "data" / "multigraspset_mini"
-MODEL = ROOT / "models" / "graspllm" / "tiny-mini"
+MODEL = ROOT / "models" / "graspllm" / "tiny-centre-mini"
 MESHES = ROOT / "tests" / "fixtures" / "meshes"
 
 MAINS = {

@@ -16,8 +16,8 @@ sys.path.insert(0, str(ROOT))
 
 import graspopt  # noqa: F401,E402
 
-SLICE = ROOT / "tests" / "fixtures" / "frontend_slice_tiny-mini.json"
-MODEL = ROOT / "models" / "graspllm" / "tiny-mini"
+SLICE = ROOT / "tests" / "fixtures" / "frontend_slice_tiny-centre-mini.json"
+MODEL = ROOT / "models" / "graspllm" / "tiny-centre-mini"
 DATASET = ROOT / "data" / "multigraspset_mini"
 PICKS = (0, 4, 8)  # of the per-cell-1 sample: allegro high, barrett low, jaco mid
 
@@ -40,7 +40,7 @@ def test_the_shipped_model_reproduces_its_table_slice(monkeypatch):
     expected = json.loads(SLICE.read_text())
     got = slice_results()
     assert got["model_crc32"] == expected["model_crc32"], (
-        "models/graspllm/tiny-mini changed: regenerate the slice (and the docs' tables) with "
+        "models/graspllm/tiny-centre-mini changed: regenerate the slice (and the docs' tables) with "
         "`PYTHONPATH=$PWD python tests/test_llm_comparison.py --write`")
     assert got["conversations"] == expected["conversations"]
     for mine, theirs in zip(got["results"], expected["results"]):
