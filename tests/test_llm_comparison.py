@@ -426,3 +426,24 @@ def test_reuse_takes_only_model_free_rows_and_only_from_the_same_run_with_anothe
         bench.reused_results(other, {**identity, "seed": 1}, ("gt",))
     with pytest.raises(UserError, match="not a results file"):
         bench.reused_results(tmp_path / "missing.jsonl", identity, ("gt",))
+
+
+def test_compare_models_pairs_the_same_requests_of_two_runs_and_refuses_different_samples(tmp_path):
+    from benchmarks.compare_models import paired_table
+
+    from graspopt.cli import UserError
+
+    def write(name, run, intents):
+        lines = [{"run": run}] + [{"row": "lm_best", "conversation": f"c{i}", "hand": "allegro", "level": "mid",
+                                   "score": {"intent": v}} for i, v in enumerate(intents)]
+        path = tmp_path / name
+        path.write_text("".join(json.dumps(line) + "\n" for line in lines))
+        return path
+
+    run = {"model": "a", "dataset": "d", "split": "test", "seed": 0}
+    a = write("a.jsonl", run, [True, True, False, True])
+    b = write("b.jsonl", {**run, "model": "b"}, [True, False, False, False])
+    line = next(row for row in paired_table(a, b).splitlines() if row.startswith("| lm_best intent"))
+    assert line.startswith("| lm_best intent (points) | 4 | +50 [")  # (0 + 1 + 0 + 1) / 4
+    with pytest.raises(UserError, match="differ in seed"):
+        paired_table(a, write("c.jsonl", {**run, "seed": 1}, [True]))
