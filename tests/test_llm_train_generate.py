@@ -145,6 +145,28 @@ def test_ablation_layouts_drop_the_scale_and_hand_tokens_and_change_the_bins(tmp
         propose(bundle, cloud, GenerateRequest("grasp the mug", num=1), ObjectRef(id=mug.object_id))
 
 
+def test_a_grasp_centre_run_bins_each_example_at_its_hands_contact_centroid(tmp_path):
+    from graspopt.dataset import load_records
+    from llm_frontend.codec import grasp_centre_offsets
+
+    config = tiny_config(tmp_path / "run", position_anchor="grasp_centre")
+    corpus = train.prepare_corpus(config, progress=False)
+    fitted_on = [r for r in load_records(DATASET, split="train") if r.object.id in OBJECTS]
+    assert corpus.codec.anchors == grasp_centre_offsets(fitted_on)  # fitted on the run's training grasps
+    example = next(e for e in train.stage_examples(config, corpus, "train", ("single_round",)) if e.grasps)
+    hand, values = example.grasps[0]
+    record = next(r for r in corpus.records.values() if r.hand == hand and r.object.id == example.object_id
+                  and np.allclose(corpus.codec.raw_values(r, corpus.specs[hand]), values))
+    centre = record.X_OH().multiply(np.asarray(corpus.codec.anchor(hand)))
+    assert np.allclose(values[:3], centre)  # the first three values place the anchor, not the wrist
+    bins = [corpus.ids.bin_of(t) for t in example.input_ids if corpus.ids.bin_of(t) is not None]
+    decoded = corpus.codec.decode(hand, bins[:corpus.codec.num_values(hand)], corpus.specs[hand], record.object,
+                                  corpus.clouds[example.object_id].frame)
+    assert np.linalg.norm(decoded.position_m - record.position_m) < 0.004  # the tokens decode to the wrist
+    with pytest.raises(ValueError, match="position_anchor must be"):
+        tiny_config(tmp_path / "bad", position_anchor="palm")
+
+
 def test_unknown_config_keys_are_named():
     with pytest.raises(ValueError, match=r"training config: unknown keys \['learning_rate'\]"):
         train.config_from_dict({"learning_rate": 1e-3})
