@@ -44,9 +44,8 @@ def alternative_cds(dataset: str, split: str, per_cell: int, seed: int) -> dict[
     import graspopt  # noqa: F401  (Drake's parser before coacd)
     from graspopt.metrics import chamfer_distance_cm
     from graspopt.record import record_to_dict
-    from graspopt.workbench import get_workbench
     from llm_frontend import comparison
-    from llm_frontend.evaluate import meets_instruction
+    from llm_frontend.evaluate import hand_points, meets_instruction
 
     ctx = comparison.Context(comparison.ComparisonConfig(model="", dataset=dataset, split=split))
     by_pair: dict[tuple[str, str], list] = defaultdict(list)
@@ -55,11 +54,9 @@ def alternative_cds(dataset: str, split: str, per_cell: int, seed: int) -> dict[
     samples: dict[str, np.ndarray] = {}
 
     def surface(record) -> np.ndarray:
-        """512 hand-surface samples (m, object frame) of a stored grasp, computed once."""
+        """The CD's point set of a stored grasp (`evaluate.hand_points`), computed once."""
         if record.record_id not in samples:
-            kinematics = get_workbench(record.hand, record.object.id).kinematics
-            joints = ctx.specs[record.hand].joint_vector(record.joints)
-            samples[record.record_id] = kinematics.sample_surface_points(record.X_OH(), joints)
+            samples[record.record_id] = hand_points(record)
         return samples[record.record_id]
 
     found: dict[tuple[str, str], list[np.ndarray]] = defaultdict(list)
@@ -74,10 +71,9 @@ def alternative_cds(dataset: str, split: str, per_cell: int, seed: int) -> dict[
 
 
 def _mean(values) -> str:
-    from llm_frontend.aggregate import estimate
+    from llm_frontend.aggregate import estimate, format_cell
 
-    found = estimate(values)
-    return f"{found.mean:.2f} [{found.low:.2f}, {found.high:.2f}]" if found.n else "-"
+    return format_cell(estimate(values), rate=False)
 
 
 def table(found: dict[tuple[str, str], list[np.ndarray]]) -> str:

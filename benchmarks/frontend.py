@@ -73,6 +73,12 @@ def check_identity(found: dict | None, wanted: dict, path: Path) -> None:
                         "pass another --out or delete it")
 
 
+def differing_beyond_model(run_a: dict, run_b: dict) -> list[str]:
+    """The identity keys two runs differ in, apart from those naming the LM (`MODEL_KEYS`): empty
+    when they answered the same requests with the same sampling and synthesis budget."""
+    return sorted(k for k in (set(run_a) | set(run_b)) - set(MODEL_KEYS) if run_a.get(k) != run_b.get(k))
+
+
 def reused_results(path: Path, identity: dict, rows) -> dict[tuple[str, str], dict]:
     """The results of the model-free rows (`MODEL_FREE_ROWS`) among ``rows`` in another results
     file, whose run must equal ``identity`` except for the model (same dataset, split, seed,
@@ -80,7 +86,7 @@ def reused_results(path: Path, identity: dict, rows) -> dict[tuple[str, str], di
     other, results = read_log(path)
     if other is None:
         raise UserError(f"--reuse {path}: not a results file of benchmarks/frontend.py")
-    differing = sorted(k for k in (set(other) | set(identity)) - set(MODEL_KEYS) if other.get(k) != identity.get(k))
+    differing = differing_beyond_model(other, identity)
     if differing:
         raise UserError(f"--reuse {path}: its run differs in {', '.join(differing)}, not only in the model")
     return {key: entry for key, entry in results.items() if key[0] in MODEL_FREE_ROWS and key[0] in rows}

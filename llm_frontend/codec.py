@@ -315,7 +315,7 @@ class GraspCodec:
     def to_json(self) -> dict[str, Any]:
         """codec.json: version 2 when no hand has an anchor (the files of earlier codecs, byte for
         byte), else version 3 with ``anchors``."""
-        data = {"version": 3 if self.anchors else 2, "position_frame": self.position_frame, "num_bins": self.num_bins,
+        data = {"version": CODEC_VERSION if self.anchors else 2, "position_frame": self.position_frame, "num_bins": self.num_bins,
                 "bounds": [self.bounds[h].to_json() for h in self.hands]}
         if self.anchors:
             data["anchors"] = {hand: list(offset) for hand, offset in sorted(self.anchors.items())}
@@ -329,7 +329,7 @@ class GraspCodec:
             raise CodecError(f"grasp codec version {version!r} is not 1, 2 or {CODEC_VERSION}")
         frame = "object" if version == 1 else str(data.get("position_frame"))
         bounds = {b["hand"]: HandBounds.from_json(b) for b in data["bounds"]}
-        anchors = dict(data.get("anchors") or {}) if version == 3 else {}
+        anchors = dict(data.get("anchors") or {}) if version == CODEC_VERSION else {}
         return GraspCodec(bounds, int(data["num_bins"]), check_position_frame(frame), anchors)
 
 
@@ -371,15 +371,15 @@ def grasp_centre_offsets(records: Iterable[GraspRecord]) -> dict[str, tuple[floa
     """hand -> the mean, over its records with contacts, of the contact centroid in the hand
     frame H (metres): ``R_OH^T (mean_i c_i - p_H)`` with c_i the records' ``contact_details``
     points (object frame). A point fixed in H that sits where the hand holds things."""
-    sums: dict[str, list] = {}
+    centroids_H: dict[str, list[np.ndarray]] = {}
     for record in records:
         points = [d["point_O"] for d in record.contact_details if "point_O" in d]
         if not points:
             continue
         R = record.X_OH().rotation().matrix()
         centroid_H = R.T @ (np.mean(np.asarray(points, float), axis=0) - np.asarray(record.position_m, float))
-        sums.setdefault(record.hand, []).append(centroid_H)
-    return {hand: tuple(float(v) for v in np.mean(rows, axis=0)) for hand, rows in sorted(sums.items())}
+        centroids_H.setdefault(record.hand, []).append(centroid_H)
+    return {hand: tuple(float(v) for v in np.mean(rows, axis=0)) for hand, rows in sorted(centroids_H.items())}
 
 
 def fit_codec(records: Iterable[GraspRecord], specs: Mapping[str, Any], num_bins: int = NUM_BINS,
@@ -418,4 +418,4 @@ def fit_codec(records: Iterable[GraspRecord], specs: Mapping[str, Any], num_bins
         bounds[hand] = fit_bounds(specs[hand], table, margin, position_frame)
         if yaw_invariant:
             bounds[hand] = yaw_symmetric(bounds[hand], table, margin)
-    return GraspCodec(bounds, num_bins, position_frame, {h: a for h, a in anchors.items() if h in specs})
+    return GraspCodec(bounds, num_bins, position_frame, anchors)  # every record's hand has a spec (checked above)

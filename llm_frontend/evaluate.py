@@ -55,19 +55,22 @@ def sample_rows(rows: Sequence[dict], per_cell: int, seed: int, hands: Sequence[
     return chosen
 
 
+def hand_points(record) -> np.ndarray:
+    """The point set CD compares: the hand's surface samples (`HandKinematics.sample_surface_points`,
+    metres, object frame) at a grasp record's wrist pose and joints."""
+    from graspopt.workbench import get_workbench
+
+    bench = get_workbench(record.hand, record.object)
+    return bench.kinematics.sample_surface_points(record.X_OH(), bench.spec.joint_vector(record.joints))
+
+
 def grasp_score(data: dict, reference, instructed_part: str | None, instructed: dict[str, str]) -> dict[str, Any]:
     """CD / Pen / Suc / Part / Fingers of one grasp (JSON record with metrics) against its reference record."""
     from graspopt.metrics import chamfer_distance_cm
     from graspopt.record import record_from_dict
-    from graspopt.workbench import get_workbench
 
-    record = record_from_dict(data)
-    bench = get_workbench(record.hand, record.object)
-    spec = bench.spec
-    points = bench.kinematics.sample_surface_points(record.X_OH(), spec.joint_vector(record.joints))
-    reference_points = bench.kinematics.sample_surface_points(reference.X_OH(), spec.joint_vector(reference.joints))
     metrics = data.get("metrics", {})
-    score = {"cd_cm": chamfer_distance_cm(points, reference_points, squared=False),
+    score = {"cd_cm": chamfer_distance_cm(hand_points(record_from_dict(data)), hand_points(reference), squared=False),
              "pen_cm": float(metrics.get("penetration_cm", np.nan)),
              "suc": bool(metrics.get("verification", {}).get("passed", False)),
              **instruction_scores(data, instructed_part, instructed)}

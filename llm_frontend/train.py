@@ -148,10 +148,12 @@ class TrainConfig:
                 raise ValueError(f"stage {stage.name}: steps must be >= 1 when given, got {stage.steps}")
         if self.batch_size < 1 or self.num_points < 32:
             raise ValueError("batch_size must be >= 1 and num_points >= 32")
-        if self.position_frame not in ("cloud", "object"):
-            raise ValueError(f"position_frame must be 'cloud' or 'object', got {self.position_frame!r}")
-        if self.position_anchor not in ("wrist", "grasp_centre"):
-            raise ValueError(f"position_anchor must be 'wrist' or 'grasp_centre', got {self.position_anchor!r}")
+        from llm_frontend.codec import ANCHORS, POSITION_FRAMES
+
+        if self.position_frame not in POSITION_FRAMES:
+            raise ValueError(f"position_frame must be one of {POSITION_FRAMES}, got {self.position_frame!r}")
+        if self.position_anchor not in ANCHORS:
+            raise ValueError(f"position_anchor must be one of {ANCHORS}, got {self.position_anchor!r}")
         if not 0.0 <= self.partial_view_probability <= 1.0 or self.partial_views < 1:
             raise ValueError("partial_view_probability must be in [0, 1] and partial_views >= 1")
         if not 2 <= self.num_bins <= 4096:

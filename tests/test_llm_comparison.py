@@ -406,13 +406,9 @@ def test_a_finger_touching_two_parts_makes_the_contact_asked_for_on_either():
 
 
 def test_reuse_takes_only_model_free_rows_and_only_from_the_same_run_with_another_model(tmp_path):
-    import importlib.util
-
+    from benchmarks import frontend as bench
     from graspopt.cli import UserError
 
-    spec = importlib.util.spec_from_file_location("frontend_bench", ROOT / "benchmarks" / "frontend.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
     identity = {"model": "a", "model_crc32": 1, "split_models": {}, "dataset": "d", "split": "test", "seed": 0}
     other = tmp_path / "other.jsonl"
     lines = [{"run": {**identity, "model": "b", "model_crc32": 2}}] + [
@@ -429,8 +425,7 @@ def test_reuse_takes_only_model_free_rows_and_only_from_the_same_run_with_anothe
 
 
 def test_compare_models_pairs_the_same_requests_of_two_runs_and_refuses_different_samples(tmp_path):
-    from benchmarks.compare_models import paired_table
-
+    from benchmarks.compare_models import paired_tables
     from graspopt.cli import UserError
 
     def write(name, run, intents):
@@ -443,7 +438,7 @@ def test_compare_models_pairs_the_same_requests_of_two_runs_and_refuses_differen
     run = {"model": "a", "dataset": "d", "split": "test", "seed": 0}
     a = write("a.jsonl", run, [True, True, False, True])
     b = write("b.jsonl", {**run, "model": "b"}, [True, False, False, False])
-    line = next(row for row in paired_table(a, b).splitlines() if row.startswith("| lm_best intent"))
-    assert line.startswith("| lm_best intent (points) | 4 | +50 [")  # (0 + 1 + 0 + 1) / 4
+    line = next(row for row in paired_tables(a, b).splitlines() if row.startswith("| lm_best@A - lm_best@B"))
+    assert line.startswith("| lm_best@A - lm_best@B | 4 | +50 [")  # (0 + 1 + 0 + 1) / 4
     with pytest.raises(UserError, match="differ in seed"):
-        paired_table(a, write("c.jsonl", {**run, "seed": 1}, [True]))
+        paired_tables(a, write("c.jsonl", {**run, "seed": 1}, [True]))

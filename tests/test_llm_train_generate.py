@@ -155,8 +155,8 @@ def test_a_grasp_centre_run_bins_each_example_at_its_hands_contact_centroid(tmp_
     assert corpus.codec.anchors == grasp_centre_offsets(fitted_on)  # fitted on the run's training grasps
     example = next(e for e in train.stage_examples(config, corpus, "train", ("single_round",)) if e.grasps)
     hand, values = example.grasps[0]
-    record = next(r for r in corpus.records.values() if r.hand == hand and r.object.id == example.object_id
-                  and np.allclose(corpus.codec.raw_values(r, corpus.specs[hand]), values))
+    row = next(row for row in corpus.rows["train"] if row["id"] == example.conversation_id)
+    record = corpus.records[row["grasp_ids"][0]]
     centre = record.X_OH().multiply(np.asarray(corpus.codec.anchor(hand)))
     assert np.allclose(values[:3], centre)  # the first three values place the anchor, not the wrist
     bins = [corpus.ids.bin_of(t) for t in example.input_ids if corpus.ids.bin_of(t) is not None]
