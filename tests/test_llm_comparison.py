@@ -111,6 +111,8 @@ class _Record:
 def _fake_pipeline(monkeypatch, passing: set[str]) -> tuple[list[str], list[str]]:
     """Stand-ins for refinement, simulation and the cheap score; returns (refined, simulated) ids
     in call order."""
+    import graspopt.refine  # noqa: F401  imported before record_to_dict is patched below: a module first
+    import graspopt.verify  # noqa: F401  imported under the patch would keep the stand-in for the process
     from llm_frontend import best_of_n
 
     refined, simulated = [], []
