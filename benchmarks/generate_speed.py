@@ -1,15 +1,17 @@
-"""Seconds per verified grasp of ``generate --refine``'s best-of-N, lazy against refine_all.
+"""Seconds per verified grasp of ``generate --refine``'s best-of-N, in several ways of running it.
 
-    nice -n 10 python benchmarks/generate_speed.py --model models/graspllm/tiny-mini --per-cell 3
+    python benchmarks/generate_speed.py --per-cell 3 --variants lazy:1,lazy:2,refine_all:1
 
-Requests are single-round conversations of a split, sampled per hand x level as the front-end
-table samples them (`llm_frontend.comparison.sample_requests`). For each request the N proposals
-are decoded once and both orders (`llm_frontend.best_of_n.BestOfNConfig.order`) run on the very
-same proposals, in alternating order per request, after the request's workbench and verifier
-are built (their one-off build is timed apart: a fresh ``generate`` process pays it once). The
-time of an order is decoding + ranking + refining + verifying, as ``generate`` prints it. The
-deliveries are scored by the table's scoring (`llm_frontend.comparison.score_delivery`), so the
-intent-success of both orders is comparable.
+A variant is ORDER:WORKERS (`llm_frontend.best_of_n.BestOfNConfig` order and workers). Requests
+are single-round conversations of a split, sampled per hand x level as the front-end table
+samples them (`llm_frontend.comparison.sample_requests`), run one at a time. For each request
+the N proposals are decoded once and every variant runs on the very same proposals, the order
+of the variants rotating per request, after the request's workbench and verifier are built
+(their one-off build is timed apart: a fresh ``generate`` process pays it once). The time of a
+variant is decoding + best-of-N's wall time, as ``generate`` prints it. The deliveries are
+scored by the table's scoring (`llm_frontend.comparison.score_delivery`), so the
+intent-success of the variants is comparable; the agreement line says how often each variant
+delivered what the first did.
 """
 
 from __future__ import annotations
@@ -26,26 +28,48 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from graspopt.cli import existing_dir, positive_int, run_main  # noqa: E402
+from llm_frontend.generate import SHIPPED_MODEL  # noqa: E402
 
-ORDERS = ("refine_all", "lazy")
+DEFAULT_VARIANTS = "lazy:1,lazy:2"
+
+
+def parse_variants(text: str) -> list[tuple[str, int]]:
+    """"lazy:1,lazy:2" -> [("lazy", 1), ("lazy", 2)] (a bare ORDER means one worker)."""
+    from llm_frontend.best_of_n import ORDERS
+
+    variants = []
+    for item in filter(None, (part.strip() for part in text.split(","))):
+        order, _, workers = item.partition(":")
+        if order not in ORDERS or not (workers or "1").isdigit() or int(workers or "1") < 1:
+            raise argparse.ArgumentTypeError(f"variant {item!r}: want ORDER:WORKERS, ORDER one of {', '.join(ORDERS)}")
+        variants.append((order, int(workers or "1")))
+    if len(set(variants)) != len(variants) or not variants:
+        raise argparse.ArgumentTypeError(f"variants {text!r}: want distinct ORDER:WORKERS items")
+    return variants
+
+
+def variant_name(order: str, workers: int) -> str:
+    return f"{order}:{workers}"
 
 
 def warm_up(request) -> float:
-    """Build the request's workbench (scene, program, analyzer, lift verifier); seconds."""
+    """Build the request's workbench (scene, programs, analyzer, lift verifier); seconds."""
     from graspopt.refine import RefineConfig
     from graspopt.scenecache import get_scene_cache
     from graspopt.workbench import get_workbench
+    from llm_frontend.best_of_n import quick_config, search_config
 
     started = time.perf_counter()
     bench = get_workbench(request.hand, request.object_id)
-    bench.program_for(RefineConfig().program)
+    for config in (RefineConfig(), quick_config(RefineConfig()), search_config(RefineConfig())):
+        bench.program_for(config.program)
     _ = bench.analyzer, bench.surface
     get_scene_cache(request.hand, request.object_id).verifier("lift")
     return time.perf_counter() - started
 
 
-def run_request(ctx, request, index: int) -> list[dict]:
-    """One result per order for ``request``: time, verified, score, proposals tried."""
+def run_request(ctx, request, index: int, variants: list[tuple[str, int]]) -> list[dict]:
+    """One result per variant for ``request``: time, verified, score, proposals tried."""
     from graspopt.record import ObjectRef
     from llm_frontend.best_of_n import BestOfNConfig, best_of_n
     from llm_frontend.comparison import Delivery, _lm_request, score_delivery
@@ -60,12 +84,13 @@ def run_request(ctx, request, index: int) -> list[dict]:
                       ObjectRef(id=request.object_id), ctx.parsed(request))
     decode_s = time.perf_counter() - started
     out = []
-    for order in (ORDERS if index % 2 == 0 else ORDERS[::-1]):
-        best = best_of_n(records, BestOfNConfig(order=order))
-        seconds = decode_s + best.rank_s + best.refine_s + best.verify_s
+    rotation = index % len(variants)
+    for order, workers in variants[rotation:] + variants[:rotation]:
+        best = best_of_n(records, BestOfNConfig(order=order, workers=workers))
+        seconds = decode_s + best.seconds
         delivery = Delivery(best.results[0] if best.verified else None, best.refined > 0, seconds)
         score = score_delivery(ctx, request, delivery)
-        out.append({"order": order, "conversation": request.conversation, "hand": request.hand,
+        out.append({"variant": variant_name(order, workers), "conversation": request.conversation, "hand": request.hand,
                     "level": request.level, "time_s": seconds, "decode_s": decode_s, "build_s": build_s,
                     "verified": best.verified, "intent": bool(score["intent"]), "tried": best.tried,
                     "verifications": best.verifications, "delivered_id": delivery.grasp["id"] if delivery.grasp else None})
@@ -82,21 +107,24 @@ def bootstrap_interval(values, statistic, resamples: int = 1000, seed: int = 0) 
     return tuple(float(v) for v in np.percentile(draws, [2.5, 97.5]))
 
 
+def _variant(result: dict) -> str:
+    """A result's variant; files written before variants existed name only the order (one worker)."""
+    return result.get("variant") or variant_name(result["order"], 1)
+
+
 def table(results: list[dict]) -> str:
-    """Markdown: per order, n, verified, intent-success (%), the median seconds per verified
-    grasp, mean seconds per request, total seconds / verified, mean proposals refined; rates and
-    medians with seeded bootstrap 95 % intervals over the requests."""
-    lines = ["| order | n | verified | intent-success % | median s per verified grasp | "
+    """Markdown: per variant (in order of appearance), n, verified, intent-success (%), the
+    median seconds per verified grasp, mean seconds per request, total seconds / verified, mean
+    proposals refined; rates and medians with seeded bootstrap 95 % intervals over the requests."""
+    lines = ["| variant (order:workers) | n | verified | intent-success % | median s per verified grasp | "
              "mean s / request | total s / verified | proposals refined / request |",
              "|---|---|---|---|---|---|---|---|"]
-    for order in ORDERS:
-        rows = [r for r in results if r["order"] == order]
-        if not rows:
-            continue
+    for variant in dict.fromkeys(map(_variant, results)):
+        rows = [r for r in results if _variant(r) == variant]
         times = [r["time_s"] for r in rows if r["verified"]]
         intent = [100.0 * r["intent"] for r in rows]
         median = f"{np.median(times):.2f} [%.2f, %.2f]" % bootstrap_interval(times, np.median) if times else "-"
-        lines.append(f"| {order} | {len(rows)} | {len(times)} | {np.mean(intent):.0f} "
+        lines.append(f"| {variant} | {len(rows)} | {len(times)} | {np.mean(intent):.0f} "
                      "[%.0f, %.0f] | " % bootstrap_interval(intent, np.mean) + f"{median} | "
                      f"{np.mean([r['time_s'] for r in rows]):.2f} | "
                      f"{sum(r['time_s'] for r in rows) / max(len(times), 1):.2f} | "
@@ -105,31 +133,39 @@ def table(results: list[dict]) -> str:
 
 
 def agreement(results: list[dict]) -> str:
-    """How often the two orders agree on whether a request verified and on the grasp delivered,
-    and the paired time ratio lazy / refine_all on the verified requests."""
-    by = {}
+    """Per variant after the first: how often it agrees with the first on whether a request
+    verified and on the grasp delivered, and the paired time ratio to the first on the requests
+    both verified (median, bootstrap interval)."""
+    by: dict[str, dict[str, dict]] = {}
     for r in results:
-        by.setdefault(r["conversation"], {})[r["order"]] = r
-    pairs = [v for v in by.values() if len(v) == 2]
-    same_verdict = sum(v["lazy"]["verified"] == v["refine_all"]["verified"] for v in pairs)
-    same_grasp = sum(v["lazy"]["delivered_id"] == v["refine_all"]["delivered_id"] for v in pairs)
-    ratios = [v["lazy"]["time_s"] / v["refine_all"]["time_s"] for v in pairs if v["lazy"]["verified"]]
-    paired = (f"; on the {len(ratios)} verified requests lazy takes a median {np.median(ratios):.2f} "
-              "[%.2f, %.2f] of refine_all's time" % bootstrap_interval(ratios, np.median)) if ratios else ""
-    return (f"{same_verdict} of {len(pairs)} requests verified by both orders or by neither; "
-            f"the same grasp delivered for {same_grasp} of {len(pairs)}" + paired)
+        by.setdefault(r["conversation"], {})[_variant(r)] = r
+    variants = list(dict.fromkeys(map(_variant, results)))
+    lines = []
+    for variant in variants[1:]:
+        base = variants[0]
+        pairs = [v for v in by.values() if base in v and variant in v]
+        same_verdict = sum(v[base]["verified"] == v[variant]["verified"] for v in pairs)
+        same_grasp = sum(v[base]["delivered_id"] == v[variant]["delivered_id"] for v in pairs)
+        ratios = [v[variant]["time_s"] / v[base]["time_s"] for v in pairs if v[base]["verified"] and v[variant]["verified"]]
+        paired = (f"; on the {len(ratios)} requests both verified {variant} takes a median {np.median(ratios):.2f} "
+                  "[%.2f, %.2f] of %s's time" % (*bootstrap_interval(ratios, np.median), base)) if ratios else ""
+        lines.append(f"{variant} against {base}: {same_verdict} of {len(pairs)} requests verified by both or by "
+                     f"neither; the same grasp delivered for {same_grasp} of {len(pairs)}" + paired)
+    return "\n".join(lines)
 
 
 @run_main
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python benchmarks/generate_speed.py", description=__doc__.split("\n\n")[0],
                                      epilog=__doc__.split("\n\n", 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--model", type=existing_dir, default=Path("models/graspllm/tiny-mini"))
+    parser.add_argument("--model", type=existing_dir, default=Path(SHIPPED_MODEL))
     parser.add_argument("--dataset", type=existing_dir, default=Path("data/multigraspset_mini"))
     parser.add_argument("--split", default="test", choices=("train", "val", "test"))
     parser.add_argument("--per-cell", type=positive_int, default=3, help="requests per (hand, level)")
     parser.add_argument("--num", type=positive_int, default=8, help="best-of-N proposals")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--variants", type=parse_variants, default=parse_variants(DEFAULT_VARIANTS),
+                        help=f"comma-separated ORDER:WORKERS to compare, the first the reference (default {DEFAULT_VARIANTS})")
     parser.add_argument("--out", type=Path, help="also write the per-request results here (JSONL)")
     parser.add_argument("--results", type=Path, help="print the tables of a JSONL written by --out (no run)")
     args = parser.parse_args(argv)
@@ -149,10 +185,10 @@ def main(argv: list[str] | None = None) -> int:
     started = time.perf_counter()
     results = []
     for index, request in enumerate(requests):
-        results.extend(run_request(ctx, request, index))
+        results.extend(run_request(ctx, request, index, args.variants))
         print(f"{index + 1}/{len(requests)} {request.conversation}: "
-              + ", ".join(f"{r['order']} {r['time_s']:.2f} s {'verified' if r['verified'] else 'none'}"
-                          for r in results[-2:]), file=sys.stderr, flush=True)
+              + ", ".join(f"{r['variant']} {r['time_s']:.2f} s {'verified' if r['verified'] else 'none'}"
+                          for r in results[-len(args.variants):]), file=sys.stderr, flush=True)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text("".join(json.dumps(r, sort_keys=True) + "\n" for r in results))
@@ -163,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
           f"cores, load {load[0]:.1f}/{load[1]:.1f}/{load[2]:.1f}")
     print(table(results))
     print(agreement(results))
-    builds = [r["build_s"] for r in results if r["order"] == ORDERS[0]]
+    builds = [r["build_s"] for r in results if r["variant"] == variant_name(*args.variants[0])]
     print(f"one-off workbench + verifier build per (hand, object), not in the times above: median "
           f"{np.median(builds):.2f} s over the requests (0 when already built)")
     return 0

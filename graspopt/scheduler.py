@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import gc
 import multiprocessing
+import sys
 from pathlib import Path
 from typing import Callable, Iterable, Iterator, Literal, TypeVar
 
@@ -34,6 +35,52 @@ def map_in_order(function: Callable[[Task], Output], tasks: list[Task], workers:
     gc.collect()
     with multiprocessing.get_context("spawn").Pool(workers) as pool:
         yield from pool.imap(function, tasks, chunksize=chunksize)
+
+
+_AHEAD: Callable | None = None  # map_ahead's function, inherited by its forked workers
+
+
+def _call_ahead(task):
+    return _AHEAD(task)
+
+
+def can_fork() -> bool:
+    """Whether `map_ahead` can run on forked workers here (Linux; elsewhere forking a process
+    that has loaded pydrake or torch is not safe)."""
+    return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
+
+
+def map_ahead(function: Callable[[Task], Output], tasks: list[Task], workers: int = 1) -> Iterator[Output]:
+    """``function`` over ``tasks`` in their order, with up to ``workers`` tasks computed ahead
+    of the consumer, on processes forked from this one when ``workers`` > 1.
+
+    The workers inherit this process's memory as it is at the call (its warm Drake caches, the
+    caller's data), so ``function`` may be a closure and tasks need not carry what it reads; only
+    the results cross back (they must pickle). Meant for a speculative search that stops at the
+    first good result: close the iterator (``contextlib.closing``) to stop, and the work still
+    running is terminated. The results, and the order they arrive in, are those of
+    ``map(function, tasks)``; in this process when ``workers`` <= 1, there is one task, or the
+    platform cannot fork (`can_fork`).
+    """
+    global _AHEAD
+    if workers <= 1 or len(tasks) <= 1 or not can_fork():
+        yield from map(function, tasks)
+        return
+    if _AHEAD is not None:
+        raise RuntimeError("map_ahead does not nest: a forked worker cannot fork workers of its own here")
+    # As in map_in_order, no Drake object may be collected on the pool's result thread: here the
+    # cyclic collector is off while the pool runs (a gc.collect() first would cost ~0.3 s in a
+    # process that has loaded torch and pydrake) and back on in the workers.
+    collecting = gc.isenabled()
+    gc.disable()
+    _AHEAD = function
+    try:
+        with multiprocessing.get_context("fork").Pool(min(workers, len(tasks)), initializer=gc.enable) as pool:
+            yield from pool.imap(_call_ahead, tasks)
+    finally:
+        _AHEAD = None
+        if collecting:
+            gc.enable()
 
 
 def run_tasks(function: Callable[[Task], Output], tasks: list[Task], workers: int = 1, backend: Backend = "local",

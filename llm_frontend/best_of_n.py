@@ -69,12 +69,18 @@ class BestOfNConfig:
             when the cheap pass verified nothing. Default 8: on the 210-request comparison, k = 8
             gave intent-success 66 % against 59 % for k = 3, at 2.70 s against 2.45 s median per
             verified grasp (docs/llm_frontend.md).
+        workers: processes refining and verifying proposals at once (`graspopt.scheduler.map_ahead`;
+            forked, Linux only, else 1; lazy order only). The lazy order then works on the next proposals in rank
+            order while the first is simulated, and still returns what one worker would: more
+            workers cut the wall time when the first proposals fail, and cost CPU time on the
+            proposals worked on ahead of a verified one.
     """
 
     order: Literal["lazy", "refine_all"] = "lazy"
     protocol: str = "lift"
     gap_radius_m: float = 0.2
     search_proposals: int = 8
+    workers: int = 1
 
     def __post_init__(self):
         if self.order not in ORDERS:
@@ -83,6 +89,8 @@ class BestOfNConfig:
             raise ValueError(f"gap_radius_m must be > 0, got {self.gap_radius_m}")
         if self.search_proposals < 0:
             raise ValueError(f"search_proposals must be >= 0, got {self.search_proposals}")
+        if self.workers < 1:
+            raise ValueError(f"workers must be >= 1, got {self.workers}")
 
 
 def quick_config(refine_config):
@@ -113,9 +121,12 @@ class BestOfN:
         refined: how many proposals were refined and accepted (lazy: of those tried).
         verifications: how many simulations ran before one passed (or all refined failed).
         tried: how many proposals were refined (N for refine_all).
-        refine_s / verify_s / rank_s: wall time refining / verifying / scoring the raw
-            proposals, seconds.
+        refine_s / verify_s / rank_s: time refining / verifying (summed over the proposals read,
+            on whichever worker) / scoring the raw proposals, seconds.
         order: the `BestOfNConfig.order` used.
+        wall_s: wall seconds from the call to its return (NaN: not measured, then
+            rank_s + refine_s + verify_s stands for it); with one worker about that sum.
+        workers: the `BestOfNConfig.workers` used.
     """
 
     results: list[dict]
@@ -127,6 +138,13 @@ class BestOfN:
     tried: int = 0
     rank_s: float = 0.0
     order: str = "refine_all"
+    wall_s: float = float("nan")
+    workers: int = 1
+
+    @property
+    def seconds(self) -> float:
+        """Wall seconds ranking, refining and verifying (`wall_s`, else the sum of the stages)."""
+        return self.wall_s if self.wall_s == self.wall_s else self.rank_s + self.refine_s + self.verify_s
 
 
 def proposal_gap_m(record, bench, radius_m: float = 0.2) -> float:
@@ -215,9 +233,17 @@ def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None,
     verify each in that order and stop at the first verified grasp; in two passes when
     ``config.search_proposals`` > 0 (see `BestOfNConfig`). A refined grasp that misses the
     instruction (`rank_key`'s second criterion, by which refine_all ranks too) is set aside and
-    simulated only once every pass has found nothing that meets it and passes."""
+    simulated only once every pass has found nothing that meets it and passes.
+
+    With ``config.workers`` > 1 the next proposals in rank order are refined and verified ahead,
+    on forked workers (`graspopt.scheduler.map_ahead`), and their outcomes are read in rank
+    order: the grasp returned, and every record, are those of one worker; only the wall time
+    (`BestOfN.wall_s`) changes."""
+    from contextlib import closing
+
     from graspopt.record import RecordError, record_to_dict
     from graspopt.refine import RefineConfig
+    from graspopt.scheduler import map_ahead
     from tqdm import tqdm
 
     started = time.perf_counter()
@@ -231,43 +257,63 @@ def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None,
     full = refine_config or RefineConfig()
     passes = ([(order, full)] if config.search_proposals == 0 else
               [(order, quick_config(full)), (order[: config.search_proposals], search_config(full))])
+    if config.workers > 1:
+        warm_up(records[0], [pass_config for _, pass_config in passes], config.protocol, hand_dirs)
     timing = {"refine": 0.0, "verify": 0.0}
     tried: dict[int, dict] = {}  # proposal index -> its latest outcome
     deferred: dict[int, dict] = {}  # proposal index -> refined, accepted, but missing the instruction
     verified_index = None
 
+    def attempt(job: tuple[int, int]) -> tuple[dict, float, float]:
+        """(pass number, proposal index) -> the refined record, verified if refinement accepted
+        it and it meets the instruction; seconds refining and verifying."""
+        number, index = job
+        begin = time.perf_counter()
+        data = refine_proposal(records[index], passes[number][1], hand_dirs)
+        refine_s = time.perf_counter() - begin
+        if not _refine_ok(data) or _instruction_key(data, records[index])[1]:
+            return data, refine_s, 0.0
+        begin = time.perf_counter()
+        return verify_refined(data, config.protocol, hand_dirs), refine_s, time.perf_counter() - begin
+
     def settle(index: int, data: dict, **extra) -> None:
         tried[index] = _marked(data, rank_of[index], _outcome(data), gap_m=gaps[index], **extra)
 
     with tqdm(total=sum(len(indices) for indices, _ in passes), desc="refine + verify", disable=not progress) as bar:
-        for number, (indices, pass_config) in enumerate(passes):
-            for index in indices:
-                bar.update(1)
-                extra = {} if len(passes) == 1 else {"pass": number + 1}
-                started = time.perf_counter()
-                data = refine_proposal(records[index], pass_config, hand_dirs)
-                timing["refine"] += time.perf_counter() - started
-                if number and not _refine_ok(data) and index in tried and _refine_ok(tried[index]):
-                    continue  # the search found nothing; the first pass's refined grasp stays
-                if _refine_ok(data) and _instruction_key(data, records[index])[1]:
-                    deferred[index] = data
-                    tried[index] = _marked(data, rank_of[index], DEFERRED, gap_m=gaps[index], **extra)
-                    continue
-                if _refine_ok(data):
-                    data = _verify(data, config.protocol, hand_dirs, timing)
-                settle(index, data, **extra)
-                if _passed(data):
-                    verified_index = index
-                    break
+        for number, (indices, _) in enumerate(passes):
+            jobs = [(number, index) for index in indices]
+            with closing(map_ahead(attempt, jobs, config.workers)) as outcomes:
+                for (_, index), (data, refine_s, verify_s) in zip(jobs, outcomes):
+                    bar.update(1)
+                    timing["refine"] += refine_s
+                    timing["verify"] += verify_s
+                    extra = {} if len(passes) == 1 else {"pass": number + 1}
+                    if number and not _refine_ok(data) and index in tried and _refine_ok(tried[index]):
+                        continue  # the search found nothing; the first pass's refined grasp stays
+                    if _refine_ok(data) and _instruction_key(data, records[index])[1]:
+                        deferred[index] = data
+                        tried[index] = _marked(data, rank_of[index], DEFERRED, gap_m=gaps[index], **extra)
+                        continue
+                    settle(index, data, **extra)
+                    if _passed(data):
+                        verified_index = index
+                        break
             if verified_index is not None:
                 break
     if verified_index is None:  # last resort: the refined grasps that miss the instruction, best first
-        for index in sorted(deferred, key=lambda k: (_instruction_key(deferred[k], records[k]), rank_of[k])):
-            data = _verify(deferred[index], config.protocol, hand_dirs, timing)
-            settle(index, data)
-            if _passed(data):
-                verified_index = index
-                break
+        last = sorted(deferred, key=lambda k: (_instruction_key(deferred[k], records[k]), rank_of[k]))
+
+        def verify_deferred(index: int) -> tuple[dict, float]:
+            begin = time.perf_counter()
+            return verify_refined(deferred[index], config.protocol, hand_dirs), time.perf_counter() - begin
+
+        with closing(map_ahead(verify_deferred, last, config.workers)) as outcomes:
+            for index, (data, verify_s) in zip(last, outcomes):
+                timing["verify"] += verify_s
+                settle(index, data)
+                if _passed(data):
+                    verified_index = index
+                    break
     untried = [_marked(record_to_dict(records[index]), rank, NOT_TRIED, gap_m=gaps[index])
                for rank, index in enumerate(order) if index not in tried]
     ranked = [tried[index] for index in order if index in tried and index != verified_index]
@@ -278,7 +324,20 @@ def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None,
     accepted = len(first) + len(simulated) + len(set_aside)
     verifications = len(first) + len(simulated)
     return BestOfN(results, bool(first), accepted, verifications, timing["refine"], timing["verify"], len(tried),
-                   rank_s, "lazy")
+                   rank_s, "lazy", time.perf_counter() - started, config.workers)
+
+
+def warm_up(record, refine_configs: Sequence, protocol: str, hand_dirs: Sequence[str] = ()) -> None:
+    """Build what refining and verifying ``record``'s hand on its object needs (the scene, the
+    grasp programs of ``refine_configs``, the analyzer, the ``protocol``'s simulation) in this
+    process, where forked workers inherit it instead of each building its own."""
+    from graspopt.scenecache import get_scene_cache
+
+    bench = _bench(record, hand_dirs)
+    for refine_config in refine_configs:
+        bench.program_for(refine_config.program)
+    _ = bench.analyzer, bench.surface
+    get_scene_cache(record.hand, record.object, None, tuple(hand_dirs)).verifier(protocol)
 
 
 def _instruction_key(data: dict, record) -> tuple:
@@ -288,13 +347,6 @@ def _instruction_key(data: dict, record) -> tuple:
     return rank_key(data, target.part if target else None, dict(record.contacts or {}))
 
 
-def _verify(data: dict, protocol: str, hand_dirs: Sequence[str], timing: dict) -> dict:
-    started = time.perf_counter()
-    result = verify_refined(data, protocol, hand_dirs)
-    timing["verify"] += time.perf_counter() - started
-    return result
-
-
 def _outcome(data: dict) -> str:
     return (VERIFIED if _passed(data) else FAILED_VERIFICATION) if _refine_ok(data) else REFINE_FAILED
 
@@ -302,7 +354,8 @@ def _outcome(data: dict) -> str:
 def refine_all_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None, hand_dirs: Sequence[str] = (),
                          progress: bool = False) -> BestOfN:
     """Refine every proposal, rank the refined ones (`rank_key`) and verify them in that order,
-    stopping at the first that passes (the behaviour before the lazy order)."""
+    stopping at the first that passes (the behaviour before the lazy order); in this process
+    (``config.workers`` is for the lazy order)."""
     from tqdm import tqdm
 
     started = time.perf_counter()
@@ -328,7 +381,8 @@ def refine_all_best_of_n(records: Sequence, config: BestOfNConfig, refine_config
     rest = tried[:-1] if verified else tried
     results = (first + rest + [_marked(data, rank, NOT_SIMULATED) for rank, data in accepted[len(tried):]]
                + [_marked(data, rank, REFINE_FAILED) for rank, data in enumerate(ranked) if not _refine_ok(data)])
-    return BestOfN(results, verified, len(accepted), len(tried), refine_s, verify_s, len(records), 0.0, "refine_all")
+    return BestOfN(results, verified, len(accepted), len(tried), refine_s, verify_s, len(records), 0.0, "refine_all",
+                   refine_s + verify_s)
 
 
 def best_of_n(records: Sequence, config: BestOfNConfig = BestOfNConfig(), refine_config=None,
@@ -382,8 +436,7 @@ class Delivered:
     def seconds(self) -> float:
         """Wall seconds ranking, refining and verifying, both stages, and the fallback's offer
         (decoding not included)."""
-        stages = (self.proposals, self.fallback)
-        return self.offer_s + sum(b.rank_s + b.refine_s + b.verify_s for b in stages if b is not None)
+        return self.offer_s + sum(b.seconds for b in (self.proposals, self.fallback) if b is not None)
 
 
 def best_of_n_with_fallback(records: Sequence, fallback: Callable[[], Sequence] | None,
@@ -451,7 +504,7 @@ def best_of_n_summary(best: BestOfN, num: int, protocol: str, decode_s: float, f
     """What a user reads after ``generate --refine``: what was tried, refined and simulated, the
     time to the verified grasp (decoding included), or plainly that none verified (with
     ``final`` False, that a fallback follows)."""
-    seconds = decode_s + best.rank_s + best.refine_s + best.verify_s
+    seconds = decode_s + best.seconds
     if best.order == "lazy":
         head = (f"best-of-{num} (lazy): {best.tried} of {num} proposals tried in rank order, {best.refined} refined, "
                 f"{best.verifications} simulated under {protocol}")
@@ -462,6 +515,8 @@ def best_of_n_summary(best: BestOfN, num: int, protocol: str, decode_s: float, f
         return head + f": none verified ({seconds:.2f} s)"
     if not best.verified:
         return head + f": NONE VERIFIED ({seconds:.2f} s); {NONE_VERIFIED}"
+    workers = (f"; refine and verify summed over {best.workers} workers, the ones worked on ahead not counted"
+               if best.workers > 1 else "")
     return (head + f"; the first listed ({best.results[0]['id']}) passed: {seconds:.2f} s for this verified grasp "
             f"(decode {decode_s:.2f} s, rank {best.rank_s:.2f} s, refine {best.refine_s:.2f} s, "
-            f"verify {best.verify_s:.2f} s)")
+            f"verify {best.verify_s:.2f} s{workers})")

@@ -11,7 +11,8 @@ the object frame (metres, wxyz) and joint angles. ``--refine`` is best-of-N: eac
 projected to the nearest penetration-free, force-closure grasp that keeps the instructed
 contacts (`graspopt.refine`) and simulated (`llm_frontend.best_of_n`): by default lazily, the
 raw proposals ranked by a cheap distance score, then refined and verified one at a time until
-one passes the lift (``--order refine_all``: refine all, then verify in rank order). If none
+one passes the lift, the next proposals worked on ahead by ``--workers`` processes (2 by
+default; ``--order refine_all``: refine all, then verify in rank order). If none
 of them verified, ``--fallback retrieval`` (the default) refines and verifies the training
 grasps retrieved for the request (`llm_frontend.retrieval`: the nearest training objects by
 point-cloud shape, their grasp for the hand, part and fingers, aligned to this cloud); a
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -46,6 +48,9 @@ DEFAULT_TEMPERATURE = 0.8  # sampling temperature when several proposals are dra
 # torch threads for decoding: the shipped model is small, and two threads on this shared 2-core
 # machine made decoding 8 samples 3-35x slower than one (1.4-15 s against 0.3-0.4 s, load ~5).
 DEFAULT_THREADS = 1
+# processes refining and verifying proposals at once with --refine (the same grasp as one
+# worker, delivered sooner when the first proposals fail; `BestOfNConfig.workers`)
+DEFAULT_WORKERS = min(2, os.cpu_count() or 1)
 
 
 @dataclass(frozen=True)
@@ -355,6 +360,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="best-of-N with --refine: lazy (default: rank the raw proposals by a cheap distance "
                              "score, refine and verify one at a time, stop at the first verified) or refine_all "
                              "(refine every proposal, then verify in rank order); both verify the same requests")
+    parser.add_argument("--workers", type=positive_int, default=DEFAULT_WORKERS,
+                        help=f"with --refine and the lazy order: processes refining and verifying the next proposals "
+                             f"while one is simulated (default {DEFAULT_WORKERS}, min(2, cores); forked, Linux only). "
+                             "The grasps returned are those of --workers 1, sooner when the first proposals fail")
     parser.add_argument("--fallback", default="retrieval", choices=FALLBACKS,
                         help="with --refine, when none of the proposals verified: retrieval (default: refine and "
                              "verify training grasps retrieved for the request from --fallback-dataset; a delivered "
@@ -418,7 +427,7 @@ def main(argv: list[str] | None = None) -> int:
         started = time.perf_counter()
         records = propose(bundle, cloud, request, ref, parsed)
         decode_s = time.perf_counter() - started
-        config = BestOfNConfig(order=args.order, protocol=args.protocol)
+        config = BestOfNConfig(order=args.order, protocol=args.protocol, workers=args.workers)
         best = None
         if args.refine:
             fallback = command_line_fallback(args, bundle, cloud, records[0].hand, parsed, ref)

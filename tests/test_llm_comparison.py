@@ -4,6 +4,7 @@ Regenerate the slice after shipping a new model (and the docs' tables with it):
     PYTHONPATH=$PWD python tests/test_llm_comparison.py --write
 """
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -241,6 +242,33 @@ def test_lazy_searches_only_the_best_ranked_proposals_and_only_when_nothing_veri
         BestOfNConfig(search_proposals=-1)
 
 
+def _outcomes(best) -> list[tuple]:
+    return [(r["id"], r["metrics"]["best_of_n"]["outcome"], r["metrics"]["best_of_n"]["rank"],
+             r["metrics"]["best_of_n"].get("pass"), r["metrics"].get("verification", {}).get("passed"))
+            for r in best.results]
+
+
+@pytest.mark.skipif(not __import__("graspopt.scheduler").scheduler.can_fork(), reason="forked workers: Linux only")
+def test_two_workers_deliver_exactly_what_one_worker_does(monkeypatch):
+    """The workers refine and verify ahead in rank order; the records, their order and outcomes,
+    and the counts are those of one worker, whatever verifies (or nothing) and in either pass."""
+    from llm_frontend import best_of_n as module
+    from llm_frontend.best_of_n import BestOfNConfig, best_of_n
+
+    monkeypatch.setattr(module, "warm_up", lambda *args: None)
+    for passing in ({"passes"}, {"deep"}, {"off-part"}, {"failed"}, set()):
+        for search in (0, 2):
+            _fake_pipeline(monkeypatch, passing)
+            one = best_of_n(_proposals(), BestOfNConfig(search_proposals=search))
+            two = best_of_n(_proposals(), BestOfNConfig(search_proposals=search, workers=2))
+            assert _outcomes(two) == _outcomes(one), (passing, search)
+            assert (two.verified, two.tried, two.refined, two.verifications) == \
+                (one.verified, one.tried, one.refined, one.verifications)
+            assert two.workers == 2 and two.wall_s > 0
+    with pytest.raises(ValueError, match="workers"):
+        BestOfNConfig(workers=0)
+
+
 def test_the_fallback_runs_only_when_no_proposal_verified_and_its_grasp_is_marked_as_such(monkeypatch):
     from llm_frontend.best_of_n import BestOfNConfig, FallbackUnavailable, best_of_n_with_fallback, delivered_summary
 
@@ -376,21 +404,28 @@ if __name__ == "__main__":
     print(f"wrote {SLICE}")
 
 
-def test_the_speed_benchmark_pairs_the_orders_on_the_same_requests():
+def test_the_speed_benchmark_pairs_the_variants_on_the_same_requests():
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import generate_speed
 
-    def row(order, conversation, time_s, verified, grasp):
-        return {"order": order, "conversation": conversation, "time_s": time_s, "verified": verified,
-                "intent": verified, "tried": 8 if order == "refine_all" else 1, "delivered_id": grasp}
+    def row(variant, conversation, time_s, verified, grasp):
+        return {"variant": variant, "conversation": conversation, "time_s": time_s, "verified": verified,
+                "intent": verified, "tried": 8 if variant == "refine_all:1" else 1, "delivered_id": grasp}
 
-    results = [row("refine_all", "a", 10.0, True, "g1"), row("lazy", "a", 4.0, True, "g2"),
-               row("refine_all", "b", 8.0, False, None), row("lazy", "b", 8.0, False, None)]
+    results = [row("refine_all:1", "a", 10.0, True, "g1"), row("lazy:2", "a", 4.0, True, "g2"),
+               row("refine_all:1", "b", 8.0, False, None), row("lazy:2", "b", 8.0, False, None)]
     text = generate_speed.agreement(results)
-    assert text.startswith("2 of 2 requests verified by both orders or by neither; the same grasp delivered for 1 of 2")
-    assert "lazy takes a median 0.40" in text
+    assert text.startswith("lazy:2 against refine_all:1: 2 of 2 requests verified by both or by neither; "
+                           "the same grasp delivered for 1 of 2")
+    assert "lazy:2 takes a median 0.40" in text
     lines = generate_speed.table(results).splitlines()
-    assert lines[2].startswith("| refine_all | 2 | 1 | 50 ") and "| 10.00 [10.00, 10.00] | 9.00 | 18.00 | 8.00 |" in lines[2]
+    assert lines[2].startswith("| refine_all:1 | 2 | 1 | 50 ") and "| 10.00 [10.00, 10.00] | 9.00 | 18.00 | 8.00 |" in lines[2]
+    # A file written before variants (it names the order only) reads as one worker.
+    assert generate_speed.table([{**results[0], "variant": None, "order": "lazy"}]).splitlines()[2].startswith("| lazy:1 |")
+    assert generate_speed.parse_variants("lazy:2,refine_all") == [("lazy", 2), ("refine_all", 1)]
+    for bad in ("lazy:0", "greedy:1", "lazy:1,lazy:1", ""):
+        with pytest.raises(argparse.ArgumentTypeError):
+            generate_speed.parse_variants(bad)
 
 
 def test_a_finger_touching_two_parts_makes_the_contact_asked_for_on_either():
