@@ -68,12 +68,16 @@ def warm_up(request) -> float:
     return time.perf_counter() - started
 
 
-def run_request(ctx, request, index: int, variants: list[tuple[str, int]]) -> list[dict]:
-    """One result per variant for ``request``: time, verified, score, proposals tried."""
+def run_request(ctx, request, index: int, variants: list[tuple[str, int]], fallback: bool = False) -> list[dict]:
+    """One result per variant for ``request``: time, verified, score, proposals tried. With
+    ``fallback``, a request none of whose proposals verified goes on to the retrieval fallback
+    as ``generate --refine`` runs it by default (`llm_frontend.best_of_n.after_fallback` over
+    `llm_frontend.generate.retrieval_fallback`'s grasps; the retrieval index is built before the
+    requests, as a ``generate`` process loads it from its disk cache); its time counts too."""
     from graspopt.record import ObjectRef
-    from llm_frontend.best_of_n import BestOfNConfig, best_of_n
+    from llm_frontend.best_of_n import BestOfNConfig, after_fallback, best_of_n
     from llm_frontend.comparison import Delivery, _lm_request, score_delivery
-    from llm_frontend.generate import propose
+    from llm_frontend.generate import DEFAULT_FALLBACK_NUM, propose, retrieval_fallback
 
     config = ctx.config
     bundle = ctx.bundle(config.model)
@@ -86,14 +90,25 @@ def run_request(ctx, request, index: int, variants: list[tuple[str, int]]) -> li
     out = []
     rotation = index % len(variants)
     for order, workers in variants[rotation:] + variants[:rotation]:
-        best = best_of_n(records, BestOfNConfig(order=order, workers=workers))
-        seconds = decode_s + best.seconds
-        delivery = Delivery(best.results[0] if best.verified else None, best.refined > 0, seconds)
+        best_config = BestOfNConfig(order=order, workers=workers)
+        first = best_of_n(records, best_config)
+        offer = None
+        if fallback:
+            _, retrieval = ctx.retrieval_index()
+            offer = retrieval_fallback(retrieval, ctx.cloud(request, retrieval.num_points), request.hand,
+                                       ctx.parsed(request), ObjectRef(id=request.object_id), DEFAULT_FALLBACK_NUM,
+                                       request.seed)
+        delivered = after_fallback(first, offer, best_config)
+        seconds = decode_s + delivered.seconds
+        grasp = delivered.results[0] if delivered.verified else None
+        delivery = Delivery(grasp, first.refined > 0, seconds)
         score = score_delivery(ctx, request, delivery)
         out.append({"variant": variant_name(order, workers), "conversation": request.conversation, "hand": request.hand,
                     "level": request.level, "time_s": seconds, "decode_s": decode_s, "build_s": build_s,
-                    "verified": best.verified, "intent": bool(score["intent"]), "tried": best.tried,
-                    "verifications": best.verifications, "delivered_id": delivery.grasp["id"] if delivery.grasp else None})
+                    "verified": delivered.verified, "intent": bool(score["intent"]), "tried": first.tried,
+                    "verifications": first.verifications, "delivered_id": grasp["id"] if grasp else None,
+                    "fallback_ran": delivered.fallback is not None,
+                    "by_fallback": bool(delivered.fallback and delivered.fallback.verified)})
     return out
 
 
@@ -166,6 +181,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--variants", type=parse_variants, default=parse_variants(DEFAULT_VARIANTS),
                         help=f"comma-separated ORDER:WORKERS to compare, the first the reference (default {DEFAULT_VARIANTS})")
+    parser.add_argument("--fallback", action="store_true",
+                        help="as generate --refine by default: requests where no proposal verified go on to the "
+                             "retrieval fallback (without it: generate --refine --fallback none)")
     parser.add_argument("--out", type=Path, help="also write the per-request results here (JSONL)")
     parser.add_argument("--results", type=Path, help="print the tables of a JSONL written by --out (no run)")
     args = parser.parse_args(argv)
@@ -182,10 +200,12 @@ def main(argv: list[str] | None = None) -> int:
     config = comparison.ComparisonConfig(str(args.model), str(args.dataset), args.split, args.seed, args.num)
     ctx = comparison.get_context(config)
     requests = comparison.sample_requests(args.dataset, args.split, args.per_cell, args.seed)
+    if args.fallback:
+        ctx.retrieval_index()  # built once, as generate loads it from its cache (retrieval.cached_index)
     started = time.perf_counter()
     results = []
     for index, request in enumerate(requests):
-        results.extend(run_request(ctx, request, index, args.variants))
+        results.extend(run_request(ctx, request, index, args.variants, args.fallback))
         print(f"{index + 1}/{len(requests)} {request.conversation}: "
               + ", ".join(f"{r['variant']} {r['time_s']:.2f} s {'verified' if r['verified'] else 'none'}"
                           for r in results[-len(args.variants):]), file=sys.stderr, flush=True)
@@ -195,7 +215,9 @@ def main(argv: list[str] | None = None) -> int:
     load = os.getloadavg()
     print(f"# benchmarks/generate_speed.py at commit {git_commit()}: model {args.model}, {args.dataset} split "
           f"{args.split}, n = {len(requests)} requests (<= {args.per_cell} per hand x level), seed {args.seed}, "
-          f"best-of-{args.num} at T {config.temperature}; {time.perf_counter() - started:.0f} s on {os.cpu_count()} "
+          f"best-of-{args.num} at T {config.temperature}, "
+          f"{'then the retrieval fallback (generate --refine)' if args.fallback else 'no fallback (--fallback none)'}; "
+          f"{time.perf_counter() - started:.0f} s on {os.cpu_count()} "
           f"cores, load {load[0]:.1f}/{load[1]:.1f}/{load[2]:.1f}")
     print(table(results))
     print(agreement(results))

@@ -58,9 +58,10 @@ def map_ahead(function: Callable[[Task], Output], tasks: list[Task], workers: in
     caller's data), so ``function`` may be a closure and tasks need not carry what it reads; only
     the results cross back (they must pickle). Meant for a speculative search that stops at the
     first good result: close the iterator (``contextlib.closing``) to stop, and the work still
-    running is terminated. The results, and the order they arrive in, are those of
-    ``map(function, tasks)``; in this process when ``workers`` <= 1, there is one task, or the
-    platform cannot fork (`can_fork`).
+    running is terminated. The results arrive in task order; they are those of
+    ``map(function, tasks)`` when ``function``'s result depends only on its task (each worker
+    starts from this process's state, not from the previous task's). In this process when
+    ``workers`` <= 1, there is one task, or the platform cannot fork (`can_fork`).
     """
     global _AHEAD
     if workers <= 1 or len(tasks) <= 1 or not can_fork():

@@ -70,10 +70,14 @@ class BestOfNConfig:
             gave intent-success 66 % against 59 % for k = 3, at 2.70 s against 2.45 s median per
             verified grasp (docs/llm_frontend.md).
         workers: processes refining and verifying proposals at once (`graspopt.scheduler.map_ahead`;
-            forked, Linux only, else 1; lazy order only). The lazy order then works on the next proposals in rank
-            order while the first is simulated, and still returns what one worker would: more
-            workers cut the wall time when the first proposals fail, and cost CPU time on the
-            proposals worked on ahead of a verified one.
+            forked, Linux only, else 1; lazy order only). The lazy order then works on the
+            next proposals in rank order while the first is simulated, and reads their outcomes
+            in rank order, so it returns what one worker would given the same outcome per
+            proposal. More workers cut the wall time when the first proposals fail and cost CPU
+            time on the proposals worked on ahead of a verified one. (Outcomes are not bit for
+            bit reproducible either way: SNOPT's projection can end differently when the same
+            program is solved again later in a process; on 196 test requests 195 got the same
+            grasp with 1 and 2 workers, docs/llm_frontend.md.)
     """
 
     order: Literal["lazy", "refine_all"] = "lazy"
@@ -237,8 +241,8 @@ def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None,
 
     With ``config.workers`` > 1 the next proposals in rank order are refined and verified ahead,
     on forked workers (`graspopt.scheduler.map_ahead`), and their outcomes are read in rank
-    order: the grasp returned, and every record, are those of one worker; only the wall time
-    (`BestOfN.wall_s`) changes."""
+    order: given the same outcome per proposal, the grasp returned and every record are those of
+    one worker, and only the wall time (`BestOfN.wall_s`) changes (see `BestOfNConfig.workers`)."""
     from contextlib import closing
 
     from graspopt.record import RecordError, record_to_dict

@@ -48,8 +48,8 @@ DEFAULT_TEMPERATURE = 0.8  # sampling temperature when several proposals are dra
 # torch threads for decoding: the shipped model is small, and two threads on this shared 2-core
 # machine made decoding 8 samples 3-35x slower than one (1.4-15 s against 0.3-0.4 s, load ~5).
 DEFAULT_THREADS = 1
-# processes refining and verifying proposals at once with --refine (the same grasp as one
-# worker, delivered sooner when the first proposals fail; `BestOfNConfig.workers`)
+# processes refining and verifying proposals at once with --refine (proposals still taken in rank
+# order, delivered sooner when the first proposals fail; `BestOfNConfig.workers`)
 DEFAULT_WORKERS = min(2, os.cpu_count() or 1)
 
 
@@ -363,7 +363,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=positive_int, default=DEFAULT_WORKERS,
                         help=f"with --refine and the lazy order: processes refining and verifying the next proposals "
                              f"while one is simulated (default {DEFAULT_WORKERS}, min(2, cores); forked, Linux only). "
-                             "The grasps returned are those of --workers 1, sooner when the first proposals fail")
+                             "Proposals are still taken in rank order, so the grasp returned is the one --workers 1 "
+                             "finds (up to SNOPT's run-to-run variation), sooner when the first proposals fail")
     parser.add_argument("--fallback", default="retrieval", choices=FALLBACKS,
                         help="with --refine, when none of the proposals verified: retrieval (default: refine and "
                              "verify training grasps retrieved for the request from --fallback-dataset; a delivered "
