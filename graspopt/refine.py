@@ -55,6 +55,9 @@ class RefineConfig:
     acceptance: the shared acceptance rule (`graspopt.acceptance`, the same limits synthesis
         keeps grasps by); its ``min_contact_fingers`` is also the number of contact targets below
         which a start is re-approached.
+    target_radius_m: a finger becomes a contact target of a start's projection when its nearest
+        contact link is within this distance (m) of the (instructed) part; a start with fewer
+        targets than ``min_contact_fingers`` is skipped.
     """
 
     program: ProgramConfig = field(default_factory=ProgramConfig)
@@ -68,6 +71,7 @@ class RefineConfig:
     release_off_part: bool = True
     own_starts: bool = True
     acceptance: AcceptanceConfig = field(default_factory=AcceptanceConfig)
+    target_radius_m: float = 0.03
 
 
 @dataclass
@@ -196,7 +200,7 @@ def refine_pose(
     for label, pose in _starts(program, start, config, parts, on_part):  # finite: see `_starts`
         if prepare is not None:
             pose = prepare(pose)
-        targets = program.contact_targets(pose, contacts, max_distance_m=0.03)
+        targets = program.contact_targets(pose, contacts, max_distance_m=config.target_radius_m)
         if len(targets) < needed:
             reason = f"{label}: too few contact targets ({len(targets)} < {needed})"
             steps.append(_timed(reason, began))

@@ -52,6 +52,14 @@ def test_a_proposal_10cm_away_is_re_approached(grasp):
     assert bench.analyzer.measure(outcome.pose.X_OH, outcome.pose.q)["num_contacts"] >= 2
 
 
+def test_a_start_is_projected_only_with_enough_fingers_within_the_target_radius(grasp):
+    bench, X_OH, q, contacts = grasp
+    accept = _acceptance(bench, RefineConfig())
+    none_near = refine_pose(bench.program, HandPose(X_OH, q), contacts, RefineConfig(target_radius_m=1e-9), accept=accept)
+    assert not none_near.success and all("too few contact targets (0 < 2)" in step for step in none_near.steps)
+    assert refine_pose(bench.program, HandPose(X_OH, q), contacts, RefineConfig(), accept=accept).success
+
+
 def test_a_hopeless_proposal_fails_with_a_reason_not_an_exception(grasp):
     bench, X_OH, q, contacts = grasp
     R = RotationMatrix(AngleAxis(np.pi, np.array([1.0, 0.0, 0.0])))  # palm turned away, 1 m off
