@@ -78,6 +78,9 @@ class BestOfNConfig:
             bit reproducible either way: SNOPT's projection can end differently when the same
             program is solved again later in a process; on 196 test requests 195 got the same
             grasp with 1 and 2 workers, docs/llm_frontend.md.)
+        search_part_starts / search_antipodal_starts: lazy only, the second pass's starts per
+            instructed part (`graspopt.refine.RefineConfig.part_starts` / ``antipodal_starts``;
+            None: the refine config's own). The fallback's single pass keeps the refine config's.
     """
 
     order: Literal["lazy", "refine_all"] = "lazy"
@@ -85,6 +88,8 @@ class BestOfNConfig:
     gap_radius_m: float = 0.2
     search_proposals: int = 8
     workers: int = 1
+    search_part_starts: int | None = None
+    search_antipodal_starts: int | None = None
 
     def __post_init__(self):
         if self.order not in ORDERS:
@@ -95,6 +100,9 @@ class BestOfNConfig:
             raise ValueError(f"search_proposals must be >= 0, got {self.search_proposals}")
         if self.workers < 1:
             raise ValueError(f"workers must be >= 1, got {self.workers}")
+        for name in ("search_part_starts", "search_antipodal_starts"):
+            if getattr(self, name) is not None and getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0 or None, got {getattr(self, name)}")
 
 
 def quick_config(refine_config):
@@ -104,11 +112,13 @@ def quick_config(refine_config):
     return replace(refine_config, part_starts=0, antipodal_starts=0, restarts=0)
 
 
-def search_config(refine_config):
-    """``refine_config`` with only the searching starts (instructed parts, restarts)."""
+def search_config(refine_config, part_starts: int | None = None, antipodal_starts: int | None = None):
+    """``refine_config`` with only the searching starts (instructed parts, restarts), with
+    ``part_starts`` / ``antipodal_starts`` per instructed part when given (None: the config's)."""
     from dataclasses import replace
 
-    return replace(refine_config, own_starts=False)
+    counts = {"part_starts": part_starts, "antipodal_starts": antipodal_starts}
+    return replace(refine_config, own_starts=False, **{k: v for k, v in counts.items() if v is not None})
 
 
 @dataclass
@@ -260,7 +270,8 @@ def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None,
     rank_s = time.perf_counter() - started
     full = refine_config or RefineConfig()
     passes = ([(order, full)] if config.search_proposals == 0 else
-              [(order, quick_config(full)), (order[: config.search_proposals], search_config(full))])
+              [(order, quick_config(full)), (order[: config.search_proposals],
+                search_config(full, config.search_part_starts, config.search_antipodal_starts))])
     if config.workers > 1:
         warm_up(records[0], [pass_config for _, pass_config in passes], config.protocol, hand_dirs)
     timing = {"refine": 0.0, "verify": 0.0}

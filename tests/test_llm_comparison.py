@@ -242,6 +242,27 @@ def test_lazy_searches_only_the_best_ranked_proposals_and_only_when_nothing_veri
         BestOfNConfig(search_proposals=-1)
 
 
+def test_the_search_pass_takes_its_own_start_counts_and_the_first_pass_none(monkeypatch):
+    from llm_frontend import best_of_n as module
+    from llm_frontend.best_of_n import BestOfNConfig, best_of_n
+
+    _fake_pipeline(monkeypatch, set())
+    fake, calls = module.refine_proposal, []
+
+    def refine_proposal(record, refine_config=None, hand_dirs=()):
+        calls.append((refine_config.own_starts, refine_config.part_starts, refine_config.antipodal_starts))
+        return fake(record, refine_config, hand_dirs)
+
+    monkeypatch.setattr(module, "refine_proposal", refine_proposal)
+    best_of_n(_proposals(), BestOfNConfig(search_proposals=2, search_part_starts=5, search_antipodal_starts=6))
+    assert calls == [(True, 0, 0)] * 5 + [(False, 5, 6)] * 2
+    calls.clear()
+    best_of_n(_proposals(), BestOfNConfig(search_proposals=2, search_part_starts=None, search_antipodal_starts=None))
+    assert calls[5:] == [(False, 1, 2)] * 2  # None: the refine config's own counts
+    with pytest.raises(ValueError, match="search_part_starts"):
+        BestOfNConfig(search_part_starts=-1)
+
+
 def _outcomes(best) -> list[tuple]:
     return [(r["id"], r["metrics"]["best_of_n"]["outcome"], r["metrics"]["best_of_n"]["rank"],
              r["metrics"]["best_of_n"].get("pass"), r["metrics"].get("verification", {}).get("passed"))

@@ -1,0 +1,117 @@
+"""Best-of-N's second pass with more starts on the instructed parts: intent-success per variant.
+
+    python benchmarks/search_starts.py --split val --per-cell 3 --variants 1x2,3x4,5x6
+
+A variant PxA searches each instructed part with P surface starts and A antipodal starts in the
+second pass (`llm_frontend.best_of_n.BestOfNConfig.search_part_starts` /
+``search_antipodal_starts``; the first is the reference). Mid- and high-level requests only (the
+ones with a part), sampled as the front-end table samples them
+(`llm_frontend.comparison.sample_requests`); each request's N proposals are decoded once and
+every variant runs best-of-N on them (`--fallback none`), scored by the table's scoring. The
+first pass is the same in every variant, so they differ only on requests it does not verify.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from graspopt.cli import existing_dir, positive_int, run_main  # noqa: E402
+from llm_frontend.generate import SHIPPED_MODEL  # noqa: E402
+
+
+def parse_variants(text: str) -> list[tuple[int, int]]:
+    """"1x2,3x4" -> [(1, 2), (3, 4)]."""
+    try:
+        variants = [tuple(int(n) for n in item.split("x")) for item in text.split(",") if item.strip()]
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"variants {text!r}: want PxA,PxA (integers)") from error
+    if not variants or any(len(v) != 2 or min(v) < 0 for v in variants) or len(set(variants)) != len(variants):
+        raise argparse.ArgumentTypeError(f"variants {text!r}: want distinct PxA items, P, A >= 0")
+    return variants
+
+
+def paired_gain(results: list[dict], base: str, variant: str) -> tuple[float, float, float]:
+    """Mean intent difference variant - base over the requests (points), with a seeded
+    bootstrap 95 % interval."""
+    by: dict[str, dict] = {}
+    for r in results:
+        by.setdefault(r["conversation"], {})[r["variant"]] = r
+    diffs = np.array([100.0 * (v[variant]["intent"] - v[base]["intent"]) for v in by.values() if base in v and variant in v])
+    rng = np.random.default_rng(0)
+    draws = [diffs[rng.integers(len(diffs), size=len(diffs))].mean() for _ in range(1000)]
+    low, high = np.percentile(draws, [2.5, 97.5])
+    return float(diffs.mean()), float(low), float(high)
+
+
+@run_main
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python benchmarks/search_starts.py", description=__doc__.split("\n\n")[0],
+                                     epilog=__doc__.split("\n\n", 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--model", type=existing_dir, default=Path(SHIPPED_MODEL))
+    parser.add_argument("--dataset", type=existing_dir, default=Path("data/multigraspset_mini"))
+    parser.add_argument("--split", default="val", choices=("train", "val", "test"))
+    parser.add_argument("--per-cell", type=positive_int, default=3, help="requests per (hand, level)")
+    parser.add_argument("--variants", type=parse_variants, default=parse_variants("1x2,3x4,5x6"))
+    parser.add_argument("--workers", type=positive_int, default=2, help="best-of-N workers per request")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, help="also write the per-request results here (JSONL)")
+    args = parser.parse_args(argv)
+    import torch
+    from tqdm import tqdm
+
+    from graspopt.provenance import git_commit
+    from graspopt.record import ObjectRef
+    from llm_frontend import comparison
+    from llm_frontend.best_of_n import BestOfNConfig, best_of_n
+    from llm_frontend.comparison import Delivery, _lm_request, score_delivery
+    from llm_frontend.generate import propose
+
+    torch.set_num_threads(1)
+    config = comparison.ComparisonConfig(str(args.model), str(args.dataset), args.split, args.seed, 8)
+    ctx = comparison.get_context(config)
+    requests = [r for r in comparison.sample_requests(args.dataset, args.split, args.per_cell, args.seed)
+                if r.level != "low"]
+    names = [f"{p}x{a}" for p, a in args.variants]
+    results, started = [], time.perf_counter()
+    for request in tqdm(requests, desc="requests"):
+        bundle = ctx.bundle(config.model)
+        records = propose(bundle, ctx.cloud(request, bundle.num_points),
+                          _lm_request(request, config.num_samples, config.temperature),
+                          ObjectRef(id=request.object_id), ctx.parsed(request))
+        for name, (part, antipodal) in zip(names, args.variants):
+            begin = time.perf_counter()
+            best = best_of_n(records, BestOfNConfig(workers=args.workers, search_part_starts=part,
+                                                    search_antipodal_starts=antipodal))
+            delivery = Delivery(best.results[0] if best.verified else None, best.refined > 0, 0.0)
+            score = score_delivery(ctx, request, delivery)
+            results.append({"variant": name, "conversation": request.conversation, "hand": request.hand,
+                            "level": request.level, "intent": bool(score["intent"]), "verified": best.verified,
+                            "time_s": time.perf_counter() - begin})
+    if args.out:
+        args.out.write_text("".join(json.dumps(r, sort_keys=True) + "\n" for r in results))
+    load = os.getloadavg()
+    print(f"# benchmarks/search_starts.py at commit {git_commit()}: model {args.model}, {args.dataset} split "
+          f"{args.split}, {len(requests)} mid/high requests (<= {args.per_cell} per hand x level), best-of-8, "
+          f"{args.workers} workers, seed {args.seed}; {time.perf_counter() - started:.0f} s, load {load[0]:.1f}")
+    print("| variant (part x antipodal starts) | n | intent-success % | mean s / request | "
+          f"paired vs {names[0]} (points) |")
+    print("|---|---|---|---|---|")
+    for name in names:
+        rows = [r for r in results if r["variant"] == name]
+        gain = "-" if name == names[0] else "%+.0f [%+.0f, %+.0f]" % paired_gain(results, names[0], name)
+        print(f"| {name} | {len(rows)} | {100.0 * np.mean([r['intent'] for r in rows]):.0f} | "
+              f"{np.mean([r['time_s'] for r in rows]):.2f} | {gain} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
