@@ -1,5 +1,5 @@
 """Shared helpers for the benchmarks: candidate grasps from the grasp program, a Wilson interval,
-the git commit, a table printer."""
+the git commit, a table printer, the front-end benchmarks' request options."""
 
 from __future__ import annotations
 
@@ -68,6 +68,19 @@ def rate_with_interval(successes: int, n: int) -> str:
         return "0/0"
     low, high = wilson_interval(successes, n)
     return f"{successes}/{n} = {100 * successes / n:.1f}% [{100 * low:.1f}, {100 * high:.1f}]"
+
+
+def add_request_arguments(parser, split: str = "test", per_cell: int = 3) -> None:
+    """The options that pick a front-end benchmark's model and requests (as the front-end table
+    samples them): --model (the shipped one), --dataset, --split, --per-cell, --seed."""
+    from graspopt.cli import existing_dir, positive_int
+    from llm_frontend.generate import SHIPPED_MODEL, SHIPPED_DATASET
+
+    parser.add_argument("--model", type=existing_dir, default=SHIPPED_MODEL, help="LM bundle folder")
+    parser.add_argument("--dataset", type=existing_dir, default=SHIPPED_DATASET)
+    parser.add_argument("--split", default=split, choices=("train", "val", "test"))
+    parser.add_argument("--per-cell", type=positive_int, default=per_cell, help="requests per (hand, level)")
+    parser.add_argument("--seed", type=int, default=0)
 
 
 def table(header: list[str], rows: list[list]) -> str:

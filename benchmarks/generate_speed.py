@@ -25,10 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from graspopt.cli import existing_dir, positive_int, run_main  # noqa: E402
-from llm_frontend.generate import SHIPPED_MODEL  # noqa: E402
+from common import add_request_arguments  # noqa: E402
+
+from graspopt.cli import positive_int, run_main  # noqa: E402
 
 DEFAULT_VARIANTS = "lazy:1,lazy:2"
 
@@ -53,56 +54,37 @@ def variant_name(order: str, workers: int) -> str:
 
 
 def warm_up(request) -> float:
-    """Build the request's workbench (scene, programs, analyzer, lift verifier); seconds."""
+    """Build the request's workbench (`llm_frontend.best_of_n.warm_up`: scene, programs,
+    analyzer, lift simulation), as best-of-N's first pass and its search need it; seconds."""
     from graspopt.refine import RefineConfig
-    from graspopt.scenecache import get_scene_cache
-    from graspopt.workbench import get_workbench
     from llm_frontend.best_of_n import quick_config, search_config
+    from llm_frontend.best_of_n import warm_up as build
 
     started = time.perf_counter()
-    bench = get_workbench(request.hand, request.object_id)
-    for config in (RefineConfig(), quick_config(RefineConfig()), search_config(RefineConfig())):
-        bench.program_for(config.program)
-    _ = bench.analyzer, bench.surface
-    get_scene_cache(request.hand, request.object_id).verifier("lift")
+    build(request.hand, request.object_id, [quick_config(RefineConfig()), search_config(RefineConfig())], "lift")
     return time.perf_counter() - started
 
 
 def run_request(ctx, request, index: int, variants: list[tuple[str, int]], fallback: bool = False) -> list[dict]:
     """One result per variant for ``request``: time, verified, score, proposals tried. With
     ``fallback``, a request none of whose proposals verified goes on to the retrieval fallback
-    as ``generate --refine`` runs it by default (`llm_frontend.best_of_n.after_fallback` over
-    `llm_frontend.generate.retrieval_fallback`'s grasps; the retrieval index is built before the
+    as ``generate --refine`` runs it by default (`llm_frontend.comparison.retrieval_offer`
+    through `llm_frontend.best_of_n.after_fallback`; the retrieval index is built before the
     requests, as a ``generate`` process loads it from its disk cache); its time counts too."""
-    from graspopt.record import ObjectRef
     from llm_frontend.best_of_n import BestOfNConfig, after_fallback, best_of_n
-    from llm_frontend.comparison import Delivery, _lm_request, score_delivery
-    from llm_frontend.generate import DEFAULT_FALLBACK_NUM, propose, retrieval_fallback
+    from llm_frontend.comparison import Delivery, retrieval_offer, sampled_proposals, score_delivery
 
-    config = ctx.config
-    bundle = ctx.bundle(config.model)
-    cloud = ctx.cloud(request, bundle.num_points)
     build_s = warm_up(request)
-    started = time.perf_counter()
-    records = propose(bundle, cloud, _lm_request(request, config.num_samples, config.temperature),
-                      ObjectRef(id=request.object_id), ctx.parsed(request))
-    decode_s = time.perf_counter() - started
+    records, decode_s = sampled_proposals(ctx, request)
     out = []
     rotation = index % len(variants)
     for order, workers in variants[rotation:] + variants[:rotation]:
         best_config = BestOfNConfig(order=order, workers=workers)
         first = best_of_n(records, best_config)
-        offer = None
-        if fallback:
-            _, retrieval = ctx.retrieval_index()
-            offer = retrieval_fallback(retrieval, ctx.cloud(request, retrieval.num_points), request.hand,
-                                       ctx.parsed(request), ObjectRef(id=request.object_id), DEFAULT_FALLBACK_NUM,
-                                       request.seed)
-        delivered = after_fallback(first, offer, best_config)
+        delivered = after_fallback(first, retrieval_offer(ctx, request) if fallback else None, best_config)
         seconds = decode_s + delivered.seconds
         grasp = delivered.results[0] if delivered.verified else None
-        delivery = Delivery(grasp, first.refined > 0, seconds)
-        score = score_delivery(ctx, request, delivery)
+        score = score_delivery(ctx, request, Delivery(grasp, first.refined > 0, seconds))
         out.append({"variant": variant_name(order, workers), "conversation": request.conversation, "hand": request.hand,
                     "level": request.level, "time_s": seconds, "decode_s": decode_s, "build_s": build_s,
                     "verified": delivered.verified, "intent": bool(score["intent"]), "tried": first.tried,
@@ -173,12 +155,8 @@ def agreement(results: list[dict]) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python benchmarks/generate_speed.py", description=__doc__.split("\n\n")[0],
                                      epilog=__doc__.split("\n\n", 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--model", type=existing_dir, default=Path(SHIPPED_MODEL))
-    parser.add_argument("--dataset", type=existing_dir, default=Path("data/multigraspset_mini"))
-    parser.add_argument("--split", default="test", choices=("train", "val", "test"))
-    parser.add_argument("--per-cell", type=positive_int, default=3, help="requests per (hand, level)")
+    add_request_arguments(parser)
     parser.add_argument("--num", type=positive_int, default=8, help="best-of-N proposals")
-    parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--variants", type=parse_variants, default=parse_variants(DEFAULT_VARIANTS),
                         help=f"comma-separated ORDER:WORKERS to compare, the first the reference (default {DEFAULT_VARIANTS})")
     parser.add_argument("--fallback", action="store_true",

@@ -20,10 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from graspopt.cli import existing_dir, positive_int, run_main  # noqa: E402
-from llm_frontend.generate import SHIPPED_MODEL  # noqa: E402
+from common import add_request_arguments, table  # noqa: E402
+
+from graspopt.cli import positive_int, run_main  # noqa: E402
 
 
 def _pose(data: dict) -> np.ndarray:
@@ -41,23 +42,16 @@ def compare(first: dict, second: dict) -> tuple[bool, bool]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python benchmarks/refine_repeat.py", description=__doc__.split("\n\n")[0],
                                      epilog=__doc__.split("\n\n", 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--model", type=existing_dir, default=Path(SHIPPED_MODEL))
-    parser.add_argument("--dataset", type=existing_dir, default=Path("data/multigraspset_mini"))
-    parser.add_argument("--split", default="val", choices=("train", "val", "test"))
-    parser.add_argument("--per-cell", type=positive_int, default=1, help="requests per (hand, level)")
+    add_request_arguments(parser, split="val", per_cell=1)
     parser.add_argument("--num", type=positive_int, default=8, help="proposals per request")
-    parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     import torch
     from tqdm import tqdm
 
     from graspopt.provenance import git_commit
-    from graspopt.record import ObjectRef
     from graspopt.refine import RefineConfig
     from llm_frontend import comparison
     from llm_frontend.best_of_n import quick_config, refine_proposal
-    from llm_frontend.comparison import _lm_request
-    from llm_frontend.generate import propose
 
     torch.set_num_threads(1)
     config = comparison.ComparisonConfig(str(args.model), str(args.dataset), args.split, args.seed, args.num)
@@ -66,10 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     refine_config = quick_config(RefineConfig())
     counts: dict[str, list[int]] = {}
     for request in tqdm(requests, desc="requests"):
-        bundle = ctx.bundle(config.model)
-        records = propose(bundle, ctx.cloud(request, bundle.num_points),
-                          _lm_request(request, config.num_samples, config.temperature),
-                          ObjectRef(id=request.object_id), ctx.parsed(request))
+        records, _ = comparison.sampled_proposals(ctx, request)
         row = counts.setdefault(request.hand, [0, 0, 0, 0])
         for record in records:
             first = refine_proposal(record, refine_config)
@@ -83,13 +74,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# benchmarks/refine_repeat.py at commit {git_commit()}: model {args.model}, {args.dataset} split "
           f"{args.split}, {len(requests)} requests (<= {args.per_cell} per hand x level), {args.num} proposals each, "
           f"seed {args.seed}; load {load[0]:.1f}")
-    print("| hand | proposals | accepted (first) | acceptance differs | both accepted, pose differs |")
-    print("|---|---|---|---|---|")
-    total = [0, 0, 0, 0]
-    for hand, row in sorted(counts.items()):
-        total = [a + b for a, b in zip(total, row)]
-        print(f"| {hand} | {row[0]} | {row[1]} | {row[2]} | {row[3]} |")
-    print(f"| all | {total[0]} | {total[1]} | {total[2]} | {total[3]} |")
+    rows = [[hand, *row] for hand, row in sorted(counts.items())]
+    rows.append(["all", *(sum(column) for column in zip(*counts.values()))])
+    print(table(["hand", "proposals", "accepted (first)", "acceptance differs", "both accepted, pose differs"], rows))
     return 0
 
 

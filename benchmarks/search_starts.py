@@ -22,10 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from graspopt.cli import existing_dir, positive_int, run_main  # noqa: E402
-from llm_frontend.generate import SHIPPED_MODEL  # noqa: E402
+from common import add_request_arguments  # noqa: E402
+
+from graspopt.cli import positive_int, run_main  # noqa: E402
 
 
 def parse_variants(text: str) -> list[tuple[int, int]]:
@@ -39,41 +40,33 @@ def parse_variants(text: str) -> list[tuple[int, int]]:
     return variants
 
 
-def paired_gain(results: list[dict], base: str, variant: str) -> tuple[float, float, float]:
-    """Mean intent difference variant - base over the requests (points), with a seeded
-    bootstrap 95 % interval."""
+def paired_gain(results: list[dict], base: str, variant: str):
+    """Intent-success of ``variant`` minus ``base`` on the same requests, in points: an
+    `llm_frontend.aggregate.Estimate` (mean, bootstrap 95 % interval over requests)."""
+    from llm_frontend.aggregate import estimate
+
     by: dict[str, dict] = {}
     for r in results:
         by.setdefault(r["conversation"], {})[r["variant"]] = r
-    diffs = np.array([100.0 * (v[variant]["intent"] - v[base]["intent"]) for v in by.values() if base in v and variant in v])
-    rng = np.random.default_rng(0)
-    draws = [diffs[rng.integers(len(diffs), size=len(diffs))].mean() for _ in range(1000)]
-    low, high = np.percentile(draws, [2.5, 97.5])
-    return float(diffs.mean()), float(low), float(high)
+    return estimate([100.0 * (v[variant]["intent"] - v[base]["intent"]) for v in by.values() if base in v and variant in v])
 
 
 @run_main
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python benchmarks/search_starts.py", description=__doc__.split("\n\n")[0],
                                      epilog=__doc__.split("\n\n", 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--model", type=existing_dir, default=Path(SHIPPED_MODEL))
-    parser.add_argument("--dataset", type=existing_dir, default=Path("data/multigraspset_mini"))
-    parser.add_argument("--split", default="val", choices=("train", "val", "test"))
-    parser.add_argument("--per-cell", type=positive_int, default=3, help="requests per (hand, level)")
+    add_request_arguments(parser, split="val")
     parser.add_argument("--variants", type=parse_variants, default=parse_variants("1x2,3x4,5x6"))
     parser.add_argument("--workers", type=positive_int, default=2, help="best-of-N workers per request")
-    parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, help="also write the per-request results here (JSONL)")
     args = parser.parse_args(argv)
     import torch
     from tqdm import tqdm
 
     from graspopt.provenance import git_commit
-    from graspopt.record import ObjectRef
     from llm_frontend import comparison
     from llm_frontend.best_of_n import BestOfNConfig, best_of_n
-    from llm_frontend.comparison import Delivery, _lm_request, score_delivery
-    from llm_frontend.generate import propose
+    from llm_frontend.comparison import Delivery, score_delivery
 
     torch.set_num_threads(1)
     config = comparison.ComparisonConfig(str(args.model), str(args.dataset), args.split, args.seed, 8)
@@ -83,10 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     names = [f"{p}x{a}" for p, a in args.variants]
     results, started = [], time.perf_counter()
     for request in tqdm(requests, desc="requests"):
-        bundle = ctx.bundle(config.model)
-        records = propose(bundle, ctx.cloud(request, bundle.num_points),
-                          _lm_request(request, config.num_samples, config.temperature),
-                          ObjectRef(id=request.object_id), ctx.parsed(request))
+        records, _ = comparison.sampled_proposals(ctx, request)
         for name, (part, antipodal) in zip(names, args.variants):
             begin = time.perf_counter()
             best = best_of_n(records, BestOfNConfig(workers=args.workers, search_part_starts=part,
@@ -107,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|---|")
     for name in names:
         rows = [r for r in results if r["variant"] == name]
-        gain = "-" if name == names[0] else "%+.0f [%+.0f, %+.0f]" % paired_gain(results, names[0], name)
+        paired = paired_gain(results, names[0], name) if name != names[0] else None
+        gain = f"{paired.mean:+.0f} [{paired.low:+.0f}, {paired.high:+.0f}]" if paired else "-"
         print(f"| {name} | {len(rows)} | {100.0 * np.mean([r['intent'] for r in rows]):.0f} | "
               f"{np.mean([r['time_s'] for r in rows]):.2f} | {gain} |")
     return 0

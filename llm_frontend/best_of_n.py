@@ -107,16 +107,12 @@ class BestOfNConfig:
 
 def quick_config(refine_config):
     """``refine_config`` with only the proposal's own starts (no part starts, no restarts)."""
-    from dataclasses import replace
-
     return replace(refine_config, part_starts=0, antipodal_starts=0, restarts=0)
 
 
 def search_config(refine_config, part_starts: int | None = None, antipodal_starts: int | None = None):
     """``refine_config`` with only the searching starts (instructed parts, restarts), with
     ``part_starts`` / ``antipodal_starts`` per instructed part when given (None: the config's)."""
-    from dataclasses import replace
-
     counts = {"part_starts": part_starts, "antipodal_starts": antipodal_starts}
     return replace(refine_config, own_starts=False, **{k: v for k, v in counts.items() if v is not None})
 
@@ -273,23 +269,25 @@ def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None,
               [(order, quick_config(full)), (order[: config.search_proposals],
                 search_config(full, config.search_part_starts, config.search_antipodal_starts))])
     if config.workers > 1:
-        warm_up(records[0], [pass_config for _, pass_config in passes], config.protocol, hand_dirs)
+        warm_up(records[0].hand, records[0].object, [pass_config for _, pass_config in passes], config.protocol,
+                hand_dirs)
     timing = {"refine": 0.0, "verify": 0.0}
     tried: dict[int, dict] = {}  # proposal index -> its latest outcome
     deferred: dict[int, dict] = {}  # proposal index -> refined, accepted, but missing the instruction
     verified_index = None
 
-    def attempt(job: tuple[int, int]) -> tuple[dict, float, float]:
-        """(pass number, proposal index) -> the refined record, verified if refinement accepted
-        it and it meets the instruction; seconds refining and verifying."""
+    def attempt(job: tuple[int, int]) -> tuple[dict, bool, float, float]:
+        """(pass number, proposal index) -> (the refined record, whether it is set aside: accepted
+        but missing the instruction; else verified if accepted), seconds refining and verifying."""
         number, index = job
         begin = time.perf_counter()
         data = refine_proposal(records[index], passes[number][1], hand_dirs)
         refine_s = time.perf_counter() - begin
-        if not _refine_ok(data) or _instruction_key(data, records[index])[1]:
-            return data, refine_s, 0.0
+        set_aside = _refine_ok(data) and _instruction_key(data, records[index])[1]
+        if not _refine_ok(data) or set_aside:
+            return data, set_aside, refine_s, 0.0
         begin = time.perf_counter()
-        return verify_refined(data, config.protocol, hand_dirs), refine_s, time.perf_counter() - begin
+        return verify_refined(data, config.protocol, hand_dirs), False, refine_s, time.perf_counter() - begin
 
     def settle(index: int, data: dict, **extra) -> None:
         tried[index] = _marked(data, rank_of[index], _outcome(data), gap_m=gaps[index], **extra)
@@ -298,14 +296,14 @@ def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None,
         for number, (indices, _) in enumerate(passes):
             jobs = [(number, index) for index in indices]
             with closing(map_ahead(attempt, jobs, config.workers)) as outcomes:
-                for (_, index), (data, refine_s, verify_s) in zip(jobs, outcomes):
+                for (_, index), (data, set_aside, refine_s, verify_s) in zip(jobs, outcomes):
                     bar.update(1)
                     timing["refine"] += refine_s
                     timing["verify"] += verify_s
                     extra = {} if len(passes) == 1 else {"pass": number + 1}
                     if number and not _refine_ok(data) and index in tried and _refine_ok(tried[index]):
                         continue  # the search found nothing; the first pass's refined grasp stays
-                    if _refine_ok(data) and _instruction_key(data, records[index])[1]:
+                    if set_aside:
                         deferred[index] = data
                         tried[index] = _marked(data, rank_of[index], DEFERRED, gap_m=gaps[index], **extra)
                         continue
@@ -342,17 +340,17 @@ def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None,
                    rank_s, "lazy", time.perf_counter() - started, config.workers)
 
 
-def warm_up(record, refine_configs: Sequence, protocol: str, hand_dirs: Sequence[str] = ()) -> None:
-    """Build what refining and verifying ``record``'s hand on its object needs (the scene, the
-    grasp programs of ``refine_configs``, the analyzer, the ``protocol``'s simulation) in this
-    process, where forked workers inherit it instead of each building its own."""
-    from graspopt.scenecache import get_scene_cache
+def warm_up(hand: str, object_ref, refine_configs: Sequence, protocol: str, hand_dirs: Sequence[str] = ()) -> None:
+    """Build what refining and verifying ``hand`` on the object (a library id, path or record
+    `ObjectRef`) needs: the scene, the grasp programs of ``refine_configs``, the analyzer, the
+    ``protocol``'s simulation, in this process's workbench (forked workers inherit it instead of
+    each building its own)."""
+    from graspopt.workbench import get_workbench
 
-    bench = _bench(record, hand_dirs)
+    bench = get_workbench(hand, object_ref, None, tuple(hand_dirs))
     for refine_config in refine_configs:
         bench.program_for(refine_config.program)
-    _ = bench.analyzer, bench.surface
-    get_scene_cache(record.hand, record.object, None, tuple(hand_dirs)).verifier(protocol)
+    _ = bench.analyzer, bench.surface, bench.verifier(protocol)
 
 
 def _instruction_key(data: dict, record) -> tuple:

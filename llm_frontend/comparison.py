@@ -319,19 +319,28 @@ def lm_refined(ctx: Context, request: Request, folder: str | None = None, partia
     return _refined(record, decode_s)
 
 
-def _best(ctx: Context, request: Request, folder: str, partial: bool):
-    """(best-of-N over the model's proposals, seconds), shared by ``lm_best`` and ``lm_best_fallback``."""
+def sampled_proposals(ctx: Context, request: Request, folder: str | None = None, partial: bool = False):
+    """(the request's ``num_samples`` decoded proposals at the config's temperature, decode
+    seconds): what best-of-N starts from, as ``generate`` samples them (seeded by the request)."""
     from graspopt.record import ObjectRef
-    from llm_frontend.best_of_n import best_of_n
     from llm_frontend.generate import propose
 
+    bundle = ctx.bundle(folder or ctx.config.model)
+    cloud = ctx.cloud(request, bundle.num_points, partial)
+    started = time.perf_counter()
+    records = propose(bundle, cloud, _lm_request(request, ctx.config.num_samples, ctx.config.temperature),
+                      ObjectRef(id=request.object_id), ctx.parsed(request))
+    return records, time.perf_counter() - started
+
+
+def _best(ctx: Context, request: Request, folder: str, partial: bool):
+    """(best-of-N over the model's proposals, seconds), shared by ``lm_best`` and ``lm_best_fallback``."""
+    from llm_frontend.best_of_n import best_of_n
+
     def make():
-        bundle = ctx.bundle(folder)
-        cloud = ctx.cloud(request, bundle.num_points, partial)
+        records, decode_s = sampled_proposals(ctx, request, folder, partial)
         started = time.perf_counter()
-        records = propose(bundle, cloud, _lm_request(request, ctx.config.num_samples, ctx.config.temperature),
-                          ObjectRef(id=request.object_id), ctx.parsed(request))
-        return best_of_n(records, _best_of_n_config(ctx)), time.perf_counter() - started
+        return best_of_n(records, _best_of_n_config(ctx)), decode_s + time.perf_counter() - started
 
     return ctx.memo(("best", request.conversation, folder, partial), make)
 
@@ -358,22 +367,29 @@ def lm_best_fallback(ctx: Context, request: Request) -> Delivery:
     """What ``generate --refine`` delivers by default: best-of-N, then, if none verified, the
     retrieval fallback (`llm_frontend.generate.retrieval_fallback`, its default number of
     retrieved grasps) through `llm_frontend.best_of_n.after_fallback`. The time adds the fallback's."""
-    from graspopt.record import ObjectRef
     from llm_frontend.best_of_n import after_fallback
-    from llm_frontend.generate import DEFAULT_FALLBACK_NUM, retrieval_fallback
 
     best, seconds = _best(ctx, request, ctx.config.model, False)
     started = time.perf_counter()
-    _, index = ctx.retrieval_index()
-    offer = retrieval_fallback(index, ctx.cloud(request, index.num_points), request.hand, ctx.parsed(request),
-                               ObjectRef(id=request.object_id), DEFAULT_FALLBACK_NUM, request.seed)
-    delivered = after_fallback(best, offer, _best_of_n_config(ctx))
+    delivered = after_fallback(best, retrieval_offer(ctx, request), _best_of_n_config(ctx))
     second = delivered.fallback
     info = {**_best_info(best), "fallback_tried": second.tried if second else 0,
             "fallback_verified": bool(second and second.verified), "fallback_note": delivered.fallback_note}
     refined = best.refined > 0 or bool(second and second.refined > 0)
     return Delivery(delivered.results[0] if delivered.verified else None, refined,
                     seconds + time.perf_counter() - started, info)
+
+
+def retrieval_offer(ctx: Context, request: Request):
+    """``generate --refine``'s fallback for the request (`llm_frontend.generate.retrieval_fallback`:
+    its default number of training grasps retrieved for the hand, part and fingers, aligned to
+    the request's cloud), on this context's retrieval index."""
+    from graspopt.record import ObjectRef
+    from llm_frontend.generate import DEFAULT_FALLBACK_NUM, retrieval_fallback
+
+    _, index = ctx.retrieval_index()
+    return retrieval_fallback(index, ctx.cloud(request, index.num_points), request.hand, ctx.parsed(request),
+                              ObjectRef(id=request.object_id), DEFAULT_FALLBACK_NUM, request.seed)
 
 
 def _split(method):

@@ -105,6 +105,7 @@ class _Record:
         self.provenance = {}
         self.contacts = {}
         self.record_id = refined["id"]
+        self.hand, self.object = "barrett", "stand-in"  # what best-of-N's warm-up reads (patched out)
         self.refined = refined
         self.gap_m = gap_m
 

@@ -12,8 +12,15 @@ needs_fork = pytest.mark.skipif(not can_fork(), reason="forked workers: Linux on
 
 @needs_fork
 def test_map_ahead_gives_map_s_results_in_order_from_other_processes_and_takes_closures():
+    import time
+
     offset = 7  # read by the closure in the workers: they inherit this process's memory
-    results = list(map_ahead(lambda x: (x + offset, os.getpid()), list(range(6)), workers=2))
+
+    def task(x):
+        time.sleep(0.05 * (x % 2))  # odd tasks finish after the next even one: order is kept, not found
+        return x + offset, os.getpid()
+
+    results = list(map_ahead(task, list(range(6)), workers=2))
     assert [value for value, _ in results] == [x + 7 for x in range(6)]
     assert os.getpid() not in {pid for _, pid in results}
 
