@@ -1,10 +1,12 @@
-"""Two front-end models on the same requests: paired differences of their LM rows.
+"""Two front-end runs on the same requests (two models, or one model under two best-of-N
+settings): paired differences of their LM rows.
 
     python benchmarks/compare_models.py docs/results/frontend_tiny-centre-mini_b5c7a34.jsonl \\
         docs/results/frontend_tiny-mini_9918ed7.jsonl
 
-Reads two results files of `benchmarks/frontend.py` (one per model, same dataset, split, seed and
-request sample: their runs may differ only in the model) and prints, for each LM row both hold
+Reads two results files of `benchmarks/frontend.py` (same dataset, split, seed and request
+sample: their runs may differ only in the model and best-of-N's settings,
+`benchmarks.frontend.BEST_OF_N_KEYS`), says what they differ in and prints, for each LM row both hold
 (``lm_raw``, ``lm_refined``, ``lm_best``, ``lm_best_fallback``), the paired difference A - B of a
 few scores over the requests both answered, overall and per hand, with its bootstrap 95 %
 interval: the front-end table's own paired tables (`aggregate.paired_table`), one per score. CD in
@@ -36,12 +38,20 @@ def paired_tables(path_a: Path, path_b: Path, resamples: int = 1000) -> str:
         raise UserError(f"{path_a if run_a is None else path_b} is not a results file of benchmarks/frontend.py")
     differing = differing_beyond_model(run_a, run_b)
     if differing:
-        raise UserError(f"the two runs differ in {', '.join(differing)}, not only in the model")
+        raise UserError(f"the two runs differ in {', '.join(differing)}, not only in the model or best-of-N settings")
     results = [{**entry, "row": f"{entry['row']}@{tag}"} for tag, found in (("A", a), ("B", b))
                for (row, _), entry in found.items() if row in KEYS]
     scores = dict.fromkeys(key for keys in KEYS.values() for key in keys)
     return "\n\n".join(aggregate.paired_table(results, [(f"{row}@A", f"{row}@B") for row, keys in KEYS.items()
                                                      if key in keys], key, resamples) for key in scores)
+
+
+def run_differences(path_a: Path, path_b: Path) -> list[str]:
+    """The run-identity keys of two results files that differ, each as KEY A -> B."""
+    from benchmarks.frontend import read_log
+
+    run_a, run_b = read_log(path_a)[0] or {}, read_log(path_b)[0] or {}
+    return [f"{k} {run_a.get(k)} -> {run_b.get(k)}" for k in sorted(set(run_a) | set(run_b)) if run_a.get(k) != run_b.get(k)]
 
 
 @run_main
@@ -50,12 +60,13 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("a", type=Path, help="results file of model A (benchmarks/frontend.py --out)")
-    parser.add_argument("b", type=Path, help="results file of model B, same requests")
+    parser.add_argument("a", type=Path, help="results file of run A (benchmarks/frontend.py --out)")
+    parser.add_argument("b", type=Path, help="results file of run B, same requests")
     parser.add_argument("--resamples", type=int, default=1000, help="bootstrap resamples")
     args = parser.parse_args(argv)
     table = paired_tables(args.a, args.b, args.resamples)
-    print(f"# compare_models: commit {git_commit()}, A = {args.a}, B = {args.b}; paired bootstrap over requests")
+    print(f"# compare_models: commit {git_commit()}, A = {args.a}, B = {args.b} (differing in "
+          f"{', '.join(run_differences(args.a, args.b)) or 'nothing'}); paired bootstrap over requests")
     print(table)
     return 0
 

@@ -32,12 +32,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from graspopt.cli import UserError, existing_dir, positive_int, run_main  # noqa: E402
 from llm_frontend import aggregate, comparison  # noqa: E402
+from llm_frontend.best_of_n import parse_starts  # noqa: E402
 from llm_frontend.comparison import ComparisonConfig, Request  # noqa: E402
 
 DEFAULT_PAIRS = ("lm_best:retrieval", "lm_best_fallback:retrieval", "lm_best_fallback:lm_best", "lm_best:synthesis")
 DEFAULT_ROWS = ("gt", "retrieval", "synthesis", "lm_raw", "lm_refined", "lm_best")
 MODEL_FREE_ROWS = ("gt", "retrieval", "synthesis")  # what they deliver does not depend on the LM
 MODEL_KEYS = ("model", "model_crc32", "split_models")  # the identity keys that name the LM(s)
+BEST_OF_N_KEYS = ("best_of_n_order", "best_of_n_search", "best_of_n_starts")  # only the best-of-N rows use them
 
 
 def read_log(path: Path) -> tuple[dict | None, dict[tuple[str, str], dict]]:
@@ -74,9 +76,11 @@ def check_identity(found: dict | None, wanted: dict, path: Path) -> None:
 
 
 def differing_beyond_model(run_a: dict, run_b: dict) -> list[str]:
-    """The identity keys two runs differ in, apart from those naming the LM (`MODEL_KEYS`): empty
-    when they answered the same requests with the same sampling and synthesis budget."""
-    return sorted(k for k in (set(run_a) | set(run_b)) - set(MODEL_KEYS) if run_a.get(k) != run_b.get(k))
+    """The identity keys two runs differ in, apart from those naming the LM (`MODEL_KEYS`) and
+    best-of-N's settings (`BEST_OF_N_KEYS`): empty when the model-free rows answered the same
+    requests with the same sampling and synthesis budget."""
+    ignored = set(MODEL_KEYS) | set(BEST_OF_N_KEYS)
+    return sorted(k for k in (set(run_a) | set(run_b)) - ignored if run_a.get(k) != run_b.get(k))
 
 
 def reused_results(path: Path, identity: dict, rows) -> dict[tuple[str, str], dict]:
@@ -147,6 +151,10 @@ def parse_args(argv):
     parser.add_argument("--search-proposals", type=int, default=8,
                         help="best-of-N rows, lazy order: proposals refinement's search runs for when nothing "
                              "verified (BestOfNConfig.search_proposals; 0: one pass, every proposal searched)")
+    parser.add_argument("--search-starts", type=parse_starts, default=ComparisonConfig.best_of_n_starts, metavar="PxA",
+                        help="best-of-N rows, lazy order: the search pass's surface x antipodal starts per instructed "
+                             "part (BestOfNConfig.search_part_starts / search_antipodal_starts; default "
+                             f"{'x'.join(map(str, ComparisonConfig.best_of_n_starts))})")
     parser.add_argument("--extra-protocol", action="append", metavar="ROW=PROTOCOL",
                         help="also verify this row's deliveries under this protocol (default: gt and lm_best "
                              "under dexgraspbench)")
@@ -184,7 +192,8 @@ def build_config(args) -> tuple[ComparisonConfig, tuple[str, ...]]:
     config = ComparisonConfig(str(args.model), str(args.dataset), args.split, args.seed, args.num, args.temperature,
                               grasps, attempts, batches, str(args.out.parent / "cache"),
                               tuple(tuple(e) for e in extra), tuple(tuple(p) for p in pairs),
-                              best_of_n_order=args.best_of_n_order, best_of_n_search=args.search_proposals)
+                              best_of_n_order=args.best_of_n_order, best_of_n_search=args.search_proposals,
+                              best_of_n_starts=tuple(args.search_starts))
     return config, tuple(dict.fromkeys(rows))
 
 
@@ -233,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     load = os.getloadavg()
     print(f"# benchmarks/frontend.py at commit {commit}" + (f" (results from {', '.join(commits)})" if commits != [commit] else "")
           + f": model {args.model}, {args.dataset} split {args.split}, n = {len(requests)} requests (<= {args.per_cell} "
-          f"per hand x level), seed {args.seed}, best-of-{args.num} ({args.best_of_n_order}, search {args.search_proposals}) at T {args.temperature}, "
+          f"per hand x level), seed {args.seed}, best-of-{args.num} ({args.best_of_n_order}, search {args.search_proposals} x {'x'.join(map(str, args.search_starts))}) at T {args.temperature}, "
           f"bootstrap "
           f"{args.resamples}; {elapsed:.0f} s for {computed} new results on {os.cpu_count()} cores, load "
           f"{load[0]:.1f}/{load[1]:.1f}/{load[2]:.1f}")

@@ -30,12 +30,11 @@ from graspopt.cli import positive_int, run_main  # noqa: E402
 
 
 def parse_variants(text: str) -> list[tuple[int, int]]:
-    """"1x2,3x4" -> [(1, 2), (3, 4)]."""
-    try:
-        variants = [tuple(int(n) for n in item.split("x")) for item in text.split(",") if item.strip()]
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(f"variants {text!r}: want PxA,PxA (integers)") from error
-    if not variants or any(len(v) != 2 or min(v) < 0 for v in variants) or len(set(variants)) != len(variants):
+    """"1x2,3x4" -> [(1, 2), (3, 4)] (`llm_frontend.best_of_n.parse_starts` each)."""
+    from llm_frontend.best_of_n import parse_starts
+
+    variants = [parse_starts(item) for item in text.split(",") if item.strip()]
+    if not variants or len(set(variants)) != len(variants):
         raise argparse.ArgumentTypeError(f"variants {text!r}: want distinct PxA items, P, A >= 0")
     return variants
 

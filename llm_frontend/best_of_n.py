@@ -80,7 +80,11 @@ class BestOfNConfig:
             grasp with 1 and 2 workers, docs/llm_frontend.md.)
         search_part_starts / search_antipodal_starts: lazy only, the second pass's starts per
             instructed part (`graspopt.refine.RefineConfig.part_starts` / ``antipodal_starts``;
-            None: the refine config's own). The fallback's single pass keeps the refine config's.
+            None: the refine config's own, 1 and 2). The fallback's single pass keeps the refine
+            config's. Default 5 and 6: chosen on 27 val mid/high requests (intent 67 % with the
+            refine config's 1x2, 74 % with 3x4, 78 % with 5x6) and confirmed on 45 test mid/high
+            requests (64 % -> 80 %, paired +16 [+7, +27]) at about 18 % more time per request;
+            the second pass runs only when the first verified nothing (docs/llm_frontend.md).
     """
 
     order: Literal["lazy", "refine_all"] = "lazy"
@@ -88,8 +92,8 @@ class BestOfNConfig:
     gap_radius_m: float = 0.2
     search_proposals: int = 8
     workers: int = 1
-    search_part_starts: int | None = None
-    search_antipodal_starts: int | None = None
+    search_part_starts: int | None = 5
+    search_antipodal_starts: int | None = 6
 
     def __post_init__(self):
         if self.order not in ORDERS:
@@ -108,6 +112,22 @@ class BestOfNConfig:
 def quick_config(refine_config):
     """``refine_config`` with only the proposal's own starts (no part starts, no restarts)."""
     return replace(refine_config, part_starts=0, antipodal_starts=0, restarts=0)
+
+
+def parse_starts(text: str) -> tuple[int, int]:
+    """argparse ``type=``: "5x6" -> (5, 6), a second pass's (part starts, antipodal starts) per
+    instructed part. Raises argparse.ArgumentTypeError saying what is wanted."""
+    import argparse
+
+    parts = text.strip().split("x")
+    try:
+        counts = tuple(int(n) for n in parts)
+    except ValueError:
+        counts = ()
+    if len(counts) != 2 or min(counts) < 0:
+        raise argparse.ArgumentTypeError(f"search starts {text!r}: want PxA, two integers >= 0 (e.g. 5x6: 5 surface and "
+                         "6 antipodal starts per instructed part)")
+    return counts
 
 
 def search_config(refine_config, part_starts: int | None = None, antipodal_starts: int | None = None):

@@ -64,6 +64,7 @@ class ComparisonConfig:
         best_of_n_order: `llm_frontend.best_of_n.BestOfNConfig.order` of the best-of-N rows
             ("lazy", generate's default, or "refine_all").
         best_of_n_search: their `BestOfNConfig.search_proposals`.
+        best_of_n_starts: their (`BestOfNConfig.search_part_starts`, ``search_antipodal_starts``).
     """
 
     model: str
@@ -80,6 +81,7 @@ class ComparisonConfig:
     split_models: tuple[tuple[str, str], ...] = ()
     best_of_n_order: str = "lazy"
     best_of_n_search: int = 8
+    best_of_n_starts: tuple[int, int] = (5, 6)
 
     def identity(self) -> dict[str, Any]:
         """What results depend on (a resumed run must match it); the model by its bundle.json."""
@@ -91,7 +93,8 @@ class ComparisonConfig:
                 "seed": self.seed, "num_samples": self.num_samples, "temperature": self.temperature,
                 "synthesis": [self.synthesis_grasps, self.synthesis_attempts, self.synthesis_batches],
                 "split_models": {hand: [folder, digest(folder)] for hand, folder in self.split_models},
-                "best_of_n_order": self.best_of_n_order, "best_of_n_search": self.best_of_n_search}
+                "best_of_n_order": self.best_of_n_order, "best_of_n_search": self.best_of_n_search,
+                "best_of_n_starts": list(self.best_of_n_starts)}
 
 
 @dataclass(frozen=True)
@@ -348,7 +351,9 @@ def _best(ctx: Context, request: Request, folder: str, partial: bool):
 def _best_of_n_config(ctx: Context):
     from llm_frontend.best_of_n import BestOfNConfig
 
-    return BestOfNConfig(order=ctx.config.best_of_n_order, search_proposals=ctx.config.best_of_n_search)
+    part, antipodal = ctx.config.best_of_n_starts
+    return BestOfNConfig(order=ctx.config.best_of_n_order, search_proposals=ctx.config.best_of_n_search,
+                         search_part_starts=part, search_antipodal_starts=antipodal)
 
 
 def _best_info(best) -> dict:

@@ -35,7 +35,7 @@ import numpy as np
 
 from graspopt.cli import check_output_path, non_negative_float, positive_float, positive_int, run_main
 from llm_frontend.best_of_n import (ORDERS, BestOfNConfig, BestOfNError, FallbackUnavailable, best_of_n_with_fallback,
-                                    delivered_summary)
+                                    delivered_summary, parse_starts)
 
 LOG = logging.getLogger("llm_frontend.generate")
 ROOT = Path(__file__).resolve().parents[1]
@@ -360,6 +360,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="best-of-N with --refine: lazy (default: rank the raw proposals by a cheap distance "
                              "score, refine and verify one at a time, stop at the first verified) or refine_all "
                              "(refine every proposal, then verify in rank order); both verify the same requests")
+    parser.add_argument("--search-starts", type=parse_starts, default=(BestOfNConfig.search_part_starts,
+                                                                      BestOfNConfig.search_antipodal_starts),
+                        metavar="PxA", help="with --refine and the lazy order: when no proposal verifies with its own "
+                                            "starts, the search pass tries P surface and A antipodal starts on each "
+                                            "instructed part (default "
+                                            f"{BestOfNConfig.search_part_starts}x{BestOfNConfig.search_antipodal_starts})")
     parser.add_argument("--workers", type=positive_int, default=DEFAULT_WORKERS,
                         help=f"with --refine and the lazy order: processes refining and verifying the next proposals "
                              f"while one is simulated (default {DEFAULT_WORKERS}, min(2, cores); forked, Linux only). "
@@ -428,7 +434,8 @@ def main(argv: list[str] | None = None) -> int:
         started = time.perf_counter()
         records = propose(bundle, cloud, request, ref, parsed)
         decode_s = time.perf_counter() - started
-        config = BestOfNConfig(order=args.order, protocol=args.protocol, workers=args.workers)
+        config = BestOfNConfig(order=args.order, protocol=args.protocol, workers=args.workers,
+                               search_part_starts=args.search_starts[0], search_antipodal_starts=args.search_starts[1])
         best = None
         if args.refine:
             fallback = command_line_fallback(args, bundle, cloud, records[0].hand, parsed, ref)

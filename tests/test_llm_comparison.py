@@ -264,6 +264,23 @@ def test_the_search_pass_takes_its_own_start_counts_and_the_first_pass_none(monk
         BestOfNConfig(search_part_starts=-1)
 
 
+def test_search_starts_default_to_five_surface_and_six_antipodal_and_parse_as_PxA():
+    import argparse
+
+    from llm_frontend.best_of_n import BestOfNConfig, parse_starts
+    from llm_frontend.comparison import ComparisonConfig, _best_of_n_config
+
+    assert (BestOfNConfig().search_part_starts, BestOfNConfig().search_antipodal_starts) == (5, 6)
+    assert parse_starts("5x6") == (5, 6) and parse_starts(" 0x3 ") == (0, 3)
+    for bad in ("5", "5x", "x6", "5x6x1", "-1x2", "ax2", ""):
+        with pytest.raises(argparse.ArgumentTypeError, match="want PxA"):
+            parse_starts(bad)
+    config = ComparisonConfig("m", "d", best_of_n_starts=(3, 4))
+    assert config.identity()["best_of_n_starts"] == [3, 4]  # a resumed run must have the same starts
+    chosen = _best_of_n_config(type("Ctx", (), {"config": config})())
+    assert (chosen.search_part_starts, chosen.search_antipodal_starts) == (3, 4)
+
+
 def _outcomes(best) -> list[tuple]:
     return [(r["id"], r["metrics"]["best_of_n"]["outcome"], r["metrics"]["best_of_n"]["rank"],
              r["metrics"]["best_of_n"].get("pass"), r["metrics"].get("verification", {}).get("passed"))
@@ -479,6 +496,8 @@ def test_reuse_takes_only_model_free_rows_and_only_from_the_same_run_with_anothe
     assert sorted(bench.reused_results(other, identity, ("gt",))) == [("gt", "c1")]  # only rows asked for
     with pytest.raises(UserError, match="differs in seed"):
         bench.reused_results(other, {**identity, "seed": 1}, ("gt",))
+    # best-of-N's settings change only the best-of-N rows, so the model-free rows still apply
+    assert sorted(bench.reused_results(other, {**identity, "best_of_n_starts": [5, 6]}, ("gt",))) == [("gt", "c1")]
     with pytest.raises(UserError, match="not a results file"):
         bench.reused_results(tmp_path / "missing.jsonl", identity, ("gt",))
 
