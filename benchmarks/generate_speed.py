@@ -2,7 +2,8 @@
 
     python benchmarks/generate_speed.py --per-cell 3 --variants lazy:1,lazy:2,refine_all:1
 
-A variant is ORDER:WORKERS (`llm_frontend.best_of_n.BestOfNConfig` order and workers). Requests
+A variant is ORDER:WORKERS[:PxA] (`llm_frontend.best_of_n.BestOfNConfig` order, workers and, if
+given, the search pass's part x antipodal starts; without it the default's). Requests
 are single-round conversations of a split, sampled per hand x level as the front-end table
 samples them (`llm_frontend.comparison.sample_requests`), run one at a time. For each request
 the N proposals are decoded once and every variant runs on the very same proposals, the order
@@ -21,6 +22,7 @@ import json
 import os
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -30,27 +32,30 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import add_request_arguments  # noqa: E402
 
 from graspopt.cli import positive_int, run_main  # noqa: E402
+from llm_frontend.best_of_n import BestOfNConfig  # noqa: E402
 
 DEFAULT_VARIANTS = "lazy:1,lazy:2"
 
 
-def parse_variants(text: str) -> list[tuple[str, int]]:
-    """"lazy:1,lazy:2" -> [("lazy", 1), ("lazy", 2)] (a bare ORDER means one worker)."""
-    from llm_frontend.best_of_n import ORDERS
+def parse_variants(text: str) -> list[tuple[str, int, tuple[int, int] | None]]:
+    """"lazy:1,lazy:2:1x2" -> [("lazy", 1, None), ("lazy", 2, (1, 2))]: (order, workers, search
+    starts or None for the default); a bare ORDER means one worker."""
+    from llm_frontend.best_of_n import ORDERS, parse_starts
 
     variants = []
     for item in filter(None, (part.strip() for part in text.split(","))):
-        order, _, workers = item.partition(":")
-        if order not in ORDERS or not (workers or "1").isdigit() or int(workers or "1") < 1:
-            raise argparse.ArgumentTypeError(f"variant {item!r}: want ORDER:WORKERS, ORDER one of {', '.join(ORDERS)}")
-        variants.append((order, int(workers or "1")))
+        order, workers, starts, *rest = item.split(":") + ["", ""]
+        if order not in ORDERS or not (workers or "1").isdigit() or int(workers or "1") < 1 or any(rest):
+            raise argparse.ArgumentTypeError(f"variant {item!r}: want ORDER:WORKERS[:PxA], ORDER one of "
+                                             f"{', '.join(ORDERS)}")
+        variants.append((order, int(workers or "1"), parse_starts(starts) if starts else None))
     if len(set(variants)) != len(variants) or not variants:
-        raise argparse.ArgumentTypeError(f"variants {text!r}: want distinct ORDER:WORKERS items")
+        raise argparse.ArgumentTypeError(f"variants {text!r}: want distinct ORDER:WORKERS[:PxA] items")
     return variants
 
 
-def variant_name(order: str, workers: int) -> str:
-    return f"{order}:{workers}"
+def variant_name(order: str, workers: int, starts: tuple[int, int] | None = None) -> str:
+    return f"{order}:{workers}" + (f":{starts[0]}x{starts[1]}" if starts else "")
 
 
 def warm_up(request) -> float:
@@ -65,27 +70,29 @@ def warm_up(request) -> float:
     return time.perf_counter() - started
 
 
-def run_request(ctx, request, index: int, variants: list[tuple[str, int]], fallback: bool = False) -> list[dict]:
+def run_request(ctx, request, index: int, variants: list[tuple], fallback: bool = False) -> list[dict]:
     """One result per variant for ``request``: time, verified, score, proposals tried. With
     ``fallback``, a request none of whose proposals verified goes on to the retrieval fallback
     as ``generate --refine`` runs it by default (`llm_frontend.comparison.retrieval_offer`
     through `llm_frontend.best_of_n.after_fallback`; the retrieval index is built before the
     requests, as a ``generate`` process loads it from its disk cache); its time counts too."""
-    from llm_frontend.best_of_n import BestOfNConfig, after_fallback, best_of_n
+    from llm_frontend.best_of_n import after_fallback, best_of_n
     from llm_frontend.comparison import Delivery, retrieval_offer, sampled_proposals, score_delivery
 
     build_s = warm_up(request)
     records, decode_s = sampled_proposals(ctx, request)
     out = []
     rotation = index % len(variants)
-    for order, workers in variants[rotation:] + variants[:rotation]:
+    for order, workers, starts in variants[rotation:] + variants[:rotation]:
         best_config = BestOfNConfig(order=order, workers=workers)
+        if starts:
+            best_config = replace(best_config, search_part_starts=starts[0], search_antipodal_starts=starts[1])
         first = best_of_n(records, best_config)
         delivered = after_fallback(first, retrieval_offer(ctx, request) if fallback else None, best_config)
         seconds = decode_s + delivered.seconds
         grasp = delivered.results[0] if delivered.verified else None
         score = score_delivery(ctx, request, Delivery(grasp, first.refined > 0, seconds))
-        out.append({"variant": variant_name(order, workers), "conversation": request.conversation, "hand": request.hand,
+        out.append({"variant": variant_name(order, workers, starts), "conversation": request.conversation, "hand": request.hand,
                     "level": request.level, "time_s": seconds, "decode_s": decode_s, "build_s": build_s,
                     "verified": delivered.verified, "intent": bool(score["intent"]), "tried": first.tried,
                     "verifications": first.verifications, "delivered_id": grasp["id"] if grasp else None,
@@ -113,7 +120,7 @@ def table(results: list[dict]) -> str:
     """Markdown: per variant (in order of appearance), n, verified, intent-success (%), the
     median seconds per verified grasp, mean seconds per request, total seconds / verified, mean
     proposals refined; rates and medians with seeded bootstrap 95 % intervals over the requests."""
-    lines = ["| variant (order:workers) | n | verified | intent-success % | median s per verified grasp | "
+    lines = ["| variant (order:workers[:starts]) | n | verified | intent-success % | median s per verified grasp | "
              "mean s / request | total s / verified | proposals refined / request |",
              "|---|---|---|---|---|---|---|---|"]
     for variant in dict.fromkeys(map(_variant, results)):
@@ -158,7 +165,9 @@ def main(argv: list[str] | None = None) -> int:
     add_request_arguments(parser)
     parser.add_argument("--num", type=positive_int, default=8, help="best-of-N proposals")
     parser.add_argument("--variants", type=parse_variants, default=parse_variants(DEFAULT_VARIANTS),
-                        help=f"comma-separated ORDER:WORKERS to compare, the first the reference (default {DEFAULT_VARIANTS})")
+                        help=f"comma-separated ORDER:WORKERS[:PxA] to compare, the first the reference (default "
+                             f"{DEFAULT_VARIANTS}; PxA: the search pass's starts, default "
+                             f"{BestOfNConfig.search_part_starts}x{BestOfNConfig.search_antipodal_starts})")
     parser.add_argument("--fallback", action="store_true",
                         help="as generate --refine by default: requests where no proposal verified go on to the "
                              "retrieval fallback (without it: generate --refine --fallback none)")
@@ -193,7 +202,8 @@ def main(argv: list[str] | None = None) -> int:
     load = os.getloadavg()
     print(f"# benchmarks/generate_speed.py at commit {git_commit()}: model {args.model}, {args.dataset} split "
           f"{args.split}, n = {len(requests)} requests (<= {args.per_cell} per hand x level), seed {args.seed}, "
-          f"best-of-{args.num} at T {config.temperature}, "
+          f"best-of-{args.num} at T {config.temperature}, search starts {BestOfNConfig.search_part_starts}x"
+          f"{BestOfNConfig.search_antipodal_starts} unless a variant names them, "
           f"{'then the retrieval fallback (generate --refine)' if args.fallback else 'no fallback (--fallback none)'}; "
           f"{time.perf_counter() - started:.0f} s on {os.cpu_count()} "
           f"cores, load {load[0]:.1f}/{load[1]:.1f}/{load[2]:.1f}")
