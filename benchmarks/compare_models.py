@@ -51,7 +51,11 @@ def run_differences(path_a: Path, path_b: Path) -> list[str]:
     from benchmarks.frontend import read_log
 
     run_a, run_b = read_log(path_a)[0] or {}, read_log(path_b)[0] or {}
-    return [f"{k} {run_a.get(k)} -> {run_b.get(k)}" for k in sorted(set(run_a) | set(run_b)) if run_a.get(k) != run_b.get(k)]
+    def shown(run: dict, key: str) -> str:
+        return str(run[key]) if key in run else "(not recorded)"
+
+    return [f"{k} {shown(run_a, k)} -> {shown(run_b, k)}" for k in sorted(set(run_a) | set(run_b))
+            if run_a.get(k) != run_b.get(k)]
 
 
 @run_main

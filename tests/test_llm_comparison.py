@@ -505,7 +505,7 @@ def test_reuse_takes_only_model_free_rows_and_only_from_the_same_run_with_anothe
 
 
 def test_compare_models_pairs_the_same_requests_of_two_runs_and_refuses_different_samples(tmp_path):
-    from benchmarks.compare_models import paired_tables
+    from benchmarks.compare_models import paired_tables, run_differences
     from graspopt.cli import UserError
 
     def write(name, run, intents):
@@ -522,3 +522,8 @@ def test_compare_models_pairs_the_same_requests_of_two_runs_and_refuses_differen
     assert line.startswith("| lm_best@A - lm_best@B | 4 | +50 [")  # (0 + 1 + 0 + 1) / 4
     with pytest.raises(UserError, match="differ in seed"):
         paired_tables(a, write("c.jsonl", {**run, "seed": 1}, [True]))
+    # two settings of best-of-N on one model compare too, and the header says what differs
+    starts = write("d.jsonl", {**run, "best_of_n_starts": [5, 6]}, [True, True, True, True])
+    assert paired_tables(starts, a)
+    assert run_differences(starts, a) == ["best_of_n_starts [5, 6] -> (not recorded)"]
+    assert run_differences(a, b) == ["model a -> b"]
