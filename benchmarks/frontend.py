@@ -39,7 +39,7 @@ DEFAULT_PAIRS = ("lm_best:retrieval", "lm_best_fallback:retrieval", "lm_best_fal
 DEFAULT_ROWS = ("gt", "retrieval", "synthesis", "lm_raw", "lm_refined", "lm_best")
 MODEL_FREE_ROWS = ("gt", "retrieval", "synthesis")  # what they deliver does not depend on the LM
 MODEL_KEYS = ("model", "model_crc32", "split_models")  # the identity keys that name the LM(s)
-BEST_OF_N_KEYS = ("best_of_n_order", "best_of_n_search", "best_of_n_starts")  # only the best-of-N rows use them
+BEST_OF_N_KEYS = ("best_of_n_order", "best_of_n_search", "best_of_n_starts", "best_of_n_rounds")  # only the best-of-N rows use them
 
 
 def read_log(path: Path) -> tuple[dict | None, dict[tuple[str, str], dict]]:
@@ -155,6 +155,9 @@ def parse_args(argv):
                         help="best-of-N rows, lazy order: the search pass's surface x antipodal starts per instructed "
                              "part (BestOfNConfig.search_part_starts / search_antipodal_starts; default "
                              f"{'x'.join(map(str, ComparisonConfig.best_of_n_starts))})")
+    parser.add_argument("--rounds", type=positive_int, default=ComparisonConfig.best_of_n_rounds,
+                        help="best-of-N rows: decoding rounds at most (BestOfNConfig.rounds; default "
+                             f"{ComparisonConfig.best_of_n_rounds})")
     parser.add_argument("--extra-protocol", action="append", metavar="ROW=PROTOCOL",
                         help="also verify this row's deliveries under this protocol (default: gt and lm_best "
                              "under dexgraspbench)")
@@ -193,7 +196,7 @@ def build_config(args) -> tuple[ComparisonConfig, tuple[str, ...]]:
                               grasps, attempts, batches, str(args.out.parent / "cache"),
                               tuple(tuple(e) for e in extra), tuple(tuple(p) for p in pairs),
                               best_of_n_order=args.best_of_n_order, best_of_n_search=args.search_proposals,
-                              best_of_n_starts=tuple(args.search_starts))
+                              best_of_n_starts=tuple(args.search_starts), best_of_n_rounds=args.rounds)
     return config, tuple(dict.fromkeys(rows))
 
 
@@ -242,7 +245,8 @@ def main(argv: list[str] | None = None) -> int:
     load = os.getloadavg()
     print(f"# benchmarks/frontend.py at commit {commit}" + (f" (results from {', '.join(commits)})" if commits != [commit] else "")
           + f": model {args.model}, {args.dataset} split {args.split}, n = {len(requests)} requests (<= {args.per_cell} "
-          f"per hand x level), seed {args.seed}, best-of-{args.num} ({args.best_of_n_order}, search {args.search_proposals} x {'x'.join(map(str, args.search_starts))}) at T {args.temperature}, "
+          f"per hand x level), seed {args.seed}, best-of-{args.num} ({args.best_of_n_order}, search {args.search_proposals} x {'x'.join(map(str, args.search_starts))}"
+          f"{f', {args.rounds} rounds' if args.rounds > 1 else ''}) at T {args.temperature}, "
           f"bootstrap "
           f"{args.resamples}; {elapsed:.0f} s for {computed} new results on {os.cpu_count()} cores, load "
           f"{load[0]:.1f}/{load[1]:.1f}/{load[2]:.1f}")

@@ -1,10 +1,12 @@
-"""Best-of-N's second pass with more starts on the instructed parts: intent-success per variant.
+"""Best-of-N's search: more starts on the instructed parts, more decoding rounds; intent-success per variant.
 
     python benchmarks/search_starts.py --split val --per-cell 3 --variants 1x2,3x4,5x6
+    python benchmarks/search_starts.py --split val --per-cell 3 --variants 5x6,5x6:3
 
-A variant PxA searches each instructed part with P surface starts and A antipodal starts in the
-second pass (`llm_frontend.best_of_n.BestOfNConfig.search_part_starts` /
-``search_antipodal_starts``; the first is the reference). Mid- and high-level requests only (the
+A variant PxA[:R] searches each instructed part with P surface starts and A antipodal starts in
+the second pass (`llm_frontend.best_of_n.BestOfNConfig.search_part_starts` /
+``search_antipodal_starts``) and decodes up to R rounds of proposals (``rounds``, default 1;
+`llm_frontend.best_of_n.best_of_rounds`); the first variant is the reference. Mid- and high-level requests only (the
 ones with a part), sampled as the front-end table samples them
 (`llm_frontend.comparison.sample_requests`); each request's N proposals are decoded once and
 every variant runs best-of-N on them (`--fallback none`), scored by the table's scoring. The
@@ -29,14 +31,24 @@ from common import add_request_arguments  # noqa: E402
 from graspopt.cli import positive_int, run_main  # noqa: E402
 
 
-def parse_variants(text: str) -> list[tuple[int, int]]:
-    """"1x2,3x4" -> [(1, 2), (3, 4)] (`llm_frontend.best_of_n.parse_starts` each)."""
+def parse_variants(text: str) -> list[tuple[int, int, int]]:
+    """"1x2,5x6:3" -> [(1, 2, 1), (5, 6, 3)]: (part starts, antipodal starts, rounds)
+    (`llm_frontend.best_of_n.parse_starts` for PxA)."""
     from llm_frontend.best_of_n import parse_starts
 
-    variants = [parse_starts(item) for item in text.split(",") if item.strip()]
+    variants = []
+    for item in filter(None, (part.strip() for part in text.split(","))):
+        starts, _, rounds = item.partition(":")
+        if rounds and not (rounds.isdigit() and int(rounds) >= 1):
+            raise argparse.ArgumentTypeError(f"variant {item!r}: want PxA[:R], R an integer >= 1")
+        variants.append((*parse_starts(starts), int(rounds or "1")))
     if not variants or len(set(variants)) != len(variants):
-        raise argparse.ArgumentTypeError(f"variants {text!r}: want distinct PxA items, P, A >= 0")
+        raise argparse.ArgumentTypeError(f"variants {text!r}: want distinct PxA[:R] items, P, A >= 0")
     return variants
+
+
+def variant_name(part: int, antipodal: int, rounds: int) -> str:
+    return f"{part}x{antipodal}" + (f":{rounds}" if rounds > 1 else "")
 
 
 def paired_gain(results: list[dict], base: str, variant: str):
@@ -64,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from graspopt.provenance import git_commit
     from llm_frontend import comparison
-    from llm_frontend.best_of_n import BestOfNConfig, best_of_n
+    from llm_frontend.best_of_n import BestOfNConfig, best_of_rounds
     from llm_frontend.comparison import Delivery, score_delivery
 
     torch.set_num_threads(1)
@@ -72,14 +84,15 @@ def main(argv: list[str] | None = None) -> int:
     ctx = comparison.get_context(config)
     requests = [r for r in comparison.sample_requests(args.dataset, args.split, args.per_cell, args.seed)
                 if r.level != "low"]
-    names = [f"{p}x{a}" for p, a in args.variants]
+    names = [variant_name(*variant) for variant in args.variants]
     results, started = [], time.perf_counter()
     for request in tqdm(requests, desc="requests"):
         records, _ = comparison.sampled_proposals(ctx, request)
-        for name, (part, antipodal) in zip(names, args.variants):
+        for name, (part, antipodal, rounds) in zip(names, args.variants):
             begin = time.perf_counter()
-            best = best_of_n(records, BestOfNConfig(workers=args.workers, search_part_starts=part,
-                                                    search_antipodal_starts=antipodal))
+            best = best_of_rounds(records, lambda r: comparison.sampled_proposals(ctx, request, round_=r)[0],
+                                  BestOfNConfig(workers=args.workers, search_part_starts=part,
+                                                search_antipodal_starts=antipodal, rounds=rounds))
             delivery = Delivery(best.results[0] if best.verified else None, best.refined > 0, 0.0)
             score = score_delivery(ctx, request, delivery)
             results.append({"variant": name, "conversation": request.conversation, "hand": request.hand,
@@ -91,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# benchmarks/search_starts.py at commit {git_commit()}: model {args.model}, {args.dataset} split "
           f"{args.split}, {len(requests)} mid/high requests (<= {args.per_cell} per hand x level), best-of-8, "
           f"{args.workers} workers, seed {args.seed}; {time.perf_counter() - started:.0f} s, load {load[0]:.1f}")
-    print("| variant (part x antipodal starts) | n | intent-success % | mean s / request | "
+    print("| variant (part x antipodal starts[:rounds]) | n | intent-success % | mean s / request | "
           f"paired vs {names[0]} (points) |")
     print("|---|---|---|---|---|")
     for name in names:

@@ -78,6 +78,10 @@ class BestOfNConfig:
             bit reproducible either way: SNOPT's projection can end differently when the same
             program is solved again later in a process; on 196 test requests 195 got the same
             grasp with 1 and 2 workers, docs/llm_frontend.md.)
+        rounds: decoding rounds at most (`best_of_rounds`): when none of a round's N proposals
+            verified, N more are decoded with another seed (`round_seed`) and tried the same
+            way, up to ``rounds`` rounds in all; 1 (the default): one round. More rounds cost
+            time only on requests the earlier rounds did not verify.
         search_part_starts / search_antipodal_starts: lazy only, the second pass's starts per
             instructed part (`graspopt.refine.RefineConfig.part_starts` / ``antipodal_starts``;
             None: the refine config's own, 1 and 2). The fallback's single pass keeps the refine
@@ -94,6 +98,7 @@ class BestOfNConfig:
     workers: int = 1
     search_part_starts: int | None = 5
     search_antipodal_starts: int | None = 6
+    rounds: int = 1
 
     def __post_init__(self):
         if self.order not in ORDERS:
@@ -104,6 +109,8 @@ class BestOfNConfig:
             raise ValueError(f"search_proposals must be >= 0, got {self.search_proposals}")
         if self.workers < 1:
             raise ValueError(f"workers must be >= 1, got {self.workers}")
+        if self.rounds < 1:
+            raise ValueError(f"rounds must be >= 1, got {self.rounds}")
         for name in ("search_part_starts", "search_antipodal_starts"):
             if getattr(self, name) is not None and getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0 or None, got {getattr(self, name)}")
@@ -157,6 +164,7 @@ class BestOfN:
         wall_s: wall seconds from the call to its return (NaN: not measured, then
             rank_s + refine_s + verify_s stands for it); with one worker about that sum.
         workers: the `BestOfNConfig.workers` used.
+        rounds: decoding rounds run (`best_of_rounds`; 1 for `best_of_n`).
     """
 
     results: list[dict]
@@ -170,6 +178,7 @@ class BestOfN:
     order: str = "refine_all"
     wall_s: float = float("nan")
     workers: int = 1
+    rounds: int = 1
 
     @property
     def seconds(self) -> float:
@@ -258,12 +267,13 @@ def _refine_ok(data: dict) -> bool:
 
 
 def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None, hand_dirs: Sequence[str] = (),
-                   progress: bool = False) -> BestOfN:
+                   progress: bool = False, last_resort: bool = True) -> BestOfN:
     """Rank the raw proposals by `proposal_gap_m` (ties keep decoding order), then refine and
     verify each in that order and stop at the first verified grasp; in two passes when
     ``config.search_proposals`` > 0 (see `BestOfNConfig`). A refined grasp that misses the
     instruction (`rank_key`'s second criterion, by which refine_all ranks too) is set aside and
-    simulated only once every pass has found nothing that meets it and passes.
+    simulated only once every pass has found nothing that meets it and passes (and only with
+    ``last_resort``; else it stays set aside, as `best_of_rounds` leaves it before its last round).
 
     With ``config.workers`` > 1 the next proposals in rank order are refined and verified ahead,
     on forked workers (`graspopt.scheduler.map_ahead`), and their outcomes are read in rank
@@ -333,7 +343,7 @@ def lazy_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None,
                         break
             if verified_index is not None:
                 break
-    if verified_index is None:  # last resort: the refined grasps that miss the instruction, best first
+    if verified_index is None and last_resort:  # the refined grasps that miss the instruction, best first
         last = sorted(deferred, key=lambda k: (_instruction_key(deferred[k], records[k]), rank_of[k]))
 
         def verify_deferred(index: int) -> tuple[dict, float]:
@@ -385,10 +395,11 @@ def _outcome(data: dict) -> str:
 
 
 def refine_all_best_of_n(records: Sequence, config: BestOfNConfig, refine_config=None, hand_dirs: Sequence[str] = (),
-                         progress: bool = False) -> BestOfN:
+                         progress: bool = False, last_resort: bool = True) -> BestOfN:
     """Refine every proposal, rank the refined ones (`rank_key`) and verify them in that order,
     stopping at the first that passes (the behaviour before the lazy order); in this process
-    (``config.workers`` is for the lazy order)."""
+    (``config.workers`` is for the lazy order). ``last_resort`` is the lazy order's; here grasps
+    that miss the instruction are simulated after those that meet it either way."""
     from tqdm import tqdm
 
     started = time.perf_counter()
@@ -419,9 +430,10 @@ def refine_all_best_of_n(records: Sequence, config: BestOfNConfig, refine_config
 
 
 def best_of_n(records: Sequence, config: BestOfNConfig = BestOfNConfig(), refine_config=None,
-              hand_dirs: Sequence[str] = (), progress: bool = False) -> BestOfN:
+              hand_dirs: Sequence[str] = (), progress: bool = False, last_resort: bool = True) -> BestOfN:
     """Best-of-N over ``records`` (decoded proposals, `graspopt.record.GraspRecord`s in the
-    object frame) in ``config.order``: what ``generate --refine`` gives.
+    object frame) in ``config.order``: what ``generate --refine`` gives (one round; see
+    `best_of_rounds`). ``last_resort``: see `lazy_best_of_n`.
 
     Raises:
         BestOfNError: a proposal does not fit its hand or object, or a simulation failed to run.
@@ -429,7 +441,51 @@ def best_of_n(records: Sequence, config: BestOfNConfig = BestOfNConfig(), refine
     if not records:
         raise BestOfNError("best-of-N needs at least one proposal")
     run = lazy_best_of_n if config.order == "lazy" else refine_all_best_of_n
-    return run(records, config, refine_config, hand_dirs, progress)
+    return run(records, config, refine_config, hand_dirs, progress, last_resort)
+
+
+ROUND_SEED_STEP = 7919  # round r decodes with seed + r * this (a prime: rounds never share a seed nearby)
+
+
+def round_seed(seed: int, round_: int) -> int:
+    """The decoding seed of round ``round_`` (0: the request's own) of a request seeded ``seed``."""
+    return int(seed) + ROUND_SEED_STEP * int(round_)
+
+
+def best_of_rounds(records: Sequence, more: Callable[[int], Sequence] | None, config: BestOfNConfig = BestOfNConfig(),
+                   refine_config=None, hand_dirs: Sequence[str] = (), progress: bool = False) -> BestOfN:
+    """`best_of_n` over ``records`` (round 0); while none verified and fewer than
+    ``config.rounds`` rounds ran, `best_of_n` again over ``more(r)``, the N proposals of round r
+    (decoded with `round_seed`), r = 1, 2, ... A refined grasp that misses the instruction is
+    simulated only in the last round allowed (`lazy_best_of_n`'s last resort), so a grasp off the
+    instructed part never ends the rounds early; those of earlier rounds stay set aside.
+
+    Returns one `BestOfN`: the last round's results first (its verified grasp, if any, leads),
+    then the earlier rounds' records, each marked ``metrics.best_of_n.round``; counts and stage
+    times summed over the rounds; ``wall_s`` from the call to the return, so it includes
+    decoding the later rounds."""
+    started = time.perf_counter()
+    done: list[BestOfN] = []
+    batch = records
+    for round_ in range(config.rounds):
+        if round_:
+            batch = list(more(round_)) if more is not None else []
+            if not batch:
+                break
+        final = round_ == config.rounds - 1 or more is None
+        best = best_of_n(batch, config, refine_config, hand_dirs, progress, last_resort=final)
+        for data in best.results:
+            data["metrics"]["best_of_n"]["round"] = round_
+        done.append(best)
+        if best.verified:
+            break
+    last = done[-1]
+    if len(done) == 1:
+        return last
+    return BestOfN([data for best in reversed(done) for data in best.results], last.verified,
+                   sum(b.refined for b in done), sum(b.verifications for b in done), sum(b.refine_s for b in done),
+                   sum(b.verify_s for b in done), sum(b.tried for b in done), sum(b.rank_s for b in done), last.order,
+                   time.perf_counter() - started, last.workers, len(done))
 
 
 @dataclass
@@ -474,8 +530,10 @@ class Delivered:
 
 def best_of_n_with_fallback(records: Sequence, fallback: Callable[[], Sequence] | None,
                             config: BestOfNConfig = BestOfNConfig(), refine_config=None,
-                            hand_dirs: Sequence[str] = (), progress: bool = False) -> Delivered:
-    """`best_of_n` over ``records``; if none verified, `best_of_n` over ``fallback()``'s records.
+                            hand_dirs: Sequence[str] = (), progress: bool = False,
+                            more: Callable[[int], Sequence] | None = None) -> Delivered:
+    """`best_of_rounds` over ``records`` (and ``more``'s later rounds, up to ``config.rounds``);
+    if none verified, `best_of_n` over ``fallback()``'s records.
 
     The fallback's records (e.g. `llm_frontend.retrieval.instructed_proposals`: training grasps
     aligned to the object, with the request's targets) go through the same refinement and
@@ -487,7 +545,7 @@ def best_of_n_with_fallback(records: Sequence, fallback: Callable[[], Sequence] 
         fallback: called only when no proposal verified; returns records (possibly none), or
             raises `FallbackUnavailable` with the reason, which `Delivered.fallback_note` keeps.
     """
-    first = best_of_n(records, config, refine_config, hand_dirs, progress)
+    first = best_of_rounds(records, more, config, refine_config, hand_dirs, progress)
     return after_fallback(first, fallback, config, refine_config, hand_dirs, progress)
 
 
@@ -505,7 +563,7 @@ def after_fallback(first: BestOfN, fallback: Callable[[], Sequence] | None, conf
     offer_s = time.perf_counter() - started
     if not extra:
         return Delivered(first, None, "the fallback offered no grasp", offer_s)
-    second = best_of_n(extra, replace(config, search_proposals=0), refine_config, hand_dirs, progress)
+    second = best_of_n(extra, replace(config, search_proposals=0, rounds=1), refine_config, hand_dirs, progress)
     for data in second.results:
         data["metrics"]["best_of_n"]["fallback"] = True
     return Delivered(first, second, "", offer_s)
@@ -538,12 +596,14 @@ def best_of_n_summary(best: BestOfN, num: int, protocol: str, decode_s: float, f
     time to the verified grasp (decoding included), or plainly that none verified (with
     ``final`` False, that a fallback follows)."""
     seconds = decode_s + best.seconds
+    total = num * best.rounds
+    rounds = f" in {best.rounds} rounds of {num}" if best.rounds > 1 else ""
     if best.order == "lazy":
-        head = (f"best-of-{num} (lazy): {best.tried} of {num} proposals tried in rank order, {best.refined} refined, "
-                f"{best.verifications} simulated under {protocol}")
+        head = (f"best-of-{num} (lazy): {best.tried} of {total} proposals tried in rank order{rounds}, "
+                f"{best.refined} refined, {best.verifications} simulated under {protocol}")
     else:
-        head = (f"best-of-{num}: {best.refined} of {num} proposals refined, {best.verifications} of them simulated "
-                f"under {protocol} in rank order")
+        head = (f"best-of-{num}: {best.refined} of {total} proposals refined{rounds}, {best.verifications} of them "
+                f"simulated under {protocol} in rank order")
     if not best.verified and not final:
         return head + f": none verified ({seconds:.2f} s)"
     if not best.verified:

@@ -33,7 +33,7 @@ import functools
 import json
 import time
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -65,6 +65,7 @@ class ComparisonConfig:
             ("lazy", generate's default, or "refine_all").
         best_of_n_search: their `BestOfNConfig.search_proposals`.
         best_of_n_starts: their (`BestOfNConfig.search_part_starts`, ``search_antipodal_starts``).
+        best_of_n_rounds: their `BestOfNConfig.rounds`.
     """
 
     model: str
@@ -82,6 +83,7 @@ class ComparisonConfig:
     best_of_n_order: str = "lazy"
     best_of_n_search: int = 8
     best_of_n_starts: tuple[int, int] = (5, 6)
+    best_of_n_rounds: int = 1
 
     def identity(self) -> dict[str, Any]:
         """What results depend on (a resumed run must match it); the model by its bundle.json."""
@@ -94,7 +96,8 @@ class ComparisonConfig:
                 "synthesis": [self.synthesis_grasps, self.synthesis_attempts, self.synthesis_batches],
                 "split_models": {hand: [folder, digest(folder)] for hand, folder in self.split_models},
                 "best_of_n_order": self.best_of_n_order, "best_of_n_search": self.best_of_n_search,
-                "best_of_n_starts": list(self.best_of_n_starts)}
+                "best_of_n_starts": list(self.best_of_n_starts),
+                **({"best_of_n_rounds": self.best_of_n_rounds} if self.best_of_n_rounds != 1 else {})}  # 1: as before rounds
 
 
 @dataclass(frozen=True)
@@ -322,28 +325,37 @@ def lm_refined(ctx: Context, request: Request, folder: str | None = None, partia
     return _refined(record, decode_s)
 
 
-def sampled_proposals(ctx: Context, request: Request, folder: str | None = None, partial: bool = False):
+def sampled_proposals(ctx: Context, request: Request, folder: str | None = None, partial: bool = False,
+                      round_: int = 0):
     """(the request's ``num_samples`` decoded proposals at the config's temperature, decode
-    seconds): what best-of-N starts from, as ``generate`` samples them (seeded by the request)."""
+    seconds): what best-of-N starts from, as ``generate`` samples them (seeded by the request;
+    round r > 0 of `llm_frontend.best_of_n.best_of_rounds` decodes with its `round_seed`, on
+    the same cloud)."""
+    from llm_frontend.best_of_n import round_seed
+
     from graspopt.record import ObjectRef
     from llm_frontend.generate import propose
 
     bundle = ctx.bundle(folder or ctx.config.model)
     cloud = ctx.cloud(request, bundle.num_points, partial)
     started = time.perf_counter()
-    records = propose(bundle, cloud, _lm_request(request, ctx.config.num_samples, ctx.config.temperature),
-                      ObjectRef(id=request.object_id), ctx.parsed(request))
+    lm_request = replace(_lm_request(request, ctx.config.num_samples, ctx.config.temperature),
+                         seed=round_seed(request.seed, round_))
+    records = propose(bundle, cloud, lm_request, ObjectRef(id=request.object_id), ctx.parsed(request))
     return records, time.perf_counter() - started
 
 
 def _best(ctx: Context, request: Request, folder: str, partial: bool):
-    """(best-of-N over the model's proposals, seconds), shared by ``lm_best`` and ``lm_best_fallback``."""
-    from llm_frontend.best_of_n import best_of_n
+    """(best-of-N over the model's proposals, in up to the config's rounds, seconds), shared by
+    ``lm_best`` and ``lm_best_fallback``; the seconds include decoding every round."""
+    from llm_frontend.best_of_n import best_of_rounds
 
     def make():
         records, decode_s = sampled_proposals(ctx, request, folder, partial)
         started = time.perf_counter()
-        return best_of_n(records, _best_of_n_config(ctx)), decode_s + time.perf_counter() - started
+        best = best_of_rounds(records, lambda r: sampled_proposals(ctx, request, folder, partial, r)[0],
+                              _best_of_n_config(ctx))
+        return best, decode_s + time.perf_counter() - started
 
     return ctx.memo(("best", request.conversation, folder, partial), make)
 
@@ -353,7 +365,7 @@ def _best_of_n_config(ctx: Context):
 
     part, antipodal = ctx.config.best_of_n_starts
     return BestOfNConfig(order=ctx.config.best_of_n_order, search_proposals=ctx.config.best_of_n_search,
-                         search_part_starts=part, search_antipodal_starts=antipodal)
+                         search_part_starts=part, search_antipodal_starts=antipodal, rounds=ctx.config.best_of_n_rounds)
 
 
 def _best_info(best) -> dict:

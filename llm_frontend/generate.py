@@ -27,7 +27,7 @@ import logging
 import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Sequence
 
@@ -35,7 +35,7 @@ import numpy as np
 
 from graspopt.cli import check_output_path, non_negative_float, positive_float, positive_int, run_main
 from llm_frontend.best_of_n import (ORDERS, BestOfNConfig, BestOfNError, FallbackUnavailable, best_of_n_with_fallback,
-                                    delivered_summary, parse_starts)
+                                    delivered_summary, parse_starts, round_seed)
 
 LOG = logging.getLogger("llm_frontend.generate")
 ROOT = Path(__file__).resolve().parents[1]
@@ -366,6 +366,10 @@ def main(argv: list[str] | None = None) -> int:
                                             "starts, the search pass tries P surface and A antipodal starts on each "
                                             "instructed part (default "
                                             f"{BestOfNConfig.search_part_starts}x{BestOfNConfig.search_antipodal_starts})")
+    parser.add_argument("--rounds", type=positive_int, default=BestOfNConfig.rounds,
+                        help="with --refine: decoding rounds at most; when none of a round's --num proposals verifies, "
+                             "--num more are decoded with another seed and tried the same way (default "
+                             f"{BestOfNConfig.rounds}; more rounds cost time only when the earlier ones found nothing)")
     parser.add_argument("--workers", type=positive_int, default=DEFAULT_WORKERS,
                         help=f"with --refine and the lazy order: processes refining and verifying the next proposals "
                              f"while one is simulated (default {DEFAULT_WORKERS}, min(2, cores); forked, Linux only). "
@@ -434,12 +438,16 @@ def main(argv: list[str] | None = None) -> int:
         started = time.perf_counter()
         records = propose(bundle, cloud, request, ref, parsed)
         decode_s = time.perf_counter() - started
-        config = BestOfNConfig(order=args.order, protocol=args.protocol, workers=args.workers,
+        config = BestOfNConfig(order=args.order, protocol=args.protocol, workers=args.workers, rounds=args.rounds,
                                search_part_starts=args.search_starts[0], search_antipodal_starts=args.search_starts[1])
         best = None
         if args.refine:
             fallback = command_line_fallback(args, bundle, cloud, records[0].hand, parsed, ref)
-            best = best_of_n_with_fallback(records, fallback, config, progress=not args.quiet)
+
+            def more(round_: int) -> list:
+                return propose(bundle, cloud, replace(request, seed=round_seed(request.seed, round_)), ref, parsed)
+
+            best = best_of_n_with_fallback(records, fallback, config, progress=not args.quiet, more=more)
         results = best.results if best else best_first(post_process(records, False, args.verify, args.protocol,
                                                                     not args.quiet))
     except (GenerateError, BestOfNError, BundleError, CloudError, ObjectError, InstructionError, TokenizerError) as error:

@@ -264,6 +264,36 @@ def test_the_search_pass_takes_its_own_start_counts_and_the_first_pass_none(monk
         BestOfNConfig(search_part_starts=-1)
 
 
+def test_more_rounds_decode_only_when_none_verified_and_an_off_part_grasp_waits_for_the_last(monkeypatch):
+    from llm_frontend.best_of_n import BestOfNConfig, best_of_n_summary, best_of_rounds, round_seed
+
+    passing = {"off-part", "r2-passes"}  # round 0's only passing grasp misses the instructed part
+    refined, simulated = _fake_pipeline(monkeypatch, passing)
+    asked = []
+
+    def more(round_):
+        asked.append(round_)
+        return [_Record(_refined("r2-passes" if round_ == 2 else f"r{round_}-fails", True), 0.01)]
+
+    config = BestOfNConfig(search_proposals=0, rounds=3)
+    best = best_of_rounds(_proposals(), more, config)
+    assert asked == [1, 2] and best.rounds == 3 and best.verified and best.results[0]["id"] == "r2-passes"
+    assert "off-part" not in simulated  # set aside in round 0 and never simulated: round 2 met the instruction
+    assert [r["metrics"]["best_of_n"]["round"] for r in best.results] == [2, 1] + [0] * 5  # last round first
+    assert best.tried == 5 + 1 + 1 and best.verifications == 3 + 1 + 1  # summed over the rounds
+    assert "7 of 24 proposals tried in rank order in 3 rounds of 8" in best_of_n_summary(best, 8, "lift", 0.1)
+    # One round (the default): the off-part grasp is the last resort, and nothing more is decoded.
+    asked.clear()
+    best = best_of_rounds(_proposals(), more, BestOfNConfig(search_proposals=0))
+    assert asked == [] and best.rounds == 1 and best.results[0]["id"] == "off-part"
+    # A first round that verifies ends the rounds.
+    passing.add("passes")
+    assert best_of_rounds(_proposals(), more, config).results[0]["id"] == "passes" and asked == []
+    assert round_seed(5, 0) == 5 and round_seed(5, 2) != round_seed(5, 1) != 5
+    with pytest.raises(ValueError, match="rounds"):
+        BestOfNConfig(rounds=0)
+
+
 def test_search_starts_default_to_five_surface_and_six_antipodal_and_parse_as_PxA():
     import argparse
 
