@@ -2,8 +2,9 @@
 
     python benchmarks/generate_speed.py --per-cell 3 --variants lazy:1,lazy:2,refine_all:1
 
-A variant is ORDER:WORKERS[:PxA] (`llm_frontend.best_of_n.BestOfNConfig` order, workers and, if
-given, the search pass's part x antipodal starts; without it the default's). Requests
+A variant is ORDER:WORKERS[:PxA[:R]] (`llm_frontend.best_of_n.BestOfNConfig` order, workers and,
+if given, the search pass's part x antipodal starts and the decoding rounds; without them the
+defaults). Requests
 are single-round conversations of a split, sampled per hand x level as the front-end table
 samples them (`llm_frontend.comparison.sample_requests`), run one at a time. For each request
 the N proposals are decoded once and every variant runs on the very same proposals, the order
@@ -37,25 +38,27 @@ from llm_frontend.best_of_n import BestOfNConfig  # noqa: E402
 DEFAULT_VARIANTS = "lazy:1,lazy:2"
 
 
-def parse_variants(text: str) -> list[tuple[str, int, tuple[int, int] | None]]:
-    """"lazy:1,lazy:2:1x2" -> [("lazy", 1, None), ("lazy", 2, (1, 2))]: (order, workers, search
-    starts or None for the default); a bare ORDER means one worker."""
+def parse_variants(text: str) -> list[tuple]:
+    """"lazy:1,lazy:2:1x2,lazy:2:5x6:3" -> [("lazy", 1, None, 1), ("lazy", 2, (1, 2), 1),
+    ("lazy", 2, (5, 6), 3)]: (order, workers, search starts or None for the default, rounds); a
+    bare ORDER means one worker."""
     from llm_frontend.best_of_n import ORDERS, parse_starts
 
     variants = []
     for item in filter(None, (part.strip() for part in text.split(","))):
-        order, workers, starts, *rest = item.split(":") + ["", ""]
-        if order not in ORDERS or not (workers or "1").isdigit() or int(workers or "1") < 1 or any(rest):
-            raise argparse.ArgumentTypeError(f"variant {item!r}: want ORDER:WORKERS[:PxA], ORDER one of "
-                                             f"{', '.join(ORDERS)}")
-        variants.append((order, int(workers or "1"), parse_starts(starts) if starts else None))
+        order, workers, starts, rounds, *rest = item.split(":") + ["", "", ""]
+        if (order not in ORDERS or not (workers or "1").isdigit() or int(workers or "1") < 1 or any(rest)
+                or not (rounds or "1").isdigit() or int(rounds or "1") < 1 or (rounds and not starts)):
+            raise argparse.ArgumentTypeError(f"variant {item!r}: want ORDER:WORKERS[:PxA[:R]], ORDER one of "
+                                             f"{', '.join(ORDERS)}, R >= 1")
+        variants.append((order, int(workers or "1"), parse_starts(starts) if starts else None, int(rounds or "1")))
     if len(set(variants)) != len(variants) or not variants:
-        raise argparse.ArgumentTypeError(f"variants {text!r}: want distinct ORDER:WORKERS[:PxA] items")
+        raise argparse.ArgumentTypeError(f"variants {text!r}: want distinct ORDER:WORKERS[:PxA[:R]] items")
     return variants
 
 
-def variant_name(order: str, workers: int, starts: tuple[int, int] | None = None) -> str:
-    return f"{order}:{workers}" + (f":{starts[0]}x{starts[1]}" if starts else "")
+def variant_name(order: str, workers: int, starts: tuple[int, int] | None = None, rounds: int = 1) -> str:
+    return f"{order}:{workers}" + (f":{starts[0]}x{starts[1]}" if starts else "") + (f":{rounds}" if rounds > 1 else "")
 
 
 def warm_up(request) -> float:
@@ -76,23 +79,23 @@ def run_request(ctx, request, index: int, variants: list[tuple], fallback: bool 
     as ``generate --refine`` runs it by default (`llm_frontend.comparison.retrieval_offer`
     through `llm_frontend.best_of_n.after_fallback`; the retrieval index is built before the
     requests, as a ``generate`` process loads it from its disk cache); its time counts too."""
-    from llm_frontend.best_of_n import after_fallback, best_of_n
+    from llm_frontend.best_of_n import after_fallback, best_of_rounds
     from llm_frontend.comparison import Delivery, retrieval_offer, sampled_proposals, score_delivery
 
     build_s = warm_up(request)
     records, decode_s = sampled_proposals(ctx, request)
     out = []
     rotation = index % len(variants)
-    for order, workers, starts in variants[rotation:] + variants[:rotation]:
-        best_config = BestOfNConfig(order=order, workers=workers)
+    for order, workers, starts, rounds in variants[rotation:] + variants[:rotation]:
+        best_config = BestOfNConfig(order=order, workers=workers, rounds=rounds)
         if starts:
             best_config = replace(best_config, search_part_starts=starts[0], search_antipodal_starts=starts[1])
-        first = best_of_n(records, best_config)
+        first = best_of_rounds(records, lambda r: sampled_proposals(ctx, request, round_=r)[0], best_config)
         delivered = after_fallback(first, retrieval_offer(ctx, request) if fallback else None, best_config)
         seconds = decode_s + delivered.seconds
         grasp = delivered.results[0] if delivered.verified else None
         score = score_delivery(ctx, request, Delivery(grasp, first.refined > 0, seconds))
-        out.append({"variant": variant_name(order, workers, starts), "conversation": request.conversation, "hand": request.hand,
+        out.append({"variant": variant_name(order, workers, starts, rounds), "conversation": request.conversation, "hand": request.hand,
                     "level": request.level, "time_s": seconds, "decode_s": decode_s, "build_s": build_s,
                     "verified": delivered.verified, "intent": bool(score["intent"]), "tried": first.tried,
                     "verifications": first.verifications, "delivered_id": grasp["id"] if grasp else None,

@@ -491,10 +491,11 @@ def test_the_speed_benchmark_pairs_the_variants_on_the_same_requests():
     assert lines[2].startswith("| refine_all:1 | 2 | 1 | 50 ") and "| 10.00 [10.00, 10.00] | 9.00 | 18.00 | 8.00 |" in lines[2]
     # A file written before variants (it names the order only) reads as one worker.
     assert generate_speed.table([{**results[0], "variant": None, "order": "lazy"}]).splitlines()[2].startswith("| lazy:1 |")
-    assert generate_speed.parse_variants("lazy:2,refine_all,lazy:2:1x2") == [
-        ("lazy", 2, None), ("refine_all", 1, None), ("lazy", 2, (1, 2))]  # no PxA: the default search starts
+    assert generate_speed.parse_variants("lazy:2,refine_all,lazy:2:1x2,lazy:2:5x6:3") == [
+        ("lazy", 2, None, 1), ("refine_all", 1, None, 1), ("lazy", 2, (1, 2), 1), ("lazy", 2, (5, 6), 3)]
     assert generate_speed.variant_name("lazy", 2, (1, 2)) == "lazy:2:1x2" and generate_speed.variant_name("lazy", 2) == "lazy:2"
-    for bad in ("lazy:0", "greedy:1", "lazy:1,lazy:1", "", "lazy:2:5", "lazy:2:1x2:3"):
+    assert generate_speed.variant_name("lazy", 2, (5, 6), 3) == "lazy:2:5x6:3"
+    for bad in ("lazy:0", "greedy:1", "lazy:1,lazy:1", "", "lazy:2:5", "lazy:2:1x2:0", "lazy:2:1x2:3:1", "lazy:2::3"):
         with pytest.raises(argparse.ArgumentTypeError):
             generate_speed.parse_variants(bad)
 
