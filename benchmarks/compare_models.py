@@ -27,11 +27,10 @@ KEYS = {"lm_raw": ("cd_cm", "suc", "part"), "lm_refined": ("intent",), "lm_best"
         "lm_best_fallback": ("intent",)}  # LM row -> the scores compared
 
 
-def paired_tables(path_a: Path, path_b: Path, resamples: int = 1000) -> str:
-    """Markdown: per score, the paired differences A - B of the LM rows both files hold
-    (`aggregate.paired_table`; rows are named ``ROW@A``, ``ROW@B``)."""
+def read_pair(path_a: Path, path_b: Path) -> tuple[tuple[dict, dict], tuple[dict, dict]]:
+    """((run identity, results) of A, of B), read once each; UserError unless both are results
+    files of `benchmarks/frontend.py` whose runs differ at most in the model and best-of-N."""
     from benchmarks.frontend import differing_beyond_model, read_log
-    from llm_frontend import aggregate
 
     (run_a, a), (run_b, b) = read_log(path_a), read_log(path_b)
     if run_a is None or run_b is None:
@@ -39,6 +38,14 @@ def paired_tables(path_a: Path, path_b: Path, resamples: int = 1000) -> str:
     differing = differing_beyond_model(run_a, run_b)
     if differing:
         raise UserError(f"the two runs differ in {', '.join(differing)}, not only in the model or best-of-N settings")
+    return (run_a, a), (run_b, b)
+
+
+def tables_of(a: dict, b: dict, resamples: int = 1000) -> str:
+    """Markdown: per score, the paired differences A - B of the LM rows both results hold
+    (`aggregate.paired_table`; rows are named ``ROW@A``, ``ROW@B``)."""
+    from llm_frontend import aggregate
+
     results = [{**entry, "row": f"{entry['row']}@{tag}"} for tag, found in (("A", a), ("B", b))
                for (row, _), entry in found.items() if row in KEYS]
     scores = dict.fromkeys(key for keys in KEYS.values() for key in keys)
@@ -46,11 +53,15 @@ def paired_tables(path_a: Path, path_b: Path, resamples: int = 1000) -> str:
                                                      if key in keys], key, resamples) for key in scores)
 
 
-def run_differences(path_a: Path, path_b: Path) -> list[str]:
-    """The run-identity keys of two results files that differ, each as KEY A -> B."""
-    from benchmarks.frontend import read_log
+def paired_tables(path_a: Path, path_b: Path, resamples: int = 1000) -> str:
+    """`tables_of` the two results files (`read_pair`)."""
+    (_, a), (_, b) = read_pair(path_a, path_b)
+    return tables_of(a, b, resamples)
 
-    run_a, run_b = read_log(path_a)[0] or {}, read_log(path_b)[0] or {}
+
+def run_differences(run_a: dict, run_b: dict) -> list[str]:
+    """The keys two run identities differ in, each as KEY A -> B ("(not recorded)": a key one
+    run lacks, e.g. a file written before the key existed)."""
     def shown(run: dict, key: str) -> str:
         return str(run[key]) if key in run else "(not recorded)"
 
@@ -68,9 +79,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("b", type=Path, help="results file of run B, same requests")
     parser.add_argument("--resamples", type=int, default=1000, help="bootstrap resamples")
     args = parser.parse_args(argv)
-    table = paired_tables(args.a, args.b, args.resamples)
+    (run_a, a), (run_b, b) = read_pair(args.a, args.b)
+    table = tables_of(a, b, args.resamples)
     print(f"# compare_models: commit {git_commit()}, A = {args.a}, B = {args.b} (differing in "
-          f"{', '.join(run_differences(args.a, args.b)) or 'nothing'}); paired bootstrap over requests")
+          f"{', '.join(run_differences(run_a, run_b)) or 'nothing'}); paired bootstrap over requests")
     print(table)
     return 0
 

@@ -32,7 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from graspopt.cli import UserError, existing_dir, positive_int, run_main  # noqa: E402
 from llm_frontend import aggregate, comparison  # noqa: E402
-from llm_frontend.best_of_n import parse_starts  # noqa: E402
+from llm_frontend.best_of_n import format_starts, parse_starts  # noqa: E402
 from llm_frontend.comparison import ComparisonConfig, Request  # noqa: E402
 
 DEFAULT_PAIRS = ("lm_best:retrieval", "lm_best_fallback:retrieval", "lm_best_fallback:lm_best", "lm_best:synthesis")
@@ -154,7 +154,7 @@ def parse_args(argv):
     parser.add_argument("--search-starts", type=parse_starts, default=ComparisonConfig.best_of_n_starts, metavar="PxA",
                         help="best-of-N rows, lazy order: the search pass's surface x antipodal starts per instructed "
                              "part (BestOfNConfig.search_part_starts / search_antipodal_starts; default "
-                             f"{'x'.join(map(str, ComparisonConfig.best_of_n_starts))})")
+                             f"{format_starts(ComparisonConfig.best_of_n_starts)})")
     parser.add_argument("--rounds", type=positive_int, default=ComparisonConfig.best_of_n_rounds,
                         help="best-of-N rows: decoding rounds at most (BestOfNConfig.rounds; default "
                              f"{ComparisonConfig.best_of_n_rounds})")
@@ -245,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
     load = os.getloadavg()
     print(f"# benchmarks/frontend.py at commit {commit}" + (f" (results from {', '.join(commits)})" if commits != [commit] else "")
           + f": model {args.model}, {args.dataset} split {args.split}, n = {len(requests)} requests (<= {args.per_cell} "
-          f"per hand x level), seed {args.seed}, best-of-{args.num} ({args.best_of_n_order}, search {args.search_proposals} x {'x'.join(map(str, args.search_starts))}"
+          f"per hand x level), seed {args.seed}, best-of-{args.num} ({args.best_of_n_order}, search {args.search_proposals} x {format_starts(args.search_starts)}"
           f"{f', {args.rounds} rounds' if args.rounds > 1 else ''}) at T {args.temperature}, "
           f"bootstrap "
           f"{args.resamples}; {elapsed:.0f} s for {computed} new results on {os.cpu_count()} cores, load "

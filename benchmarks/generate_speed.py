@@ -33,7 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import add_request_arguments  # noqa: E402
 
 from graspopt.cli import positive_int, run_main  # noqa: E402
-from llm_frontend.best_of_n import BestOfNConfig  # noqa: E402
+from llm_frontend.best_of_n import BestOfNConfig, format_starts  # noqa: E402
 
 DEFAULT_VARIANTS = "lazy:1,lazy:2"
 
@@ -42,23 +42,25 @@ def parse_variants(text: str) -> list[tuple]:
     """"lazy:1,lazy:2:1x2,lazy:2:5x6:3" -> [("lazy", 1, None, 1), ("lazy", 2, (1, 2), 1),
     ("lazy", 2, (5, 6), 3)]: (order, workers, search starts or None for the default, rounds); a
     bare ORDER means one worker."""
-    from llm_frontend.best_of_n import ORDERS, parse_starts
+    from llm_frontend.best_of_n import ORDERS, parse_search
 
     variants = []
     for item in filter(None, (part.strip() for part in text.split(","))):
-        order, workers, starts, rounds, *rest = item.split(":") + ["", "", ""]
-        if (order not in ORDERS or not (workers or "1").isdigit() or int(workers or "1") < 1 or any(rest)
-                or not (rounds or "1").isdigit() or int(rounds or "1") < 1 or (rounds and not starts)):
+        order, workers, search = (item.split(":", 2) + ["", ""])[:3]
+        if order not in ORDERS or not (workers or "1").isdigit() or int(workers or "1") < 1:
             raise argparse.ArgumentTypeError(f"variant {item!r}: want ORDER:WORKERS[:PxA[:R]], ORDER one of "
-                                             f"{', '.join(ORDERS)}, R >= 1")
-        variants.append((order, int(workers or "1"), parse_starts(starts) if starts else None, int(rounds or "1")))
+                                             f"{', '.join(ORDERS)}")
+        starts, rounds = parse_search(search) if search else (None, 1)
+        variants.append((order, int(workers or "1"), starts, rounds))
     if len(set(variants)) != len(variants) or not variants:
         raise argparse.ArgumentTypeError(f"variants {text!r}: want distinct ORDER:WORKERS[:PxA[:R]] items")
     return variants
 
 
 def variant_name(order: str, workers: int, starts: tuple[int, int] | None = None, rounds: int = 1) -> str:
-    return f"{order}:{workers}" + (f":{starts[0]}x{starts[1]}" if starts else "") + (f":{rounds}" if rounds > 1 else "")
+    from llm_frontend.best_of_n import format_search
+
+    return f"{order}:{workers}" + (f":{format_search(starts, rounds)}" if starts else "")
 
 
 def warm_up(request) -> float:
@@ -80,7 +82,7 @@ def run_request(ctx, request, index: int, variants: list[tuple], fallback: bool 
     through `llm_frontend.best_of_n.after_fallback`; the retrieval index is built before the
     requests, as a ``generate`` process loads it from its disk cache); its time counts too."""
     from llm_frontend.best_of_n import after_fallback, best_of_rounds
-    from llm_frontend.comparison import Delivery, retrieval_offer, sampled_proposals, score_delivery
+    from llm_frontend.comparison import Delivery, later_rounds, retrieval_offer, sampled_proposals, score_delivery
 
     build_s = warm_up(request)
     records, decode_s = sampled_proposals(ctx, request)
@@ -90,7 +92,7 @@ def run_request(ctx, request, index: int, variants: list[tuple], fallback: bool 
         best_config = BestOfNConfig(order=order, workers=workers, rounds=rounds)
         if starts:
             best_config = replace(best_config, search_part_starts=starts[0], search_antipodal_starts=starts[1])
-        first = best_of_rounds(records, lambda r: sampled_proposals(ctx, request, round_=r)[0], best_config)
+        first = best_of_rounds(records, later_rounds(ctx, request), best_config)
         delivered = after_fallback(first, retrieval_offer(ctx, request) if fallback else None, best_config)
         seconds = decode_s + delivered.seconds
         grasp = delivered.results[0] if delivered.verified else None
@@ -170,7 +172,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--variants", type=parse_variants, default=parse_variants(DEFAULT_VARIANTS),
                         help=f"comma-separated ORDER:WORKERS[:PxA] to compare, the first the reference (default "
                              f"{DEFAULT_VARIANTS}; PxA: the search pass's starts, default "
-                             f"{BestOfNConfig.search_part_starts}x{BestOfNConfig.search_antipodal_starts})")
+                             f"{format_starts((BestOfNConfig.search_part_starts, BestOfNConfig.search_antipodal_starts))}"
+                             "; R: decoding rounds, default 1)")
     parser.add_argument("--fallback", action="store_true",
                         help="as generate --refine by default: requests where no proposal verified go on to the "
                              "retrieval fallback (without it: generate --refine --fallback none)")
@@ -205,8 +208,9 @@ def main(argv: list[str] | None = None) -> int:
     load = os.getloadavg()
     print(f"# benchmarks/generate_speed.py at commit {git_commit()}: model {args.model}, {args.dataset} split "
           f"{args.split}, n = {len(requests)} requests (<= {args.per_cell} per hand x level), seed {args.seed}, "
-          f"best-of-{args.num} at T {config.temperature}, search starts {BestOfNConfig.search_part_starts}x"
-          f"{BestOfNConfig.search_antipodal_starts} unless a variant names them, "
+          f"best-of-{args.num} at T {config.temperature}, search starts "
+          f"{format_starts((BestOfNConfig.search_part_starts, BestOfNConfig.search_antipodal_starts))} "
+          "unless a variant names them, "
           f"{'then the retrieval fallback (generate --refine)' if args.fallback else 'no fallback (--fallback none)'}; "
           f"{time.perf_counter() - started:.0f} s on {os.cpu_count()} "
           f"cores, load {load[0]:.1f}/{load[1]:.1f}/{load[2]:.1f}")

@@ -32,23 +32,21 @@ from graspopt.cli import positive_int, run_main  # noqa: E402
 
 
 def parse_variants(text: str) -> list[tuple[int, int, int]]:
-    """"1x2,5x6:3" -> [(1, 2, 1), (5, 6, 3)]: (part starts, antipodal starts, rounds)
-    (`llm_frontend.best_of_n.parse_starts` for PxA)."""
-    from llm_frontend.best_of_n import parse_starts
+    """"1x2,5x6:3" -> [(1, 2, 1), (5, 6, 3)]: (part starts, antipodal starts, rounds), each
+    item read by `llm_frontend.best_of_n.parse_search`."""
+    from llm_frontend.best_of_n import parse_search
 
-    variants = []
-    for item in filter(None, (part.strip() for part in text.split(","))):
-        starts, _, rounds = item.partition(":")
-        if rounds and not (rounds.isdigit() and int(rounds) >= 1):
-            raise argparse.ArgumentTypeError(f"variant {item!r}: want PxA[:R], R an integer >= 1")
-        variants.append((*parse_starts(starts), int(rounds or "1")))
+    variants = [(*starts, rounds) for starts, rounds in
+                (parse_search(item.strip()) for item in text.split(",") if item.strip())]
     if not variants or len(set(variants)) != len(variants):
         raise argparse.ArgumentTypeError(f"variants {text!r}: want distinct PxA[:R] items, P, A >= 0")
     return variants
 
 
 def variant_name(part: int, antipodal: int, rounds: int) -> str:
-    return f"{part}x{antipodal}" + (f":{rounds}" if rounds > 1 else "")
+    from llm_frontend.best_of_n import format_search
+
+    return format_search((part, antipodal), rounds)
 
 
 def paired_gain(results: list[dict], base: str, variant: str):
@@ -90,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
         records, _ = comparison.sampled_proposals(ctx, request)
         for name, (part, antipodal, rounds) in zip(names, args.variants):
             begin = time.perf_counter()
-            best = best_of_rounds(records, lambda r: comparison.sampled_proposals(ctx, request, round_=r)[0],
+            best = best_of_rounds(records, comparison.later_rounds(ctx, request),
                                   BestOfNConfig(workers=args.workers, search_part_starts=part,
                                                 search_antipodal_starts=antipodal, rounds=rounds))
             delivery = Delivery(best.results[0] if best.verified else None, best.refined > 0, 0.0)

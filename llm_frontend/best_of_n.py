@@ -137,6 +137,28 @@ def parse_starts(text: str) -> tuple[int, int]:
     return counts
 
 
+def format_starts(starts: tuple[int, int]) -> str:
+    """(5, 6) -> "5x6", as `parse_starts` reads it."""
+    return f"{starts[0]}x{starts[1]}"
+
+
+def parse_search(text: str) -> tuple[tuple[int, int], int]:
+    """argparse ``type=``: "5x6" -> ((5, 6), 1), "5x6:3" -> ((5, 6), 3): the search pass's starts
+    (`parse_starts`) and the decoding rounds (`BestOfNConfig.rounds`), as benchmark variants
+    name them."""
+    import argparse
+
+    starts, _, rounds = text.partition(":")
+    if rounds and not (rounds.isdigit() and int(rounds) >= 1):
+        raise argparse.ArgumentTypeError(f"search {text!r}: want PxA[:R], R an integer >= 1")
+    return parse_starts(starts), int(rounds or "1")
+
+
+def format_search(starts: tuple[int, int], rounds: int = 1) -> str:
+    """((5, 6), 3) -> "5x6:3", ((5, 6), 1) -> "5x6", as `parse_search` reads it."""
+    return format_starts(starts) + (f":{rounds}" if rounds > 1 else "")
+
+
 def search_config(refine_config, part_starts: int | None = None, antipodal_starts: int | None = None):
     """``refine_config`` with only the searching starts (instructed parts, restarts), with
     ``part_starts`` / ``antipodal_starts`` per instructed part when given (None: the config's)."""
@@ -458,7 +480,8 @@ def best_of_rounds(records: Sequence, more: Callable[[int], Sequence] | None, co
     ``config.rounds`` rounds ran, `best_of_n` again over ``more(r)``, the N proposals of round r
     (decoded with `round_seed`), r = 1, 2, ... A refined grasp that misses the instruction is
     simulated only in the last round allowed (`lazy_best_of_n`'s last resort), so a grasp off the
-    instructed part never ends the rounds early; those of earlier rounds stay set aside.
+    instructed part never ends the rounds early; those of earlier rounds stay set aside (also
+    when ``more`` offers no records, which ends the rounds).
 
     Returns one `BestOfN`: the last round's results first (its verified grasp, if any, leads),
     then the earlier rounds' records, each marked ``metrics.best_of_n.round``; counts and stage

@@ -33,7 +33,7 @@ import functools
 import json
 import time
 import zlib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -292,10 +292,12 @@ def synthesis(ctx: Context, request: Request) -> Delivery:
     return Delivery(_without_verification(grasps[pick]), None, build_s, {**info, "pick": pick})
 
 
-def _lm_request(request: Request, num: int = 1, temperature: float = 0.0):
+def _lm_request(request: Request, num: int = 1, temperature: float = 0.0, seed: int | None = None):
+    """The request as ``generate`` takes it; ``seed`` None: the request's own."""
     from llm_frontend.generate import GenerateRequest
 
-    return GenerateRequest(request.instruction, hand=request.hand, num=num, temperature=temperature, seed=request.seed)
+    return GenerateRequest(request.instruction, hand=request.hand, num=num, temperature=temperature,
+                           seed=request.seed if seed is None else seed)
 
 
 def _greedy(ctx: Context, request: Request, folder: str, partial: bool):
@@ -331,18 +333,22 @@ def sampled_proposals(ctx: Context, request: Request, folder: str | None = None,
     seconds): what best-of-N starts from, as ``generate`` samples them (seeded by the request;
     round r > 0 of `llm_frontend.best_of_n.best_of_rounds` decodes with its `round_seed`, on
     the same cloud)."""
-    from llm_frontend.best_of_n import round_seed
-
     from graspopt.record import ObjectRef
+    from llm_frontend.best_of_n import round_seed
     from llm_frontend.generate import propose
 
     bundle = ctx.bundle(folder or ctx.config.model)
     cloud = ctx.cloud(request, bundle.num_points, partial)
     started = time.perf_counter()
-    lm_request = replace(_lm_request(request, ctx.config.num_samples, ctx.config.temperature),
-                         seed=round_seed(request.seed, round_))
+    lm_request = _lm_request(request, ctx.config.num_samples, ctx.config.temperature, round_seed(request.seed, round_))
     records = propose(bundle, cloud, lm_request, ObjectRef(id=request.object_id), ctx.parsed(request))
     return records, time.perf_counter() - started
+
+
+def later_rounds(ctx: Context, request: Request, folder: str | None = None, partial: bool = False):
+    """``more(r)`` for `llm_frontend.best_of_n.best_of_rounds`: round r's proposals
+    (`sampled_proposals`), as ``generate --rounds`` decodes them."""
+    return lambda round_: sampled_proposals(ctx, request, folder, partial, round_)[0]
 
 
 def _best(ctx: Context, request: Request, folder: str, partial: bool):
@@ -353,8 +359,7 @@ def _best(ctx: Context, request: Request, folder: str, partial: bool):
     def make():
         records, decode_s = sampled_proposals(ctx, request, folder, partial)
         started = time.perf_counter()
-        best = best_of_rounds(records, lambda r: sampled_proposals(ctx, request, folder, partial, r)[0],
-                              _best_of_n_config(ctx))
+        best = best_of_rounds(records, later_rounds(ctx, request, folder, partial), _best_of_n_config(ctx))
         return best, decode_s + time.perf_counter() - started
 
     return ctx.memo(("best", request.conversation, folder, partial), make)

@@ -35,7 +35,7 @@ import numpy as np
 
 from graspopt.cli import check_output_path, non_negative_float, positive_float, positive_int, run_main
 from llm_frontend.best_of_n import (ORDERS, BestOfNConfig, BestOfNError, FallbackUnavailable, best_of_n_with_fallback,
-                                    delivered_summary, parse_starts, round_seed)
+                                    delivered_summary, format_starts, parse_starts, round_seed)
 
 LOG = logging.getLogger("llm_frontend.generate")
 ROOT = Path(__file__).resolve().parents[1]
@@ -360,12 +360,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="best-of-N with --refine: lazy (default: rank the raw proposals by a cheap distance "
                              "score, refine and verify one at a time, stop at the first verified) or refine_all "
                              "(refine every proposal, then verify in rank order); both verify the same requests")
-    parser.add_argument("--search-starts", type=parse_starts, default=(BestOfNConfig.search_part_starts,
-                                                                      BestOfNConfig.search_antipodal_starts),
+    search_starts = (BestOfNConfig.search_part_starts, BestOfNConfig.search_antipodal_starts)
+    parser.add_argument("--search-starts", type=parse_starts, default=search_starts,
                         metavar="PxA", help="with --refine and the lazy order: when no proposal verifies with its own "
                                             "starts, the search pass tries P surface and A antipodal starts on each "
                                             "instructed part (default "
-                                            f"{BestOfNConfig.search_part_starts}x{BestOfNConfig.search_antipodal_starts})")
+                                            f"{format_starts(search_starts)})")
     parser.add_argument("--rounds", type=positive_int, default=BestOfNConfig.rounds,
                         help="with --refine: decoding rounds at most; when none of a round's --num proposals verifies, "
                              "--num more are decoded with another seed and tried the same way (default "

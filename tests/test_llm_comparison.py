@@ -297,7 +297,7 @@ def test_more_rounds_decode_only_when_none_verified_and_an_off_part_grasp_waits_
 def test_search_starts_default_to_five_surface_and_six_antipodal_and_parse_as_PxA():
     import argparse
 
-    from llm_frontend.best_of_n import BestOfNConfig, parse_starts
+    from llm_frontend.best_of_n import BestOfNConfig, format_search, format_starts, parse_search, parse_starts
     from llm_frontend.comparison import ComparisonConfig, _best_of_n_config
 
     assert (BestOfNConfig().search_part_starts, BestOfNConfig().search_antipodal_starts) == (5, 6)
@@ -305,6 +305,11 @@ def test_search_starts_default_to_five_surface_and_six_antipodal_and_parse_as_Px
     for bad in ("5", "5x", "x6", "5x6x1", "-1x2", "ax2", ""):
         with pytest.raises(argparse.ArgumentTypeError, match="want PxA"):
             parse_starts(bad)
+    assert parse_search("5x6") == ((5, 6), 1) and parse_search("5x6:3") == ((5, 6), 3)
+    assert format_search((5, 6), 3) == "5x6:3" and format_search((1, 2)) == "1x2" == format_starts((1, 2))
+    for bad in ("5x6:0", "5x6:x", "5x6:3:1", ":3"):
+        with pytest.raises(argparse.ArgumentTypeError, match="want PxA"):
+            parse_search(bad)
     config = ComparisonConfig("m", "d", best_of_n_starts=(3, 4))
     assert config.identity()["best_of_n_starts"] == [3, 4]  # a resumed run must have the same starts
     chosen = _best_of_n_config(type("Ctx", (), {"config": config})())
@@ -536,7 +541,7 @@ def test_reuse_takes_only_model_free_rows_and_only_from_the_same_run_with_anothe
 
 
 def test_compare_models_pairs_the_same_requests_of_two_runs_and_refuses_different_samples(tmp_path):
-    from benchmarks.compare_models import paired_tables, run_differences
+    from benchmarks.compare_models import paired_tables, read_pair, run_differences
     from graspopt.cli import UserError
 
     def write(name, run, intents):
@@ -556,5 +561,6 @@ def test_compare_models_pairs_the_same_requests_of_two_runs_and_refuses_differen
     # two settings of best-of-N on one model compare too, and the header says what differs
     starts = write("d.jsonl", {**run, "best_of_n_starts": [5, 6]}, [True, True, True, True])
     assert paired_tables(starts, a)
-    assert run_differences(starts, a) == ["best_of_n_starts [5, 6] -> (not recorded)"]
-    assert run_differences(a, b) == ["model a -> b"]
+    (run_starts, _), (run_a, _) = read_pair(starts, a)
+    assert run_differences(run_starts, run_a) == ["best_of_n_starts [5, 6] -> (not recorded)"]
+    assert run_differences(run_a, {**run, "model": "b"}) == ["model a -> b"]
