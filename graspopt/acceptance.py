@@ -10,7 +10,7 @@ grasps that pass here.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,7 +57,8 @@ class Rejection:
 
 
 def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: int, *,
-          part: str | None = None, contacts: Mapping[str, str] | None = None) -> Rejection | None:
+          part: str | None = None, contacts: Mapping[str, str] | None = None,
+          other_parts: Sequence[str] = ()) -> Rejection | None:
     """The first acceptance test ``measured`` fails, or None if it passes them all.
 
     Args:
@@ -67,6 +68,9 @@ def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: in
         num_fingers: the hand's finger count.
         part: if set, every finger (and the palm, if it touches) must touch this part more than
             any other (`graspopt.metrics.finger_part_map`).
+        other_parts: with ``part``, further parts the instruction asks for ("by the body, bottom
+            and rim"): each finger may touch one of them most instead, and some contact
+            (``measured["contact_details"]``) must still be on ``part``.
         contacts: if set, finger -> part contacts the grasp must make.
     """
     if measured["penetration_cm"] > config.max_penetration_cm:
@@ -84,9 +88,14 @@ def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: in
         return Rejection("not_force_closure", f"Ferrari-Canny epsilon {measured['epsilon']:.4f} <= "
                                               f"{config.min_epsilon:g}")
     if part:  # as the dataset's mid-level annotation reads a grasp: each finger by the part it touches most
-        off = sorted({touched for touched in measured["contacts"].values() if touched != part})
+        asked = {part, *other_parts}
+        off = sorted({touched for touched in measured["contacts"].values() if touched not in asked})
         if off:
-            return Rejection("off_part", f"fingers touch {', '.join(off)}, not only the {part}")
+            named = part if not other_parts else " or ".join([", ".join([part, *other_parts][:-1]), other_parts[-1]])
+            return Rejection("off_part", f"fingers touch {', '.join(off)}, not only the {named}")
+        touched = set(measured["contacts"].values()) | {d["part"] for d in measured.get("contact_details", ())}
+        if part not in touched:
+            return Rejection("off_part", f"no contact on the {part} (only on the {', '.join(sorted(touched))})")
     if contacts:
         wrong = {finger: want for finger, want in contacts.items() if measured["contacts"].get(finger) != want}
         if wrong:

@@ -110,33 +110,51 @@ class InstructionTarget:
         contacts: finger -> part for the fingers the instruction places (the hand spec's finger
             names, or ``palm``); empty when it places none.
         excluded_parts: parts the instruction says to keep off, in the order it names them.
+        other_parts: the further parts a mid-level instruction asks for after ``part``, in its
+            order ("by the body, bottom and rim": part body, other parts bottom and rim); a
+            grasp may then hold with any of them as long as it touches ``part``.
     """
 
     part: str | None = None
     contacts: Mapping[str, str] = field(default_factory=dict)
     excluded_parts: tuple[str, ...] = ()
+    other_parts: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:  # own copies: the target cannot change under the record
         object.__setattr__(self, "contacts", {str(f): str(p) for f, p in dict(self.contacts).items()})
         object.__setattr__(self, "excluded_parts", tuple(str(p) for p in self.excluded_parts))
+        others = dict.fromkeys(str(p) for p in self.other_parts if p != self.part) if self.part else {}
+        object.__setattr__(self, "other_parts", tuple(others))
+
+    @property
+    def parts(self) -> tuple[str, ...]:
+        """Every part asked for, ``part`` first; () when none is."""
+        return (self.part, *self.other_parts) if self.part else ()
 
     def to_json(self) -> dict[str, Any]:
-        return {"part": self.part, "contacts": dict(self.contacts), "excluded_parts": list(self.excluded_parts)}
+        data = {"part": self.part, "contacts": dict(self.contacts), "excluded_parts": list(self.excluded_parts)}
+        if self.other_parts:  # written only when there are some: older records read back unchanged
+            data["other_parts"] = list(self.other_parts)
+        return data
 
     @classmethod
     def from_json(cls, obj: Any) -> "InstructionTarget":
         """Parse a record's ``instruction_target`` field (see `to_json`)."""
-        if not isinstance(obj, dict) or not set(obj) <= {"part", "contacts", "excluded_parts"}:
+        if not isinstance(obj, dict) or not set(obj) <= {"part", "contacts", "excluded_parts", "other_parts"}:
             raise RecordError("instruction_target must be {'part': name or null, 'contacts': {finger: part}, "
-                              f"'excluded_parts': [part, ...]}}, got {obj!r}")
+                              f"'excluded_parts': [part, ...], optional 'other_parts': [part, ...]}}, got {obj!r}")
         part, contacts, excluded = obj.get("part"), obj.get("contacts") or {}, obj.get("excluded_parts") or []
+        others = obj.get("other_parts") or []
         if part is not None and not isinstance(part, str):
             raise RecordError(f"instruction_target.part must be a part name or null, got {part!r}")
         if not isinstance(contacts, dict):
             raise RecordError(f"instruction_target.contacts must map finger -> part, got {contacts!r}")
         if not isinstance(excluded, list) or not all(isinstance(p, str) for p in excluded):
             raise RecordError(f"instruction_target.excluded_parts must be a list of part names, got {excluded!r}")
-        return cls(part or None, contacts, tuple(excluded))
+        if not isinstance(others, list) or not all(isinstance(p, str) for p in others) or (others and not part):
+            raise RecordError("instruction_target.other_parts must be a list of part names, after a part, "
+                              f"got {others!r} (part {part!r})")
+        return cls(part or None, contacts, tuple(excluded), tuple(others))
 
 
 def legacy_instruction_target(provenance: dict[str, Any], contacts: dict[str, str]) -> InstructionTarget | None:
@@ -374,6 +392,7 @@ def validate_contacts(record: GraspRecord, spec, part_names: Iterable[str] | Non
         entries += [(f"instruction_target.contacts.{finger}", finger, part) for finger, part in target.contacts.items()]
         entries += [("instruction_target.part", None, target.part)]
         entries += [(f"instruction_target.excluded_parts[{i}]", None, part) for i, part in enumerate(target.excluded_parts)]
+        entries += [(f"instruction_target.other_parts[{i}]", None, part) for i, part in enumerate(target.other_parts)]
     for where, finger, part in entries:
         if finger is not None and finger not in fingers:
             raise RecordError(f"{where}: hand '{spec.name}' has no finger '{finger}'; its fingers: {', '.join(fingers)}")

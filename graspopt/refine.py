@@ -178,6 +178,7 @@ def refine_pose(
     accept=None,
     on_part=None,
     prepare=None,
+    target_parts: tuple[str, ...] = (),
 ) -> RefineOutcome:
     """Refine one proposal: the first start (see `_starts`) whose projection is accepted.
 
@@ -191,6 +192,10 @@ def refine_pose(
             instructed parts (`instructed_part_starts`), tried after the proposal's own starts.
         prepare: optional ``prepare(pose) -> pose`` applied to every closed start before its
             contact targets are chosen (`release_off_part`).
+        target_parts: a mid-level instruction's parts, the first one asked for first (e.g. body,
+            bottom, rim): each finger's target is then its nearest contact link on any of them
+            (instead of on its part in ``contacts``, which still places the starts), and a start
+            none of whose targets is on the first part is skipped.
     """
     began = time.perf_counter()
     steps: list[str] = []
@@ -200,9 +205,16 @@ def refine_pose(
     for label, pose in _starts(program, start, config, parts, on_part):  # finite: see `_starts`
         if prepare is not None:
             pose = prepare(pose)
-        targets = program.contact_targets(pose, contacts, max_distance_m=config.target_radius_m)
+        if target_parts:
+            targets = program.contact_targets(pose, None, max_distance_m=config.target_radius_m, parts=target_parts)
+        else:
+            targets = program.contact_targets(pose, contacts, max_distance_m=config.target_radius_m)
         if len(targets) < needed:
             reason = f"{label}: too few contact targets ({len(targets)} < {needed})"
+            steps.append(_timed(reason, began))
+            continue
+        if target_parts and not any(target.part == target_parts[0] for target in targets):
+            reason = f"{label}: no contact target on the {target_parts[0]}"
             steps.append(_timed(reason, began))
             continue
         projected = program.project(pose, targets)
@@ -226,41 +238,44 @@ def _timed(step: str, began: float) -> str:
 
 
 # --- command line -----------------------------------------------------------------------------
-def _acceptance(bench, config: RefineConfig, part: str | None = None, contacts: dict[str, str] | None = None):
+def _acceptance(bench, config: RefineConfig, parts: tuple[str, ...] = (), contacts: dict[str, str] | None = None):
     """``accept(pose) -> str``: "" when the projected grasp passes the shared acceptance rule
-    (`graspopt.acceptance.check`: penetration both ways, force closure, the instructed part or
-    contacts), else why not."""
+    (`graspopt.acceptance.check`: penetration both ways, force closure, the instructed parts (the
+    first one touched, none other held) or contacts), else why not."""
 
     def accept(pose: HandPose) -> str:
         measured = bench.analyzer.measure(pose.X_OH, pose.q)
-        verdict = acceptance.check(measured, config.acceptance, len(bench.spec.fingers), part=part, contacts=contacts)
+        verdict = acceptance.check(measured, config.acceptance, len(bench.spec.fingers),
+                                   part=parts[0] if parts else None, other_parts=parts[1:], contacts=contacts)
         return str(verdict) if verdict else ""
 
     return accept
 
 
-def instructed_targets(record, spec) -> tuple[dict[str, str] | None, str | None]:
-    """What refinement must keep, as (contacts, part).
+def instructed_targets(record, spec) -> tuple[dict[str, str] | None, tuple[str, ...]]:
+    """What refinement must keep, as (contacts, parts).
 
     With an ``instruction_target`` (`graspopt.record.InstructionTarget`): its finger -> part
-    contacts on the hand's fingers (a high-level instruction), else its part (a mid-level one:
-    every finger contact on that part). Without one: the record's own ``contacts`` (e.g. a
-    synthesized grasp's). Else (None, None): the fingers already near the surface."""
+    contacts on the hand's fingers (a high-level instruction), else its parts (a mid-level one:
+    every finger contact on one of them, the first touched; `InstructionTarget.parts`). Without
+    one: the record's own ``contacts`` (e.g. a synthesized grasp's). Else (None, ()): the fingers
+    already near the surface."""
     target = record.instruction_target or legacy_instruction_target(record.provenance or {}, dict(record.contacts or {}))
     if target is not None:
         contacts = {f: p for f, p in target.contacts.items() if f in spec.fingers}
-        return (contacts, None) if contacts else (None, target.part)
+        return (contacts, ()) if contacts else (None, target.parts)
     if record.contacts:
-        return {f: p for f, p in record.contacts.items() if f in spec.fingers} or None, None
-    return None, None
+        return {f: p for f, p in record.contacts.items() if f in spec.fingers} or None, ()
+    return None, ()
 
 
 def instructed_contacts(record, spec) -> dict[str, str] | None:
-    """The finger -> part contacts the projection aims for (see `instructed_targets`)."""
-    contacts, part = instructed_targets(record, spec)
+    """The finger -> part contacts the projection's starts aim for (see `instructed_targets`):
+    on a mid-level instruction every finger on its first part."""
+    contacts, parts = instructed_targets(record, spec)
     if contacts:
         return contacts
-    return {finger: part for finger in spec.fingers} if part else None
+    return {finger: parts[0] for finger in spec.fingers} if parts else None
 
 
 _SUMMARY_KEYS = ("penetration_cm", "penetration_hand_in_object_cm", "penetration_object_in_hand_cm",
@@ -293,15 +308,15 @@ def refine_record(record, bench, config: RefineConfig = RefineConfig(), protocol
     q = np.clip(spec.joint_vector(record.joints), spec.lower, spec.upper)
     record = record.with_updates(joints=dict(zip(spec.joint_names, q)))
     validate_record(record, spec, bench.object.part_names)
-    contacts, part = instructed_targets(record, spec)
-    accept = _acceptance(bench, config, part=part, contacts=contacts)
+    contacts, parts = instructed_targets(record, spec)
+    accept = _acceptance(bench, config, parts=parts, contacts=contacts)
     before = bench.analyzer.measure(record.X_OH(), q)
     wanted = instructed_contacts(record, spec)
     program = bench.program_for(config.program)
     on_part = instructed_part_starts(bench, program, config, wanted) if wanted else None
-    prepare = release_off_part(bench, program, part) if part and config.release_off_part else None
+    prepare = release_off_part(bench, program, parts[0], parts[1:]) if parts and config.release_off_part else None
     outcome = refine_pose(program, HandPose(record.X_OH(), q), wanted, config, accept=accept, on_part=on_part,
-                          prepare=prepare)
+                          prepare=prepare, target_parts=parts)
     reason = outcome.reason
     if outcome.success:
         X_read, position, quaternion = stored_pose(outcome.pose.X_OH)  # judged as it will read back

@@ -130,16 +130,19 @@ def _pinch_fingers(frame, wanted: dict[str, str], part: str) -> tuple[str, ...]:
     return fingers if len(fingers) < len(frame.finger_sides) and {1.0, -1.0} <= sides else ()
 
 
-def release_off_part(bench, program: GraspProgram, part: str):
-    """``prepare(pose)`` for `graspopt.refine.refine_pose` on a mid-level instruction (every finger on ``part``):
-    the fingers whose contacts lie mostly on another part (`graspopt.metrics.finger_part_map`,
-    as the acceptance rule reads them) are opened, so the projection keeps only the fingers on
-    the part; a pose whose opened fingers would penetrate is returned unchanged."""
+def release_off_part(bench, program: GraspProgram, part: str, other_parts: tuple[str, ...] = ()):
+    """``prepare(pose)`` for `graspopt.refine.refine_pose` on a mid-level instruction (every finger on
+    ``part``, or on one of ``other_parts`` when the instruction names several): the fingers whose
+    contacts lie mostly on a part not asked for (`graspopt.metrics.finger_part_map`, as the
+    acceptance rule reads them) are opened, so the projection keeps only the fingers on the asked
+    parts; a pose whose opened fingers would penetrate is returned unchanged."""
     from graspopt.metrics import finger_part_map
+
+    asked = {part, *other_parts}
 
     def prepare(pose: HandPose) -> HandPose:
         touched = finger_part_map(bench.analyzer.contacts(pose.X_OH, pose.q))
-        off = {finger for finger, where in touched.items() if where != part and finger in program.spec.fingers}
+        off = {finger for finger, where in touched.items() if where not in asked and finger in program.spec.fingers}
         if not off:
             return pose
         released = program.opened(pose, off)

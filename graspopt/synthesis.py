@@ -389,15 +389,19 @@ class GraspProgram:
                           self.config.quality_weight)
 
     def contact_targets(
-        self, pose: HandPose, fingers_to_parts: dict[str, str] | None = None, max_distance_m: float = 0.03
+        self, pose: HandPose, fingers_to_parts: dict[str, str] | None = None, max_distance_m: float = 0.03,
+        parts: tuple[str, ...] | None = None,
     ) -> list[ContactTarget]:
         """For each finger (or each finger in ``fingers_to_parts``), its contact-candidate link
-        geometry (hand spec) nearest the object (on the wanted part if given) and that piece."""
+        geometry (hand spec) nearest the object (on the wanted part if given, else on any of
+        ``parts`` if given) within ``max_distance_m`` (m), and that piece."""
         best: dict[str, tuple[float, ContactTarget]] = {}
         for pair in self.hand_object_distances(pose, max_distance_m):
             link, part, distance = pair.link, pair.part, pair.distance_m
             if link not in self._candidate_links:
                 continue  # knuckles and bases may touch, but are not where a grasp is held
+            if parts is not None and part not in parts:
+                continue
             finger = self.spec.finger_of_link(link) or "palm"
             if fingers_to_parts is not None:
                 if finger not in fingers_to_parts or fingers_to_parts[finger] != part:

@@ -26,3 +26,15 @@ def test_penetration_is_tested_first_and_the_part_after_closure():
     assert acceptance.check(HELD, AcceptanceConfig(), num_fingers=4, part="body").key == "off_part"
     assert acceptance.check(HELD, AcceptanceConfig(), num_fingers=4, contacts={"middle": "handle"}).key \
         == "wrong_contacts"
+
+
+def test_a_mid_level_instruction_naming_several_parts_lets_each_finger_hold_one_of_them():
+    # HELD: thumb and index on the handle. Asked "by the body and the handle": accepted.
+    assert acceptance.check(HELD, AcceptanceConfig(), num_fingers=4, part="handle", other_parts=("body",)) is None
+    rejection = acceptance.check(HELD, AcceptanceConfig(), num_fingers=4, part="body", other_parts=("rim",))
+    assert rejection.key == "off_part" and "not only the body or rim" in str(rejection)
+    # The first part asked for must be touched, even when the others hold.
+    rejection = acceptance.check(HELD, AcceptanceConfig(), num_fingers=4, part="body", other_parts=("handle",))
+    assert rejection.key == "off_part" and "no contact on the body" in str(rejection)
+    grazing = {**HELD, "contact_details": [{"finger": "thumb", "part": "handle"}, {"finger": "thumb", "part": "body"}]}
+    assert acceptance.check(grazing, AcceptanceConfig(), num_fingers=4, part="body", other_parts=("handle",)) is None

@@ -67,6 +67,22 @@ def test_the_instruction_target_round_trips_through_json_and_is_validated(panda)
         record_from_dict({**data, "instruction_target": {"excluded_parts": "rim"}})
 
 
+def test_the_further_parts_of_a_mid_level_instruction_are_kept_and_read_back(panda):
+    several = InstructionTarget(part="body", other_parts=("body", "rim", "rim"))  # repeats and the part dropped
+    assert several.other_parts == ("rim",) and several.parts == ("body", "rim")
+    assert InstructionTarget(other_parts=("rim",)).parts == ()  # no part asked: no further parts either
+    record = record_from_dict(panda_record()).with_updates(instruction_target=several)
+    data = json.loads(json.dumps(record_to_dict(record)))
+    assert data["instruction_target"]["other_parts"] == ["rim"]
+    assert record_from_dict(data).instruction_target == several
+    assert "other_parts" not in record_to_dict(record.with_updates(instruction_target=InstructionTarget("body")))[
+        "instruction_target"]  # one part: written as before
+    with pytest.raises(RecordError, match=r"instruction_target.other_parts\[0\]: the object has no part 'rim'"):
+        validate_record(record, panda, ("body",))
+    with pytest.raises(RecordError, match="other_parts must be a list of part names, after a part"):
+        record_from_dict({**data, "instruction_target": {"part": None, "other_parts": ["rim"]}})
+
+
 def test_a_record_with_its_targets_in_provenance_reads_back_into_the_typed_field():
     """Records written before `InstructionTarget` kept the targets in provenance keys."""
     old = panda_record(provenance={"instructed_part": "body", "excluded_parts": ["rim"], "seed": 3})

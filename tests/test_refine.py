@@ -101,12 +101,16 @@ def test_a_part_named_by_the_instruction_is_kept_when_no_finger_is():
                        quaternion_wxyz=np.array([1.0, 0, 0, 0]), joints={})
     assert instructed_contacts(bare, spec) is None
     by_part = bare.with_updates(instruction_target=InstructionTarget(part="body", excluded_parts=("lid",)))
-    assert instructed_targets(by_part, spec) == (None, "body")
+    assert instructed_targets(by_part, spec) == (None, ("body",))
     assert instructed_contacts(by_part, spec) == {finger: "body" for finger in spec.fingers}
+    # "By the body and the lid": either part may hold, the first still places the starts.
+    by_parts = bare.with_updates(instruction_target=InstructionTarget(part="body", other_parts=("lid", "body")))
+    assert instructed_targets(by_parts, spec) == (None, ("body", "lid"))
+    assert instructed_contacts(by_parts, spec) == {finger: "body" for finger in spec.fingers}
     # The instruction's finger contacts win over the part, and over contacts the record was annotated with.
     with_fingers = by_part.with_updates(instruction_target=InstructionTarget("body", {"finger_1": "lid"}),
                                         contacts={"finger_2": "body"})
-    assert instructed_targets(with_fingers, spec) == ({"finger_1": "lid"}, None)
+    assert instructed_targets(with_fingers, spec) == ({"finger_1": "lid"}, ())
     # No instruction: the record's own contacts.
     assert instructed_contacts(bare.with_updates(contacts={"finger_2": "body"}), spec) == {"finger_2": "body"}
     # A record written before the typed field (part in provenance) still aims at the part.
@@ -168,6 +172,8 @@ def test_a_mid_level_start_releases_the_fingers_that_hold_another_part():
     (only,) = held if len(held) == 1 else (None,)
     if only:
         assert release_off_part(bench, program, only)(start) is start
+    # Asked for the body or the part the fingers hold ("by the body and handle"), none is released.
+    assert release_off_part(bench, program, "body", tuple(held))(start) is start
 
 
 def test_refine_config_file_reaches_the_post_solver(tmp_path, monkeypatch):
@@ -196,8 +202,8 @@ def test_an_in_memory_record_with_the_old_provenance_keys_still_tells_refinement
                        quaternion_wxyz=[1, 0, 0, 0], joints={})
     legacy = base.with_updates(provenance={"instructed_part": "handle"})
     typed = base.with_updates(instruction_target=InstructionTarget("handle"))
-    assert instructed_targets(legacy, spec) == instructed_targets(typed, spec) == (None, "handle")
-    assert instructed_targets(base, spec) == (None, None)
+    assert instructed_targets(legacy, spec) == instructed_targets(typed, spec) == (None, ("handle",))
+    assert instructed_targets(base, spec) == (None, ())
 
 
 def test_the_refine_configs_program_settings_reach_the_post_solver(grasp):
