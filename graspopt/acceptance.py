@@ -69,8 +69,8 @@ def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: in
         part: if set, every finger (and the palm, if it touches) must touch this part more than
             any other (`graspopt.metrics.finger_part_map`).
         other_parts: with ``part``, further parts the instruction asks for ("by the body, bottom
-            and rim"): each finger may touch one of them most instead, and some contact
-            (``measured["contact_details"]``) must still be on ``part``.
+            and rim"): each finger may touch one of them most instead, and ``part`` must still be
+            the part some finger (or the palm) touches most.
         contacts: if set, finger -> part contacts the grasp must make.
     """
     if measured["penetration_cm"] > config.max_penetration_cm:
@@ -93,9 +93,9 @@ def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: in
         if off:
             named = part if not other_parts else " or ".join([", ".join([part, *other_parts][:-1]), other_parts[-1]])
             return Rejection("off_part", f"fingers touch {', '.join(off)}, not only the {named}")
-        touched = set(measured["contacts"].values()) | {d["part"] for d in measured.get("contact_details", ())}
-        if part not in touched:
-            return Rejection("off_part", f"no contact on the {part} (only on the {', '.join(sorted(touched))})")
+        held = set(measured["contacts"].values())
+        if part not in held:  # the first part asked for is held, as the annotation would describe the grasp
+            return Rejection("off_part", f"no finger holds the {part} (they hold the {', '.join(sorted(held))})")
     if contacts:
         wrong = {finger: want for finger, want in contacts.items() if measured["contacts"].get(finger) != want}
         if wrong:

@@ -58,6 +58,9 @@ class RefineConfig:
     target_radius_m: a finger becomes a contact target of a start's projection when its nearest
         contact link is within this distance (m) of the (instructed) part; a start with fewer
         targets than ``min_contact_fingers`` is skipped.
+    placed_target_radius_m: the same for a finger that ``contacts`` places on a part (a
+        high-level instruction's "thumb on the lid", or the record's own contacts): the
+        acceptance rule asks for that contact, so the projection may reach farther for it (m).
     """
 
     program: ProgramConfig = field(default_factory=ProgramConfig)
@@ -72,6 +75,7 @@ class RefineConfig:
     own_starts: bool = True
     acceptance: AcceptanceConfig = field(default_factory=AcceptanceConfig)
     target_radius_m: float = 0.03
+    placed_target_radius_m: float = 0.06
 
 
 @dataclass
@@ -208,7 +212,8 @@ def refine_pose(
         if target_parts:
             targets = program.contact_targets(pose, None, max_distance_m=config.target_radius_m, parts=target_parts)
         else:
-            targets = program.contact_targets(pose, contacts, max_distance_m=config.target_radius_m)
+            radius = config.placed_target_radius_m if contacts else config.target_radius_m
+            targets = program.contact_targets(pose, contacts, max_distance_m=radius)
         if len(targets) < needed:
             reason = f"{label}: too few contact targets ({len(targets)} < {needed})"
             steps.append(_timed(reason, began))

@@ -33,8 +33,11 @@ def test_a_mid_level_instruction_naming_several_parts_lets_each_finger_hold_one_
     assert acceptance.check(HELD, AcceptanceConfig(), num_fingers=4, part="handle", other_parts=("body",)) is None
     rejection = acceptance.check(HELD, AcceptanceConfig(), num_fingers=4, part="body", other_parts=("rim",))
     assert rejection.key == "off_part" and "not only the body or rim" in str(rejection)
-    # The first part asked for must be touched, even when the others hold.
+    # The first part asked for must be held (some finger touches it most), even when the others hold.
     rejection = acceptance.check(HELD, AcceptanceConfig(), num_fingers=4, part="body", other_parts=("handle",))
-    assert rejection.key == "off_part" and "no contact on the body" in str(rejection)
+    assert rejection.key == "off_part" and "no finger holds the body" in str(rejection)
     grazing = {**HELD, "contact_details": [{"finger": "thumb", "part": "handle"}, {"finger": "thumb", "part": "body"}]}
-    assert acceptance.check(grazing, AcceptanceConfig(), num_fingers=4, part="body", other_parts=("handle",)) is None
+    assert acceptance.check(grazing, AcceptanceConfig(), num_fingers=4, part="body", other_parts=("handle",)).key \
+        == "off_part"  # grazing the body is not holding it
+    holding = {**HELD, "contacts": {"thumb": "body", "index": "handle"}}
+    assert acceptance.check(holding, AcceptanceConfig(), num_fingers=4, part="body", other_parts=("handle",)) is None

@@ -55,8 +55,11 @@ def test_a_proposal_10cm_away_is_re_approached(grasp):
 def test_a_start_is_projected_only_with_enough_fingers_within_the_target_radius(grasp):
     bench, X_OH, q, contacts = grasp
     accept = _acceptance(bench, RefineConfig())
-    none_near = refine_pose(bench.program, HandPose(X_OH, q), contacts, RefineConfig(target_radius_m=1e-9), accept=accept)
+    tight = RefineConfig(placed_target_radius_m=1e-9)  # the fixture's contacts place its fingers
+    none_near = refine_pose(bench.program, HandPose(X_OH, q), contacts, tight, accept=accept)
     assert not none_near.success and all("too few contact targets (0 < 2)" in step for step in none_near.steps)
+    assert refine_pose(bench.program, HandPose(X_OH, q), contacts, RefineConfig(target_radius_m=1e-9),
+                       accept=accept).success  # the radius of fingers nothing places does not apply
     assert refine_pose(bench.program, HandPose(X_OH, q), contacts, RefineConfig(), accept=accept).success
 
 
@@ -64,9 +67,11 @@ def test_a_hopeless_proposal_fails_with_a_reason_not_an_exception(grasp):
     bench, X_OH, q, contacts = grasp
     R = RotationMatrix(AngleAxis(np.pi, np.array([1.0, 0.0, 0.0])))  # palm turned away, 1 m off
     hopeless = HandPose(RigidTransform(R.multiply(X_OH.rotation()), X_OH.translation() + np.array([1.0, 0, 0])), q)
-    outcome = refine_pose(bench.program, hopeless, contacts, accept=_acceptance(bench, RefineConfig()))
+    # Even from there a start is found (aimed back at the can); an acceptance rule nothing passes
+    # leaves every start rejected, and the outcome says why.
+    outcome = refine_pose(bench.program, hopeless, contacts, accept=lambda pose: "never good enough")
     assert not outcome.success
-    assert outcome.reason
+    assert "never good enough" in outcome.reason and outcome.pose is hopeless
 
 
 def test_a_proposal_whose_approach_misses_the_object_is_aimed_back_at_it(grasp):
