@@ -171,10 +171,23 @@ def parse_args(argv):
     parser.add_argument("--reuse", type=Path, action="append", default=[], metavar="FILE",
                         help="take the model-free rows' results (gt, retrieval, synthesis) from another results file "
                              "of the same run with another model, instead of recomputing them (repeatable)")
+    parser.add_argument("--reuse-rows", default=",".join(MODEL_FREE_ROWS), metavar="ROWS",
+                        help="which model-free rows --reuse takes (default all: %(default)s); e.g. gt,synthesis "
+                             "after a change to refinement, so that retrieval, which refines, is recomputed")
     parser.add_argument("--workers", type=positive_int, default=1, help="worker processes")
     parser.add_argument("--resamples", type=positive_int, default=1000, help="bootstrap resamples")
     parser.add_argument("--quiet", action="store_true")
     return parser.parse_args(argv)
+
+
+def reuse_rows(text: str) -> tuple[str, ...]:
+    """The ``--reuse-rows`` list: model-free rows (`MODEL_FREE_ROWS`), comma-separated."""
+    rows = tuple(dict.fromkeys(r for r in text.split(",") if r))
+    wrong = [r for r in rows if r not in MODEL_FREE_ROWS]
+    if wrong:
+        raise UserError(f"--reuse-rows: {', '.join(wrong)} cannot be reused (they depend on the model); "
+                        f"choose among {', '.join(MODEL_FREE_ROWS)}")
+    return rows
 
 
 def build_config(args) -> tuple[ComparisonConfig, tuple[str, ...]]:
@@ -204,6 +217,7 @@ def build_config(args) -> tuple[ComparisonConfig, tuple[str, ...]]:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     config, rows = build_config(args)
+    reusable = reuse_rows(args.reuse_rows)
     from graspopt.fileio import atomic_write
     from graspopt.provenance import git_commit
 
@@ -215,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
     if found is None:
         append_line(args.out, {"run": identity})
     for path in args.reuse:
-        for key, entry in reused_results(path, identity, rows).items():
+        for key, entry in reused_results(path, identity, tuple(r for r in rows if r in reusable)).items():
             if key not in done:
                 append_line(args.out, entry)
                 done[key] = entry

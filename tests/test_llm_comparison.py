@@ -538,6 +538,10 @@ def test_reuse_takes_only_model_free_rows_and_only_from_the_same_run_with_anothe
     assert sorted(bench.reused_results(other, {**identity, "best_of_n_starts": [5, 6]}, ("gt",))) == [("gt", "c1")]
     with pytest.raises(UserError, match="not a results file"):
         bench.reused_results(tmp_path / "missing.jsonl", identity, ("gt",))
+    # --reuse-rows narrows what is taken (after a refinement change, retrieval is recomputed)
+    assert bench.reuse_rows("gt,synthesis,gt") == ("gt", "synthesis")
+    with pytest.raises(UserError, match="lm_best cannot be reused"):
+        bench.reuse_rows("gt,lm_best")
 
 
 def test_compare_models_pairs_the_same_requests_of_two_runs_and_refuses_different_samples(tmp_path):
