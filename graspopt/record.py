@@ -112,7 +112,7 @@ class InstructionTarget:
         excluded_parts: parts the instruction says to keep off, in the order it names them.
         other_parts: the further parts a mid-level instruction asks for after ``part``, in its
             order ("by the body, bottom and rim": part body, other parts bottom and rim); a
-            grasp may then hold with any of them as long as it touches ``part``.
+            grasp may then hold with any of them as long as some finger holds ``part``.
     """
 
     part: str | None = None

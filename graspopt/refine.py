@@ -245,8 +245,8 @@ def _timed(step: str, began: float) -> str:
 # --- command line -----------------------------------------------------------------------------
 def _acceptance(bench, config: RefineConfig, parts: tuple[str, ...] = (), contacts: dict[str, str] | None = None):
     """``accept(pose) -> str``: "" when the projected grasp passes the shared acceptance rule
-    (`graspopt.acceptance.check`: penetration both ways, force closure, the instructed parts (the
-    first one touched, none other held) or contacts), else why not."""
+    (`graspopt.acceptance.check`: penetration both ways, force closure, the instructed parts (every
+    finger on one of them, the first held) or contacts), else why not."""
 
     def accept(pose: HandPose) -> str:
         measured = bench.analyzer.measure(pose.X_OH, pose.q)

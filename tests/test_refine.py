@@ -63,6 +63,24 @@ def test_a_start_is_projected_only_with_enough_fingers_within_the_target_radius(
     assert refine_pose(bench.program, HandPose(X_OH, q), contacts, RefineConfig(), accept=accept).success
 
 
+def test_a_mid_level_instruction_naming_several_parts_keeps_a_grasp_that_holds_them(grasp):
+    bench, X_OH, q, contacts = grasp
+    assert contacts == {"finger_1": "lid", "finger_2": "body", "finger_3": "base"}
+    starts_on_body = {finger: "body" for finger in bench.spec.fingers}
+    asked = ("body", "lid", "base")  # "by the body, lid and base"
+    outcome = refine_pose(bench.program, HandPose(X_OH, q), starts_on_body, accept=_acceptance(bench, RefineConfig(), asked),
+                          target_parts=asked)
+    assert outcome.success and outcome.steps[0].startswith("as proposed: projected with 3 contacts"), outcome.steps
+    # "By the body" alone: the same projection is rejected, its fingers hold the lid and base too.
+    alone = refine_pose(bench.program, HandPose(X_OH, q), starts_on_body, accept=_acceptance(bench, RefineConfig(), ("body",)),
+                        target_parts=("body",))
+    assert alone.steps[0].startswith("as proposed: fingers touch base, lid, not only the body"), alone.steps
+    # Asked first for the lid, then the body and base: the first part must have a target, and does.
+    lid_first = refine_pose(bench.program, HandPose(X_OH, q), starts_on_body,
+                            accept=_acceptance(bench, RefineConfig(), ("lid", "body", "base")), target_parts=("lid", "body", "base"))
+    assert lid_first.success
+
+
 def test_a_hopeless_proposal_fails_with_a_reason_not_an_exception(grasp):
     bench, X_OH, q, contacts = grasp
     R = RotationMatrix(AngleAxis(np.pi, np.array([1.0, 0.0, 0.0])))  # palm turned away, 1 m off
