@@ -14,6 +14,11 @@ variant is decoding + best-of-N's wall time, as ``generate`` prints it. The deli
 scored by the table's scoring (`llm_frontend.comparison.score_delivery`), so the
 intent-success of the variants is comparable; the agreement line says how often each variant
 delivered what the first did.
+
+With ``--out`` each request's results are appended as it finishes, after a first line naming
+the run (model, dataset, split, seed, N, variants, fallback); a rerun with the same run and
+``--out`` skips the requests already there and prints the tables over all of them (a file of
+another run is refused). Results of a resumed run were timed at different times of the machine.
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import add_request_arguments  # noqa: E402
 
-from graspopt.cli import positive_int, run_main  # noqa: E402
+from graspopt.cli import UserError, positive_int, run_main  # noqa: E402
 from llm_frontend.best_of_n import BestOfNConfig, format_starts  # noqa: E402
 
 DEFAULT_VARIANTS = "lazy:1,lazy:2"
@@ -163,6 +168,43 @@ def agreement(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def run_identity(args) -> dict:
+    """What makes two runs' results the same measurement (the ``--out`` file's first line)."""
+    return {"model": str(args.model), "dataset": str(args.dataset), "split": args.split, "seed": args.seed,
+            "per_cell": args.per_cell, "num": args.num, "fallback": bool(args.fallback),
+            "variants": [variant_name(*variant) for variant in args.variants]}
+
+
+def read_results(path: Path, identity: dict | None = None) -> list[dict]:
+    """The per-request results of a ``--out`` file (its run line skipped); with ``identity``,
+    refuse a file of another run. A missing file has none when resuming (``identity`` given)."""
+    if not path.is_file():
+        if identity is not None:
+            return []
+        raise UserError(f"--results {path}: no such file (write one with --out)")
+    lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    runs = [line["run"] for line in lines if "run" in line]
+    if identity is not None and lines and not runs:
+        raise UserError(f"{path} was written before runs were named and cannot be resumed; print it with "
+                        "--results, or choose another --out")
+    if identity is not None and runs and runs[0] != identity:
+        differing = sorted(k for k in set(runs[0]) | set(identity) if runs[0].get(k) != identity.get(k))
+        raise UserError(f"{path} holds results of another run (differs in {', '.join(differing)}); "
+                        "choose another --out or remove it")
+    return [line for line in lines if "run" not in line]
+
+
+def append_results(path: Path, results: list[dict], identity: dict) -> None:
+    """Append one request's results (after the run line, written first), flushed."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    new = not path.is_file() or path.stat().st_size == 0
+    with path.open("a") as handle:
+        if new:
+            handle.write(json.dumps({"run": identity}, sort_keys=True) + "\n")
+        handle.write("".join(json.dumps(r, sort_keys=True) + "\n" for r in results))
+        handle.flush()
+
+
 @run_main
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python benchmarks/generate_speed.py", description=__doc__.split("\n\n")[0],
@@ -177,13 +219,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fallback", action="store_true",
                         help="as generate --refine by default: requests where no proposal verified go on to the "
                              "retrieval fallback (without it: generate --refine --fallback none)")
-    parser.add_argument("--out", type=Path, help="also write the per-request results here (JSONL)")
+    parser.add_argument("--out", type=Path, help="also write the per-request results here (JSONL), as they finish; "
+                                                 "a rerun with the same --out resumes")
     parser.add_argument("--results", type=Path, help="print the tables of a JSONL written by --out (no run)")
     args = parser.parse_args(argv)
     if args.results is not None:
-        results = [json.loads(line) for line in args.results.read_text().splitlines() if line.strip()]
+        results = read_results(args.results)
         print(table(results) + "\n" + agreement(results))
         return 0
+    identity = run_identity(args)
+    results = read_results(args.out, identity) if args.out else []
     import torch
 
     from graspopt.provenance import git_commit
@@ -196,15 +241,18 @@ def main(argv: list[str] | None = None) -> int:
     if args.fallback:
         ctx.retrieval_index()  # built once, as generate loads it from its cache (retrieval.cached_index)
     started = time.perf_counter()
-    results = []
+    done = {r["conversation"] for r in results}
     for index, request in enumerate(requests):
-        results.extend(run_request(ctx, request, index, args.variants, args.fallback))
+        if request.conversation in done:
+            continue
+        new = run_request(ctx, request, index, args.variants, args.fallback)
+        results.extend(new)
+        if args.out:
+            append_results(args.out, new, identity)
         print(f"{index + 1}/{len(requests)} {request.conversation}: "
               + ", ".join(f"{r['variant']} {r['time_s']:.2f} s {'verified' if r['verified'] else 'none'}"
-                          for r in results[-len(args.variants):]), file=sys.stderr, flush=True)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text("".join(json.dumps(r, sort_keys=True) + "\n" for r in results))
+                          for r in new), file=sys.stderr, flush=True)
+    resumed = len(done & {r.conversation for r in requests})
     load = os.getloadavg()
     print(f"# benchmarks/generate_speed.py at commit {git_commit()}: model {args.model}, {args.dataset} split "
           f"{args.split}, n = {len(requests)} requests (<= {args.per_cell} per hand x level), seed {args.seed}, "
@@ -212,7 +260,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{format_starts((BestOfNConfig.search_part_starts, BestOfNConfig.search_antipodal_starts))} "
           "unless a variant names them, "
           f"{'then the retrieval fallback (generate --refine)' if args.fallback else 'no fallback (--fallback none)'}; "
-          f"{time.perf_counter() - started:.0f} s on {os.cpu_count()} "
+          f"{time.perf_counter() - started:.0f} s for {len(requests) - resumed} requests"
+          + (f" ({resumed} resumed from {args.out})" if resumed else "") + f" on {os.cpu_count()} "
           f"cores, load {load[0]:.1f}/{load[1]:.1f}/{load[2]:.1f}")
     print(table(results))
     print(agreement(results))

@@ -505,6 +505,34 @@ def test_the_speed_benchmark_pairs_the_variants_on_the_same_requests():
             generate_speed.parse_variants(bad)
 
 
+def test_the_speed_benchmark_appends_each_request_and_resumes_only_its_own_run(tmp_path):
+    from types import SimpleNamespace
+
+    from graspopt.cli import UserError
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import generate_speed
+
+    args = SimpleNamespace(model="m", dataset="d", split="test", seed=0, per_cell=2, num=8, fallback=True,
+                           variants=generate_speed.parse_variants("lazy:2"))
+    identity = generate_speed.run_identity(args)
+    out = tmp_path / "speed.jsonl"
+    assert generate_speed.read_results(out, identity) == []  # nothing yet: a fresh run
+    generate_speed.append_results(out, [{"conversation": "a", "variant": "lazy:2"}], identity)
+    generate_speed.append_results(out, [{"conversation": "b", "variant": "lazy:2"}], identity)
+    assert [r["conversation"] for r in generate_speed.read_results(out, identity)] == ["a", "b"]
+    assert out.read_text().count('"run"') == 1  # the run is named once, first
+    with pytest.raises(UserError, match="another run .*differs in seed"):
+        generate_speed.read_results(out, {**identity, "seed": 1})
+    with pytest.raises(UserError, match="no such file"):
+        generate_speed.read_results(tmp_path / "missing.jsonl")  # --results of a file that is not there
+    old = tmp_path / "old.jsonl"
+    old.write_text(json.dumps({"conversation": "a", "variant": "lazy:2"}) + "\n")
+    assert len(generate_speed.read_results(old)) == 1  # printable
+    with pytest.raises(UserError, match="cannot be resumed"):
+        generate_speed.read_results(old, identity)
+
+
 def test_a_finger_touching_two_parts_makes_the_contact_asked_for_on_either():
     from llm_frontend.evaluate import instruction_scores, meets_instruction
 
