@@ -42,17 +42,24 @@ MODEL_KEYS = ("model", "model_crc32", "split_models")  # the identity keys that 
 BEST_OF_N_KEYS = ("best_of_n_order", "best_of_n_search", "best_of_n_starts", "best_of_n_rounds")  # only the best-of-N rows use them
 
 
-def read_log(path: Path) -> tuple[dict | None, dict[tuple[str, str], dict]]:
-    """(run identity or None, (row, conversation) -> result) of a results file; a torn last line
-    (an interrupted append) is ignored."""
+def read_lines(path: Path) -> list[dict]:
+    """The JSON lines of an appended results file, in order; a torn line (an interrupted append)
+    is skipped; none if the file is missing."""
     if not path.is_file():
-        return None, {}
-    identity, results = None, {}
+        return []
+    entries = []
     for line in path.read_text().splitlines():
         try:
-            entry = json.loads(line)
+            entries.append(json.loads(line))
         except json.JSONDecodeError:
             continue
+    return entries
+
+
+def read_log(path: Path) -> tuple[dict | None, dict[tuple[str, str], dict]]:
+    """(run identity or None, (row, conversation) -> result) of a results file (`read_lines`)."""
+    identity, results = None, {}
+    for entry in read_lines(path):
         if "run" in entry:
             identity = entry["run"]
         elif "score" in entry:
@@ -61,9 +68,15 @@ def read_log(path: Path) -> tuple[dict | None, dict[tuple[str, str], dict]]:
 
 
 def append_line(path: Path, entry: dict) -> None:
-    """Append one JSON line with a single write, flushed to disk."""
+    """Append one JSON line with a single write, flushed to disk; after a torn last line (an
+    interrupted append) on a line of its own, so the torn one stays the only loss."""
+    torn = False
+    if path.is_file() and path.stat().st_size:
+        with open(path, "rb") as handle:
+            handle.seek(-1, os.SEEK_END)
+            torn = handle.read(1) != b"\n"
     with open(path, "a") as handle:
-        handle.write(json.dumps(entry, sort_keys=True) + "\n")
+        handle.write(("\n" if torn else "") + json.dumps(entry, sort_keys=True) + "\n")
         handle.flush()
         os.fsync(handle.fileno())
 

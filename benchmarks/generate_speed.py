@@ -24,7 +24,6 @@ another run is refused). Results of a resumed run were timed at different times 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -176,33 +175,32 @@ def run_identity(args) -> dict:
 
 
 def read_results(path: Path, identity: dict | None = None) -> list[dict]:
-    """The per-request results of a ``--out`` file (its run line skipped); with ``identity``,
-    refuse a file of another run. A missing file has none when resuming (``identity`` given)."""
-    if not path.is_file():
-        if identity is not None:
-            return []
+    """The per-request results of a ``--out`` file (its run line skipped, a torn line too:
+    `frontend.read_lines`); with ``identity``, refuse a file of another run
+    (`frontend.check_identity`). A missing file has none when resuming (``identity`` given)."""
+    from frontend import check_identity, read_lines
+
+    if identity is None and not path.is_file():
         raise UserError(f"--results {path}: no such file (write one with --out)")
-    lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    lines = read_lines(path)
     runs = [line["run"] for line in lines if "run" in line]
     if identity is not None and lines and not runs:
         raise UserError(f"{path} was written before runs were named and cannot be resumed; print it with "
                         "--results, or choose another --out")
-    if identity is not None and runs and runs[0] != identity:
-        differing = sorted(k for k in set(runs[0]) | set(identity) if runs[0].get(k) != identity.get(k))
-        raise UserError(f"{path} holds results of another run (differs in {', '.join(differing)}); "
-                        "choose another --out or remove it")
+    if identity is not None and runs:
+        check_identity(runs[0], identity, path)
     return [line for line in lines if "run" not in line]
 
 
 def append_results(path: Path, results: list[dict], identity: dict) -> None:
-    """Append one request's results (after the run line, written first), flushed."""
+    """Append one request's results (`frontend.append_line`), after the run line, written first."""
+    from frontend import append_line
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    new = not path.is_file() or path.stat().st_size == 0
-    with path.open("a") as handle:
-        if new:
-            handle.write(json.dumps({"run": identity}, sort_keys=True) + "\n")
-        handle.write("".join(json.dumps(r, sort_keys=True) + "\n" for r in results))
-        handle.flush()
+    if not path.is_file() or path.stat().st_size == 0:
+        append_line(path, {"run": identity})
+    for result in results:
+        append_line(path, result)
 
 
 @run_main

@@ -91,8 +91,7 @@ def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: in
         asked = {part, *other_parts}
         off = sorted({touched for touched in measured["contacts"].values() if touched not in asked})
         if off:
-            named = part if not other_parts else " or ".join([", ".join([part, *other_parts][:-1]), other_parts[-1]])
-            return Rejection("off_part", f"fingers touch {', '.join(off)}, not only the {named}")
+            return Rejection("off_part", f"fingers touch {', '.join(off)}, not only the {' or '.join([part, *other_parts])}")
         held = set(measured["contacts"].values())
         if part not in held:  # the first part asked for is held, as the annotation would describe the grasp
             return Rejection("off_part", f"no finger holds the {part} (they hold the {', '.join(sorted(held))})")

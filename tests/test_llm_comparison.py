@@ -522,6 +522,11 @@ def test_the_speed_benchmark_appends_each_request_and_resumes_only_its_own_run(t
     generate_speed.append_results(out, [{"conversation": "b", "variant": "lazy:2"}], identity)
     assert [r["conversation"] for r in generate_speed.read_results(out, identity)] == ["a", "b"]
     assert out.read_text().count('"run"') == 1  # the run is named once, first
+    with out.open("a") as handle:
+        handle.write('{"conversation": "c", "vari')  # a run killed mid-write
+    assert [r["conversation"] for r in generate_speed.read_results(out, identity)] == ["a", "b"]
+    generate_speed.append_results(out, [{"conversation": "c", "variant": "lazy:2"}], identity)  # the resumed run
+    assert [r["conversation"] for r in generate_speed.read_results(out, identity)] == ["a", "b", "c"]
     with pytest.raises(UserError, match="another run .*differs in seed"):
         generate_speed.read_results(out, {**identity, "seed": 1})
     with pytest.raises(UserError, match="no such file"):
