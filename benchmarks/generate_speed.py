@@ -19,6 +19,13 @@ With ``--out`` each request's results are appended as it finishes, after a first
 the run (model, dataset, split, seed, N, variants, fallback); a rerun with the same run and
 ``--out`` skips the requests already there and prints the tables over all of them (a file of
 another run is refused). Results of a resumed run were timed at different times of the machine.
+
+The machine is shared, and the same requests have run 1.9x slower an hour apart. So before each
+request the run also times a **reference workload** (`reference_workload`: one fixed dataset
+grasp, moved 1 cm, refined and lift-verified, the two steps best-of-N repeats; one thread) and
+reports the seconds per verified grasp also as a multiple of it ("reference units"). Two runs'
+seconds are comparable when their reference medians are; their reference units are comparable
+when the machine slowed both alike.
 """
 
 from __future__ import annotations
@@ -79,7 +86,37 @@ def warm_up(request) -> float:
     return time.perf_counter() - started
 
 
-def run_request(ctx, request, index: int, variants: list[tuple], fallback: bool = False) -> list[dict]:
+REFERENCE_HAND = "allegro"
+REFERENCE_SHIFT_M = (0.01, 0.0, 0.0)
+
+
+def reference_record(dataset):
+    """The reference workload's grasp: the first ``REFERENCE_HAND`` grasp of the dataset's train
+    split (by record id), its wrist moved by ``REFERENCE_SHIFT_M`` (object frame, metres)."""
+    from dataclasses import replace as replaced
+
+    from graspopt.dataset import load_records
+
+    records = sorted(load_records(dataset, hand=REFERENCE_HAND, split="train"), key=lambda r: r.record_id)
+    if not records:
+        raise UserError(f"{dataset}: no {REFERENCE_HAND} grasp in the train split for the reference workload")
+    first = records[0]
+    moved = np.asarray(first.position_m, float) + np.asarray(REFERENCE_SHIFT_M)
+    return replaced(first, position_m=moved, metrics={}, record_id=first.record_id + "-reference")
+
+
+def reference_workload(record) -> tuple[float, bool]:
+    """Refine (`RefineConfig` defaults) and lift-verify ``record``: (seconds, passed). The same
+    work every call (deterministic), so its time measures the machine, not the request."""
+    from llm_frontend.best_of_n import refine_proposal, verify_refined
+
+    started = time.perf_counter()
+    verified = verify_refined(refine_proposal(record), "lift")
+    return time.perf_counter() - started, bool(verified.get("metrics", {}).get("verification", {}).get("passed"))
+
+
+def run_request(ctx, request, index: int, variants: list[tuple], fallback: bool = False,
+                reference: float | None = None) -> list[dict]:
     """One result per variant for ``request``: time, verified, score, proposals tried. With
     ``fallback``, a request none of whose proposals verified goes on to the retrieval fallback
     as ``generate --refine`` runs it by default (`llm_frontend.comparison.retrieval_offer`
@@ -106,7 +143,8 @@ def run_request(ctx, request, index: int, variants: list[tuple], fallback: bool 
                     "verified": delivered.verified, "intent": bool(score["intent"]), "tried": first.tried,
                     "verifications": first.verifications, "delivered_id": grasp["id"] if grasp else None,
                     "fallback_ran": delivered.fallback is not None,
-                    "by_fallback": bool(delivered.fallback and delivered.fallback.verified)})
+                    "by_fallback": bool(delivered.fallback and delivered.fallback.verified),
+                    **({"reference_s": reference} if reference is not None else {})})
     return out
 
 
@@ -127,22 +165,38 @@ def _variant(result: dict) -> str:
 
 def table(results: list[dict]) -> str:
     """Markdown: per variant (in order of appearance), n, verified, intent-success (%), the
-    median seconds per verified grasp, mean seconds per request, total seconds / verified, mean
-    proposals refined; rates and medians with seeded bootstrap 95 % intervals over the requests."""
+    median seconds per verified grasp, the same in reference units (each time over the reference
+    workload's time before its request; "-" for results without one), mean seconds per request,
+    total seconds / verified, mean proposals refined; rates and medians with seeded bootstrap
+    95 % intervals over the requests."""
     lines = ["| variant (order:workers[:starts]) | n | verified | intent-success % | median s per verified grasp | "
-             "mean s / request | total s / verified | proposals refined / request |",
-             "|---|---|---|---|---|---|---|---|"]
+             "median reference units per verified grasp | mean s / request | total s / verified | "
+             "proposals refined / request |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for variant in dict.fromkeys(map(_variant, results)):
         rows = [r for r in results if _variant(r) == variant]
         times = [r["time_s"] for r in rows if r["verified"]]
         intent = [100.0 * r["intent"] for r in rows]
         median = f"{np.median(times):.2f} [%.2f, %.2f]" % bootstrap_interval(times, np.median) if times else "-"
+        units = [r["time_s"] / r["reference_s"] for r in rows if r["verified"] and r.get("reference_s")]
+        relative = f"{np.median(units):.2f} [%.2f, %.2f]" % bootstrap_interval(units, np.median) if units else "-"
         lines.append(f"| {variant} | {len(rows)} | {len(times)} | {np.mean(intent):.0f} "
-                     "[%.0f, %.0f] | " % bootstrap_interval(intent, np.mean) + f"{median} | "
+                     "[%.0f, %.0f] | " % bootstrap_interval(intent, np.mean) + f"{median} | {relative} | "
                      f"{np.mean([r['time_s'] for r in rows]):.2f} | "
                      f"{sum(r['time_s'] for r in rows) / max(len(times), 1):.2f} | "
                      f"{np.mean([r['tried'] for r in rows]):.2f} |")
     return "\n".join(lines)
+
+
+def reference_summary(results: list[dict]) -> str:
+    """One line: the reference workload's seconds over the requests (median [min, max]), or that
+    the results have none."""
+    seconds = list({r["conversation"]: r["reference_s"] for r in results if r.get("reference_s")}.values())
+    if not seconds:
+        return "reference workload: not timed in these results"
+    return (f"reference workload ({REFERENCE_HAND} grasp moved {REFERENCE_SHIFT_M[0] * 100:.0f} cm, refined and "
+            f"lift-verified, before each request): median {np.median(seconds):.2f} s [min {min(seconds):.2f}, "
+            f"max {max(seconds):.2f}] over {len(seconds)} requests")
 
 
 def agreement(results: list[dict]) -> str:
@@ -223,7 +277,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.results is not None:
         results = read_results(args.results)
-        print(table(results) + "\n" + agreement(results))
+        print(table(results) + "\n" + agreement(results) + "\n" + reference_summary(results))
         return 0
     identity = run_identity(args)
     results = read_results(args.out, identity) if args.out else []
@@ -238,16 +292,19 @@ def main(argv: list[str] | None = None) -> int:
     requests = comparison.sample_requests(args.dataset, args.split, args.per_cell, args.seed)
     if args.fallback:
         ctx.retrieval_index()  # built once, as generate loads it from its cache (retrieval.cached_index)
+    reference = reference_record(args.dataset)
+    reference_workload(reference)  # its workbench built once, untimed
     started = time.perf_counter()
     done = {r["conversation"] for r in results}
     for index, request in enumerate(requests):
         if request.conversation in done:
             continue
-        new = run_request(ctx, request, index, args.variants, args.fallback)
+        reference_s, _ = reference_workload(reference)
+        new = run_request(ctx, request, index, args.variants, args.fallback, reference_s)
         results.extend(new)
         if args.out:
             append_results(args.out, new, identity)
-        print(f"{index + 1}/{len(requests)} {request.conversation}: "
+        print(f"{index + 1}/{len(requests)} {request.conversation} (reference {reference_s:.2f} s): "
               + ", ".join(f"{r['variant']} {r['time_s']:.2f} s {'verified' if r['verified'] else 'none'}"
                           for r in new), file=sys.stderr, flush=True)
     resumed = len(done & {r.conversation for r in requests})
@@ -263,6 +320,7 @@ def main(argv: list[str] | None = None) -> int:
           f"cores, load {load[0]:.1f}/{load[1]:.1f}/{load[2]:.1f}")
     print(table(results))
     print(agreement(results))
+    print(reference_summary(results))
     builds = [r["build_s"] for r in results if r["variant"] == variant_name(*args.variants[0])]
     print(f"one-off workbench + verifier build per (hand, object), not in the times above: median "
           f"{np.median(builds):.2f} s over the requests (0 when already built)")

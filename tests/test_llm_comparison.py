@@ -493,7 +493,12 @@ def test_the_speed_benchmark_pairs_the_variants_on_the_same_requests():
                            "the same grasp delivered for 1 of 2")
     assert "lazy:2 takes a median 0.40" in text
     lines = generate_speed.table(results).splitlines()
-    assert lines[2].startswith("| refine_all:1 | 2 | 1 | 50 ") and "| 10.00 [10.00, 10.00] | 9.00 | 18.00 | 8.00 |" in lines[2]
+    assert lines[2].startswith("| refine_all:1 | 2 | 1 | 50 ") and "| 10.00 [10.00, 10.00] | - | 9.00 | 18.00 | 8.00 |" in lines[2]
+    # With the reference workload timed before each request, times are also read in its units.
+    timed = [{**r, "reference_s": 2.0 if r["conversation"] == "a" else 4.0} for r in results]
+    assert "| 4.00 [4.00, 4.00] | 2.00 [2.00, 2.00] |" in generate_speed.table(timed).splitlines()[3]
+    assert "median 3.00 s [min 2.00, max 4.00] over 2 requests" in generate_speed.reference_summary(timed)
+    assert generate_speed.reference_summary(results) == "reference workload: not timed in these results"
     # A file written before variants (it names the order only) reads as one worker.
     assert generate_speed.table([{**results[0], "variant": None, "order": "lazy"}]).splitlines()[2].startswith("| lazy:1 |")
     assert generate_speed.parse_variants("lazy:2,refine_all,lazy:2:1x2,lazy:2:5x6:3") == [
@@ -503,6 +508,19 @@ def test_the_speed_benchmark_pairs_the_variants_on_the_same_requests():
     for bad in ("lazy:0", "greedy:1", "lazy:1,lazy:1", "", "lazy:2:5", "lazy:2:1x2:0", "lazy:2:1x2:3:1", "lazy:2::3"):
         with pytest.raises(argparse.ArgumentTypeError):
             generate_speed.parse_variants(bad)
+
+
+def test_the_speed_benchmarks_reference_is_one_fixed_dataset_grasp_moved_a_centimetre():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import generate_speed
+    from graspopt.dataset import load_records
+
+    reference = generate_speed.reference_record(DATASET)
+    first = min(load_records(DATASET, hand="allegro", split="train"), key=lambda r: r.record_id)
+    assert reference.record_id == first.record_id + "-reference" and reference.hand == "allegro"
+    assert np.allclose(np.asarray(reference.position_m) - np.asarray(first.position_m), [0.01, 0.0, 0.0])
+    assert reference.joints == first.joints and reference.metrics == {}
+    assert generate_speed.reference_record(DATASET).record_id == reference.record_id  # the same every run
 
 
 def test_the_speed_benchmark_appends_each_request_and_resumes_only_its_own_run(tmp_path):
