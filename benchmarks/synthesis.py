@@ -194,6 +194,8 @@ def main() -> int:
                         help="simulate up to S accepted candidates of an attempt, best score first, until one "
                              "passes (LiftScreenConfig.simulate; default K)")
     parser.add_argument("--min-epsilon", type=float, help="SynthesisConfig.min_epsilon (kept grasps: epsilon above it)")
+    parser.add_argument("--also-protocols", default="", metavar="P[,P]",
+                        help="SynthesisConfig.also_protocols: kept grasps must also pass these (e.g. dexgraspbench)")
     parser.add_argument("--dexgraspbench", type=int, default=0, metavar="N",
                         help="re-verify up to N kept grasps per hand with the dexgraspbench protocol")
     parser.add_argument("--profile", action="store_true", help="profile CPU time per stage (runs with 1 worker)")
@@ -228,6 +230,9 @@ def main() -> int:
         variant += f"-sim{screen.simulate}" if screen.simulate > 1 else ""
     if args.min_epsilon is not None:
         variant += f"-eps{args.min_epsilon:g}"
+    also = tuple(filter(None, (name.strip() for name in args.also_protocols.split(","))))
+    if also:
+        variant += "-also-" + "-".join(also)
     out = args.out or Path(f"benchmarks/out/synthesis-{variant}")
     refs = [objects.make_object(category, 0).object_id for category in categories]
     refused: list[tuple[str, str]] = []
@@ -251,7 +256,12 @@ def main() -> int:
     }
     if args.min_epsilon is not None:  # a baseline also runs on a commit without `min_epsilon`
         options["min_epsilon"] = args.min_epsilon
-    config = SynthesisConfig(attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches, **options)
+    if also:  # likewise: only when asked for
+        options["also_protocols"] = also
+    try:
+        config = SynthesisConfig(attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches, **options)
+    except ValueError as error:
+        parser.error(str(error))
     profiler = cProfile.Profile(time.process_time) if args.profile else None
     if profiler:
         profiler.enable()

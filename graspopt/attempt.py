@@ -241,6 +241,34 @@ def _first_to_pass(candidates, verify, limit: int):
     return chosen, result, simulated
 
 
+@dataclass
+class Verdict:
+    """A candidate's simulated verification: ``protocol``'s result, then those of
+    ``SynthesisConfig.also_protocols`` run while each passes (protocol -> result)."""
+
+    result: object  # graspopt.verification.VerificationResult
+    also: dict
+
+    @property
+    def passed(self) -> bool:
+        return self.result.passed and all(extra.passed for extra in self.also.values())
+
+    @property
+    def failed_also(self) -> bool:
+        """Whether the main protocol passed and a further one did not."""
+        return self.result.passed and not self.passed
+
+
+def verify_candidate(bench, config: SynthesisConfig, X_OH, q) -> Verdict:
+    """``config.protocol``, then each of ``config.also_protocols`` until one fails."""
+    verdict = Verdict(bench.verifier(config.protocol).verify(X_OH, q), {})
+    for name in config.also_protocols if verdict.result.passed else ():
+        verdict.also[name] = bench.verifier(name).verify(X_OH, q)
+        if not verdict.also[name].passed:
+            break
+    return verdict
+
+
 def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> dict | None:
     """One seeded attempt: start, project, accept, verify. Returns a record dict or None (counted)."""
     spec, obj, _, bench = tools
@@ -260,12 +288,13 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
         return None
     reasons: list[str] = []
 
-    def verify(candidate: Candidate):
-        result = bench.verifier(config.protocol).verify(candidate.pose.X_OH, candidate.pose.q)
+    def verify(candidate: Candidate) -> Verdict:
+        verdict = verify_candidate(bench, config, candidate.pose.X_OH, candidate.pose.q)
+        failed = next((f"{name}: {r.reason}" for name, r in verdict.also.items() if not r.passed), "")
         LOG.debug("attempt %d: %s (residual %.3f, eps %.4f, contacts %s)", attempt_index,
-                  result.reason or "verified", candidate.measured["fc_residual"], candidate.measured["epsilon"],
-                  candidate.measured["contacts"])
-        return result
+                  verdict.result.reason or failed or "verified", candidate.measured["fc_residual"],
+                  candidate.measured["epsilon"], candidate.measured["contacts"])
+        return verdict
 
     chosen, result, simulated = _first_to_pass(_ranked(task, bench, closed, reasons), verify, config.screen.simulate)
     if simulated > 1:
@@ -276,6 +305,8 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
         return None
     if not result.passed:
         stats["failed_verification"] += 1
+        if result.failed_also:
+            stats["failed_also_verification"] = stats.get("failed_also_verification", 0) + 1
         return None
     projected, measured = chosen.pose, chosen.measured
     stats["verified"] += 1
@@ -289,7 +320,8 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
         contacts=measured.pop("contacts"),
         contact_details=measured.pop("contact_details"),
         source="synthesis",
-        metrics={**measured, "verification": result.to_json(), "start_part": part, **screened},
+        metrics={**measured, "verification": result.result.to_json(), "start_part": part, **screened,
+                 **({"also_verified": {name: r.to_json() for name, r in result.also.items()}} if result.also else {})},
         provenance={"seed": task.seed, "batch": task.batch, "attempt": attempt_index, "version": VERSION},
         record_id=f"{spec.name}-{obj.object_id}-b{task.batch:04d}-a{attempt_index:02d}",
     )

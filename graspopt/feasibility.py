@@ -156,6 +156,10 @@ def zero_yield_reason(spec, kinematics, obj, stats: Mapping[str, float], protoco
                f"the object weighs {obj.mass_kg:.3f} kg ({protocol} peak load {load:.1f} N; a best-case "
                f"fingertip grip at the effort limits holds about {hold:.1f} N)")
     breakdown = ", ".join(f"{count} {name}" for name, count in counts.items())
+    also = int(stats.get("failed_also_verification", 0))
+    if also:
+        breakdown += (f" (of the failed_verification, {also} passed the {protocol} protocol and failed a further "
+                      "one the run asked for)")
     return (f"{attempts} attempts, none kept; most often {_REJECTIONS[key]} ({counts[key]} of {attempts}); "
             f"rejections by stage: {breakdown}; {payload}; its narrowest convex piece (of the {part}) "
             f"is about {width * 100:.1f} cm across, against a {opening * 100:.1f} cm opening")

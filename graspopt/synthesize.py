@@ -57,6 +57,10 @@ class SynthesisConfig:
         min_epsilon: if set, kept grasps have a Ferrari-Canny epsilon above this (0: force
             closure proper; `graspopt.acceptance.AcceptanceConfig.min_epsilon`); None: not tested.
         protocol: verification protocol every kept grasp passes.
+        also_protocols: further protocols a kept grasp must also pass, run in order after
+            ``protocol`` passes (e.g. ("dexgraspbench",)); a candidate that fails one counts as
+            failing verification and the screen goes on to its next candidate. Their results
+            are stored in ``metrics.also_verified`` (protocol -> result).
         part: if set, start on and keep only grasps whose contacts all lie on this part.
         contacts: if set, finger -> part contacts every kept grasp must make.
         rolls_aligned / rolls_free: initial rolls tried per attempt, relative to the roll that lines
@@ -87,6 +91,7 @@ class SynthesisConfig:
     min_contact_fingers: int = acceptance.MIN_CONTACT_FINGERS
     min_epsilon: float | None = None
     protocol: str = "lift"
+    also_protocols: tuple[str, ...] = ()
     part: str | None = None
     contacts: dict[str, str] | None = None
     rolls_aligned: int = 4
@@ -96,6 +101,17 @@ class SynthesisConfig:
     antipodal: AntipodalConfig = field(default_factory=AntipodalConfig)
     program: ProgramConfig = field(default_factory=lambda: ProgramConfig(quality="wrench"))
     screen: LiftScreenConfig = field(default_factory=lambda: LiftScreenConfig(candidates=5, simulate=5))
+
+    def __post_init__(self) -> None:
+        from graspopt.protocols import protocol_names
+
+        object.__setattr__(self, "also_protocols", tuple(self.also_protocols))
+        unknown = [name for name in self.also_protocols if name not in protocol_names()]
+        if unknown:
+            raise ValueError(f"also_protocols: unknown protocol(s) {unknown}; known: {protocol_names()}")
+        if self.protocol in self.also_protocols or len(set(self.also_protocols)) != len(self.also_protocols):
+            raise ValueError(f"also_protocols {list(self.also_protocols)} must be distinct and not repeat "
+                             f"protocol {self.protocol!r}")
 
     @property
     def acceptance(self) -> "acceptance.AcceptanceConfig":

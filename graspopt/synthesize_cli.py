@@ -98,6 +98,17 @@ class SynthesizeRun:
     quiet: bool = False
 
 
+def protocol_list(text: str) -> tuple[str, ...]:
+    """"dexgraspbench,lift+pregrasp" -> the protocol names, each one `protocol_names` knows."""
+    from graspopt.protocols import protocol_names
+
+    names = tuple(filter(None, (name.strip() for name in text.split(","))))
+    unknown = [name for name in names if name not in protocol_names()]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"{text!r}: want comma-separated protocols from {', '.join(protocol_names())}")
+    return names
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command's flags; none has a default here (`argparse.SUPPRESS`): what is not given
     comes from ``--config`` or the dataclasses' defaults (`SynthesizeRun`, `SynthesisConfig`)."""
@@ -127,6 +138,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f"default {SynthesisConfig.attempts_per_batch}")
     parser.add_argument("--max-batches", type=positive_int, help=f"default {SynthesisConfig.max_batches}")
     parser.add_argument("--protocol", choices=protocol_names(), help="verification protocol (default lift)")
+    parser.add_argument("--also-protocols", type=protocol_list, metavar="P[,P]",
+                        help="kept grasps must also pass these protocols, after --protocol (e.g. dexgraspbench); a "
+                             "candidate failing one counts as failing verification and the next is simulated")
     parser.add_argument("--min-epsilon", type=float, metavar="EPS",
                         help="keep only grasps whose Ferrari-Canny epsilon exceeds EPS (0: force closure proper; "
                              "default: not tested, the force-closure QP residual decides)")

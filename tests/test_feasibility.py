@@ -72,6 +72,8 @@ def test_a_weak_hand_lifting_a_heavy_object_is_told_it_is_beyond_its_effort_limi
     assert "rejections by stage: 12 failed_verification, 4 projection_failed" in reason
     light = load_object(trimesh_box(tmp_path, 0.06), density_kg_m3=0.1 / 0.06**3)
     assert "is more than the" not in zero_yield_reason(spec, kinematics, light, stats)
+    also = zero_yield_reason(spec, kinematics, light, {**stats, "failed_also_verification": 5})
+    assert "(of the failed_verification, 5 passed the lift protocol and failed a further one" in also
 
 
 def test_the_allegro_grip_estimate_is_below_a_kilogram_under_the_lift_load(allegro):

@@ -365,3 +365,65 @@ def test_config_file_keys_reach_the_typed_configs_and_flags_override_them(tmp_pa
                                      program=dataclasses.replace(SynthesisConfig().program, max_iterations=40))
     run, config = read_options(["--hand", "panda", "--out", "x"])
     assert run.hand == "panda" and run.num == 5 and config == SynthesisConfig()
+
+
+def test_a_grasp_kept_under_also_protocols_passed_each_of_them_too(can, tmp_path):
+    from graspopt.scenecache import get_scene_cache
+
+    config = dataclasses.replace(SMALL, also_protocols=("dexgraspbench",))
+    synthesize(["barrett"], [can.object_id], 1, 0, tmp_path, config, progress=False)
+    records = [record for _, record in read_records(tmp_path / "grasps.jsonl")[0]]
+    assert records, json.loads((tmp_path / "summary.json").read_text())["rows"]
+    bench = get_scene_cache("barrett", records[0].object)
+    for record in records:
+        stored = record.metrics["also_verified"]["dexgraspbench"]
+        assert stored["passed"] and stored["protocol"] == "dexgraspbench" and record.metrics["verification"]["passed"]
+        again = bench.verifier("dexgraspbench").verify(record.X_OH(), bench.spec.joint_vector(record.joints))
+        assert again.passed  # the stored verdict is what the protocol says of the stored pose
+
+
+def test_verify_candidate_runs_further_protocols_only_while_each_passes():
+    from types import SimpleNamespace
+
+    from graspopt.attempt import verify_candidate
+
+    def bench(passes: dict[str, bool]):
+        ran = []
+
+        def verifier(name):
+            def verify(X_OH, q):
+                ran.append(name)
+                return SimpleNamespace(passed=passes[name], reason="" if passes[name] else "slipped")
+            return SimpleNamespace(verify=verify)
+        return SimpleNamespace(verifier=verifier), ran
+
+    config = SynthesisConfig(also_protocols=("dexgraspbench", "lift+pregrasp"))
+    fake, ran = bench({"lift": True, "dexgraspbench": False, "lift+pregrasp": True})
+    verdict = verify_candidate(fake, config, None, None)
+    assert not verdict.passed and verdict.failed_also and ran == ["lift", "dexgraspbench"]  # stops at the first failure
+    fake, ran = bench({"lift": False, "dexgraspbench": True, "lift+pregrasp": True})
+    verdict = verify_candidate(fake, config, None, None)
+    assert not verdict.passed and not verdict.failed_also and ran == ["lift"]  # the main protocol first
+    fake, ran = bench({"lift": True, "dexgraspbench": True, "lift+pregrasp": True})
+    assert verify_candidate(fake, config, None, None).passed and ran == ["lift", "dexgraspbench", "lift+pregrasp"]
+    assert verify_candidate(fake, SynthesisConfig(), None, None).also == {}  # none asked: the main protocol alone
+
+
+@pytest.mark.parametrize("also, message", [(("nope",), "unknown protocol"), (("lift",), "not repeat"),
+                                           (("dexgraspbench", "dexgraspbench"), "distinct")])
+def test_also_protocols_must_be_known_distinct_and_not_the_main_protocol(also, message):
+    with pytest.raises(ValueError, match=message):
+        SynthesisConfig(also_protocols=also)
+    assert SynthesisConfig(also_protocols=["dexgraspbench"]).also_protocols == ("dexgraspbench",)  # a YAML list
+
+
+def test_the_also_protocols_flag_reads_a_comma_list_and_names_the_known_ones():
+    import argparse
+
+    from graspopt.synthesize_cli import protocol_list, read_options
+
+    assert protocol_list("dexgraspbench, lift+pregrasp") == ("dexgraspbench", "lift+pregrasp")
+    with pytest.raises(argparse.ArgumentTypeError, match="want comma-separated protocols from dexgraspbench"):
+        protocol_list("dexgraspbench,shake")
+    _, config = read_options(["--also-protocols", "dexgraspbench"])
+    assert config.also_protocols == ("dexgraspbench",) and config.protocol == "lift"

@@ -59,7 +59,8 @@ def format_stats(stats: dict[str, Any]) -> str:
 
 
 def reverify(dataset_dir: str | Path, num: int, seed: int = 0, progress: bool = False) -> dict[str, Any]:
-    """Re-run the stored verification protocol on a seeded sample of stored grasps.
+    """Re-run the stored verification protocol (and any further ones the grasp passed,
+    ``metrics.also_verified``) on a seeded sample of stored grasps.
 
     Args:
         dataset_dir: the dataset folder.
@@ -71,8 +72,8 @@ def reverify(dataset_dir: str | Path, num: int, seed: int = 0, progress: bool = 
         ValueError: ``num`` is negative or not an integer.
 
     Returns:
-        {"checked": n, "reproduced": k, "mismatches": [{record_id, hand, object_id, stored, now,
-        reason}, ...]}.
+        {"checked": n, "reproduced": k, "mismatches": [{record_id, hand, object_id, protocol, stored,
+        now, reason}, ...]} (a grasp counts once, at its first protocol that does not reproduce).
     """
     from graspopt.scenecache import get_scene_cache
 
@@ -86,11 +87,14 @@ def reverify(dataset_dir: str | Path, num: int, seed: int = 0, progress: bool = 
         record = row_to_record(rows[index])
         stored = record.metrics.get("verification", {})
         bench = get_scene_cache(record.hand, record.object)
-        result = bench.verifier(stored.get("protocol", "lift")).verify(record.X_OH(), bench.spec.joint_vector(record.joints))
-        if bool(result.passed) != bool(stored.get("passed")):
-            mismatches.append({"record_id": record.record_id, "hand": record.hand, "object_id": record.object.ref,
-                               "stored": bool(stored.get("passed")), "now": bool(result.passed),
-                               "reason": result.reason})
+        checks = [stored, *record.metrics.get("also_verified", {}).values()]  # also: SynthesisConfig.also_protocols
+        for check in checks:
+            result = bench.verifier(check.get("protocol", "lift")).verify(record.X_OH(), bench.spec.joint_vector(record.joints))
+            if bool(result.passed) != bool(check.get("passed")):
+                mismatches.append({"record_id": record.record_id, "hand": record.hand, "object_id": record.object.ref,
+                                   "protocol": check.get("protocol", "lift"), "stored": bool(check.get("passed")),
+                                   "now": bool(result.passed), "reason": result.reason})
+                break
     return {"checked": num, "reproduced": num - len(mismatches), "mismatches": mismatches}
 
 
