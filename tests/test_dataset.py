@@ -175,6 +175,22 @@ def test_reverify_reproduces_the_stored_results(built, capsys):
     assert "reproduce their stored result" in capsys.readouterr().out
 
 
+def test_reverify_also_reruns_the_further_protocols_a_grasp_passed(built, tmp_path):
+    from graspopt.scenecache import get_scene_cache
+
+    record = built["records"][0]
+    bench = get_scene_cache(record.hand, record.object)
+    truth = bench.verifier("dexgraspbench").verify(record.X_OH(), bench.spec.joint_vector(record.joints)).passed
+    claimed = record_to_dict(record)  # as synthesis with also_protocols stores it, but claiming the opposite
+    claimed["metrics"]["also_verified"] = {"dexgraspbench": {"protocol": "dexgraspbench", "passed": not truth}}
+    write_records(tmp_path / "grasps.jsonl", [record_from_dict(claimed)])
+    build_dataset(tmp_path / "grasps.jsonl", tmp_path / "ds", seed=0)
+    result = reverify(tmp_path / "ds", 1, seed=0)
+    assert result["checked"] == 1 and result["reproduced"] == 0
+    assert [(m["record_id"], m["protocol"], m["stored"], m["now"]) for m in result["mismatches"]] == [
+        (record.record_id, "dexgraspbench", not truth, truth)]  # lift reproduced; the further claim did not
+
+
 def test_converters_give_X_OH_matrices_and_dexgraspnet_dicts(built, tmp_path):
     records = load_records(built["dir"])
     matrices = to_matrices(records)
