@@ -150,9 +150,12 @@ def zero_yield_reason(spec, kinematics, obj, stats: Mapping[str, float], protoco
         return f"no attempt was made ({attempts} attempts)"
     key = next(iter(counts))
     load, hold = peak_load_N(obj.mass_kg, protocol), fingertip_hold_N(kinematics)
-    payload = (f"the {protocol} protocol's peak load ({load:.1f} N for {obj.mass_kg:.3f} kg) is more than the "
-               f"{hold:.1f} N a fingertip grip at the {spec.name}'s effort limits holds at friction {FRICTION:g} "
-               f"(estimate; palm and inner links left out)" if load > hold else
+    # Not a verdict of infeasibility: the estimate leaves out the palm and the inner links, and an
+    # Allegro grasp has held a 1.5 kg block (29.7 N) against its 11.5 N (docs/benchmarks.md).
+    payload = (f"the {protocol} protocol's peak load ({load:.1f} N for {obj.mass_kg:.3f} kg) is {load / hold:.1f} "
+               f"times what a fingertip grip at the {spec.name}'s effort limits holds at friction {FRICTION:g} "
+               f"({hold:.1f} N, an estimate): only a grasp that also bears on the palm or the inner links can "
+               "hold it" if load > hold else
                f"the object weighs {obj.mass_kg:.3f} kg ({protocol} peak load {load:.1f} N; a best-case "
                f"fingertip grip at the effort limits holds about {hold:.1f} N)")
     breakdown = ", ".join(f"{count} {name}" for name, count in counts.items())

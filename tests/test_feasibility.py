@@ -62,16 +62,17 @@ def test_the_lift_protocol_peaks_at_gravity_plus_its_10_m_per_s2_disturbance():
     assert peak_load_N(1.0, "dexgraspbench") == pytest.approx(10.0)  # gravity off
 
 
-def test_a_weak_hand_lifting_a_heavy_object_is_told_it_is_beyond_its_effort_limits(allegro, tmp_path):
+def test_a_weak_hand_lifting_a_heavy_object_is_told_its_fingertips_alone_cannot_hold_it(allegro, tmp_path):
     spec, kinematics = allegro
     heavy = load_object(trimesh_box(tmp_path, 0.06), density_kg_m3=1.5 / 0.06**3)
     stats = {"attempts": 16, "failed_verification": 12, "projection_failed": 4}
     reason = zero_yield_reason(spec, kinematics, heavy, stats)
     assert heavy.mass_kg == pytest.approx(1.5, rel=1e-3)
-    assert "peak load (29.7 N for 1.500 kg) is more than the" in reason
+    assert "peak load (29.7 N for 1.500 kg) is 2.6 times what a fingertip grip at the allegro's" in reason
+    assert "only a grasp that also bears on the palm or the inner links can hold it" in reason  # not "cannot"
     assert "rejections by stage: 12 failed_verification, 4 projection_failed" in reason
     light = load_object(trimesh_box(tmp_path, 0.06), density_kg_m3=0.1 / 0.06**3)
-    assert "is more than the" not in zero_yield_reason(spec, kinematics, light, stats)
+    assert "times what a fingertip grip" not in zero_yield_reason(spec, kinematics, light, stats)
     also = zero_yield_reason(spec, kinematics, light, {**stats, "failed_also_verification": 5})
     assert "(of the failed_verification, 5 passed the lift protocol and failed a further one" in also
 
