@@ -105,14 +105,14 @@ def reference_record(dataset):
     return replaced(first, position_m=moved, metrics={}, record_id=first.record_id + "-reference")
 
 
-def reference_workload(record) -> tuple[float, bool]:
-    """Refine (`RefineConfig` defaults) and lift-verify ``record``: (seconds, passed). The same
-    work every call (deterministic), so its time measures the machine, not the request."""
+def reference_workload(record) -> float:
+    """Refine (`RefineConfig` defaults) and lift-verify ``record``: seconds. The same work every
+    call (deterministic), so its time measures the machine, not the request."""
     from llm_frontend.best_of_n import refine_proposal, verify_refined
 
     started = time.perf_counter()
-    verified = verify_refined(refine_proposal(record), "lift")
-    return time.perf_counter() - started, bool(verified.get("metrics", {}).get("verification", {}).get("passed"))
+    verify_refined(refine_proposal(record), "lift")
+    return time.perf_counter() - started
 
 
 def run_request(ctx, request, index: int, variants: list[tuple], fallback: bool = False,
@@ -299,7 +299,7 @@ def main(argv: list[str] | None = None) -> int:
     for index, request in enumerate(requests):
         if request.conversation in done:
             continue
-        reference_s, _ = reference_workload(reference)
+        reference_s = reference_workload(reference)
         new = run_request(ctx, request, index, args.variants, args.fallback, reference_s)
         results.extend(new)
         if args.out:

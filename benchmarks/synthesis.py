@@ -55,6 +55,7 @@ from graspopt.candidate import LiftScreenConfig  # noqa: E402
 from graspopt.starts import AntipodalConfig  # noqa: E402
 from graspopt.synthesis import ProgramConfig  # noqa: E402
 from graspopt.synthesize import STARTS, SynthesisConfig, synthesize  # noqa: E402
+from graspopt.synthesize_cli import protocol_list  # noqa: E402
 from graspopt.workbench import get_workbench  # noqa: E402
 
 # (label, file suffix, function name, caller function name or None): cumulative CPU time of that
@@ -194,7 +195,7 @@ def main() -> int:
                         help="simulate up to S accepted candidates of an attempt, best score first, until one "
                              "passes (LiftScreenConfig.simulate; default K)")
     parser.add_argument("--min-epsilon", type=float, help="SynthesisConfig.min_epsilon (kept grasps: epsilon above it)")
-    parser.add_argument("--also-protocols", default="", metavar="P[,P]",
+    parser.add_argument("--also-protocols", type=protocol_list, default=(), metavar="P[,P]",
                         help="SynthesisConfig.also_protocols: kept grasps must also pass these (e.g. dexgraspbench)")
     parser.add_argument("--dexgraspbench", type=int, default=0, metavar="N",
                         help="re-verify up to N kept grasps per hand with the dexgraspbench protocol")
@@ -230,7 +231,7 @@ def main() -> int:
         variant += f"-sim{screen.simulate}" if screen.simulate > 1 else ""
     if args.min_epsilon is not None:
         variant += f"-eps{args.min_epsilon:g}"
-    also = tuple(filter(None, (name.strip() for name in args.also_protocols.split(","))))
+    also = args.also_protocols
     if also:
         variant += "-also-" + "-".join(also)
     out = args.out or Path(f"benchmarks/out/synthesis-{variant}")
