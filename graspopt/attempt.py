@@ -269,8 +269,28 @@ def verify_candidate(bench, config: SynthesisConfig, X_OH, q) -> Verdict:
     return verdict
 
 
-def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> dict | None:
-    """One seeded attempt: start, project, accept, verify. Returns a record dict or None (counted)."""
+SLIPS_KEPT = 2  # slipped candidates a batch keeps for the payload probe (`graspopt.feasibility`)
+
+
+def slip_entry(candidate: Candidate, result, attempt_index: int) -> dict | None:
+    """A candidate that slipped under the main protocol's loads, as a batch keeps it for
+    `graspopt.feasibility.payload_probe`: its stored pose fields (O, metres), joints (spec order),
+    how many load phases it held and why it failed. None for any other outcome."""
+    if result.passed or not result.reason.startswith("slipped"):
+        return None
+    return {"position_m": [float(v) for v in candidate.position], "quaternion_wxyz": [float(v) for v in candidate.quaternion],
+            "q": [float(v) for v in candidate.pose.q], "phases_held": sum(phase.passed for phase in result.phases),
+            "reason": result.reason, "attempt": attempt_index}
+
+
+def longest_held(slips: list[dict], keep: int) -> list[dict]:
+    """The ``keep`` slipped candidates that held the most load phases (ties: the earlier first)."""
+    return sorted(slips, key=lambda slip: -slip["phases_held"])[:keep]
+
+
+def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict, slips: list | None = None) -> dict | None:
+    """One seeded attempt: start, project, accept, verify. Returns a record dict or None (counted).
+    Candidates that slipped under the main protocol are appended to ``slips`` (`slip_entry`)."""
     spec, obj, _, bench = tools
     config = task.config
     mode = config.starts_for(spec)
@@ -290,6 +310,9 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
 
     def verify(candidate: Candidate) -> Verdict:
         verdict = verify_candidate(bench, config, candidate.pose.X_OH, candidate.pose.q)
+        slip = slip_entry(candidate, verdict.result, attempt_index)
+        if slip is not None and slips is not None:
+            slips.append(slip)
         failed = next((f"{name}: {r.reason}" for name, r in verdict.also.items() if not r.passed), "")
         LOG.debug("attempt %d: %s (residual %.3f, eps %.4f, contacts %s)", attempt_index,
                   verdict.result.reason or failed or "verified", candidate.measured["fc_residual"],
@@ -329,19 +352,20 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict) -> di
 
 
 def run_batch(task: BatchTask) -> dict:
-    """Run one batch; returns {"grasps": [...], "stats": {...}}. Pure given the task."""
+    """Run one batch; returns {"grasps": [...], "stats": {...}, "slipped": [...]} (``slipped``: the
+    `SLIPS_KEPT` candidates that held longest of those that slipped, `slip_entry`). Pure given the task."""
     tools = _tools(task)
     rng = batch_seed(task)
     stats = {key: 0 for key in ("attempts", "verified", "approach_failed", "too_few_contacts", "projection_failed",
                                 "penetrating", "not_force_closure", "off_part", "wrong_contacts",
                                 "failed_verification", "no_surface_on_part")}
-    grasps = []
+    grasps, slips = [], []
     cpu_start = time.process_time()
     wall_start = time.perf_counter()
     for attempt_index in range(task.config.attempts_per_batch):
         stats["attempts"] += 1
         try:
-            grasp = _attempt(task, rng, attempt_index, tools, stats)
+            grasp = _attempt(task, rng, attempt_index, tools, stats, slips)
         except RuntimeError as error:  # a Drake query or solver refusing this configuration
             LOG.warning("%s on %s, batch %d attempt %d: %s", task.hand, task.object_ref, task.batch, attempt_index, error)
             stats["errors"] = stats.get("errors", 0) + 1
@@ -350,4 +374,4 @@ def run_batch(task: BatchTask) -> dict:
             grasps.append(grasp)
     stats["cpu_s"] = time.process_time() - cpu_start
     stats["wall_s"] = time.perf_counter() - wall_start
-    return {"grasps": grasps, "stats": stats}
+    return {"grasps": grasps, "stats": stats, "slipped": longest_held(slips, SLIPS_KEPT)}

@@ -3,13 +3,16 @@
 `zero_yield_reason` looks at what is true of the pair before any attempt (is every convex piece
 of the object wider than the hand opens? is the load of the verification more than a fingertip
 grip at the hand's effort limits holds by friction?) and at what the attempts met (the count of
-rejections at each stage), and says it in one sentence. Widths and openings are in metres,
-masses in kg, forces in N.
+rejections at each stage), and says it in one sentence. When the attempts' grasps slipped in
+the simulated lift, `payload_probe` measures whether the object's weight is why: it re-simulates
+the grasps that held longest with the object made lighter (same shape, density scaled) and finds
+the heaviest version they hold. Widths and openings are in metres, masses in kg, forces in N.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -124,13 +127,104 @@ def peak_load_N(mass_kg: float, protocol: str = "lift") -> float:
                          for phase in phases)
 
 
+PROBE_STEPS = 3  # bisection steps over the mass fraction: resolution 1/8 of the object's mass
+
+
+@dataclass(frozen=True)
+class PayloadProbe:
+    """How heavy a version of the object the grasps that slipped can hold (`payload_probe`).
+
+    Attributes:
+        mass_kg: the object's mass.
+        grasps: how many slipped grasps were re-simulated.
+        simulations: how many simulations the probe ran.
+        held_kg: the heaviest scaled mass any of them held (None: none held even ``slipped_kg``).
+        slipped_kg: the lightest scaled mass at which the grasp that held ``held_kg`` slipped
+            (with ``held_kg`` None: the lightest mass tried, at which every grasp slipped).
+    """
+
+    mass_kg: float
+    grasps: int
+    simulations: int
+    held_kg: float | None
+    slipped_kg: float
+
+    def sentence(self, protocol: str = "lift") -> str:
+        """What the probe found, as a clause of `zero_yield_reason`."""
+        one = self.grasps == 1
+        tried = (f"re-simulated with the object made lighter (same shape, density scaled), "
+                 f"{'the grasp' if one else f'the {self.grasps} grasps'} that held longest in the {protocol} protocol")
+        if self.held_kg is None:
+            return (f"{tried} {'slips' if one else 'slip'} even at {self.slipped_kg:.3f} kg "
+                    f"({self.slipped_kg / self.mass_kg:.0%} of its {self.mass_kg:.3f} kg): "
+                    f"{'it does' if one else 'they do'} not hold whatever the weight, so the weight is not why")
+        best = tried if one else tried.replace(f"the {self.grasps} grasps", f"the best of the {self.grasps} grasps")
+        return (f"{best} holds it at {self.held_kg:.3f} kg and slips at {self.slipped_kg:.3f} kg, against its "
+                f"{self.mass_kg:.3f} kg: the object is too heavy for the grasps found")
+
+
+def with_mass_scaled(obj, fraction: float):
+    """The object with its density (so its mass and inertia) scaled by ``fraction``; shape, parts,
+    convex pieces and centre of mass unchanged."""
+    return replace(obj, density_kg_m3=obj.density_kg_m3 * fraction, mass_kg=obj.mass_kg * fraction,
+                   inertia_O=np.asarray(obj.inertia_O, float) * fraction)
+
+
+def payload_probe(spec, obj, grasps: Sequence[tuple[object, np.ndarray]], protocol: str = "lift",
+                  kinematics=None, steps: int = PROBE_STEPS) -> PayloadProbe:
+    """Bisect, for each grasp, the fraction of the object's mass at which it still holds.
+
+    Args:
+        spec: the hand spec; obj: the object; kinematics: its `graspopt.hands.HandKinematics`
+            (built if None).
+        grasps: (X_OH RigidTransform, q in spec order) of grasps that slipped at the object's
+            own mass.
+        protocol: the verification protocol name.
+        steps: bisection steps per grasp over (0, 1]: the first tries 1/2, the resolution is 2^-steps.
+
+    Returns:
+        The heaviest mass any grasp held, and the lightest at which that grasp slipped.
+    """
+    from graspopt.verification import Verifier
+
+    if not grasps:
+        raise ValueError("payload_probe needs at least one grasp that slipped")
+    verifiers: dict[float, Verifier] = {}
+
+    def holds(X_OH, q, fraction: float) -> bool:
+        if fraction not in verifiers:
+            verifiers[fraction] = Verifier(spec, with_mass_scaled(obj, fraction), protocol, kinematics=kinematics)
+        return verifiers[fraction].verify(X_OH, q).passed
+
+    simulations = 0
+    best_held, best_slipped = 0.0, 1.0
+    lightest_tried = 1.0
+    for X_OH, q in grasps:
+        held, slipped = 0.0, 1.0
+        for _ in range(steps):
+            middle = 0.5 * (held + slipped)
+            simulations += 1
+            if holds(X_OH, q, middle):
+                held = middle
+            else:
+                slipped = middle
+        lightest_tried = min(lightest_tried, slipped)
+        if held > best_held:
+            best_held, best_slipped = held, slipped
+    mass = float(obj.mass_kg)
+    if best_held == 0.0:
+        return PayloadProbe(mass, len(grasps), simulations, None, lightest_tried * mass)
+    return PayloadProbe(mass, len(grasps), simulations, best_held * mass, best_slipped * mass)
+
+
 def rejection_counts(stats: Mapping[str, float]) -> dict[str, int]:
     """Rejections by stage (the `_REJECTIONS` keys present in ``stats``), most frequent first."""
     counts = {key: int(stats.get(key, 0)) for key in _REJECTIONS if stats.get(key)}
     return dict(sorted(counts.items(), key=lambda item: (-item[1], item[0])))
 
 
-def zero_yield_reason(spec, kinematics, obj, stats: Mapping[str, float], protocol: str = "lift") -> str:
+def zero_yield_reason(spec, kinematics, obj, stats: Mapping[str, float], protocol: str = "lift",
+                      probe: PayloadProbe | None = None) -> str:
     """One sentence on why no grasp of ``spec``'s hand on ``obj`` was kept.
 
     Args:
@@ -138,6 +232,7 @@ def zero_yield_reason(spec, kinematics, obj, stats: Mapping[str, float], protoco
         obj: the object (its convex pieces and mass).
         stats: the attempt statistics of the pair (attempts and rejection counts).
         protocol: the verification protocol the grasps had to pass (for its peak load).
+        probe: what `payload_probe` measured on the grasps that slipped, if it ran.
     """
     opening = opening_m(kinematics)
     width, part = narrowest_piece(obj)
@@ -163,6 +258,7 @@ def zero_yield_reason(spec, kinematics, obj, stats: Mapping[str, float], protoco
     if also:
         breakdown += (f" (of the failed_verification, {also} passed the {protocol} protocol and failed a further "
                       "one the run asked for)")
+    measured = f"{probe.sentence(protocol)}; " if probe is not None else ""
     return (f"{attempts} attempts, none kept; most often {_REJECTIONS[key]} ({counts[key]} of {attempts}); "
-            f"rejections by stage: {breakdown}; {payload}; its narrowest convex piece (of the {part}) "
+            f"rejections by stage: {breakdown}; {measured}{payload}; its narrowest convex piece (of the {part}) "
             f"is about {width * 100:.1f} cm across, against a {opening * 100:.1f} cm opening")

@@ -24,10 +24,11 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Literal
 
+import numpy as np
 from tqdm import tqdm
 
 from graspopt import acceptance
-from graspopt.attempt import BatchTask, run_batch
+from graspopt.attempt import BatchTask, longest_held, run_batch
 from graspopt.record import atomic_write_text, write_records
 from graspopt.runstate import RunIdentity, claim_folder, legacy_identity, run_lock
 from graspopt.scheduler import run_tasks, shard_path
@@ -234,9 +235,29 @@ def _build(hands, object_refs, seed, out, config, limits, workers, backend, addr
     return found
 
 
+PROBE_GRASPS = 2  # slipped grasps of an empty pair that the payload probe re-simulates
+
+
+def _previous_probes(out: Path) -> dict[tuple[str, str], dict]:
+    """(hand, object) -> the payload probe the last summary.json stored (its inputs included), so
+    a summary rewritten from the same shards does not simulate again."""
+    try:
+        rows = json.loads((out / "summary.json").read_text())["rows"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+    return {(row["hand"], row["object"]): row["payload_probe"] for row in rows
+            if isinstance(row, dict) and isinstance(row.get("payload_probe"), dict) and "hand" in row and "object" in row}
+
+
 def _write_outputs(found, limits, seed, num, out, config, per_hand, hand_dirs: tuple[str, ...] = ()) -> dict:
-    """Write grasps.jsonl (the first N grasps per (hand, object) in batch order) and summary.json."""
+    """Write grasps.jsonl (the first N grasps per (hand, object) in batch order) and summary.json.
+
+    A pair with no grasp gets a reason (`graspopt.feasibility.zero_yield_reason`); when its
+    batches kept candidates that slipped in the lift, the `PROBE_GRASPS` that held longest are
+    re-simulated lighter (`graspopt.feasibility.payload_probe`) and the row stores the result.
+    """
     kept, summary_rows = [], []
+    previous = _previous_probes(out)
     for (hand, ref), batches in found.items():
         grasps = [g for batch in sorted(batches) for g in batches[batch]["grasps"]][:limits[hand][0]]
         kept.extend(grasps)
@@ -246,7 +267,12 @@ def _write_outputs(found, limits, seed, num, out, config, per_hand, hand_dirs: t
                 stats[key] = stats.get(key, 0) + value
         stats.update(hand=hand, object=ref, kept=len(grasps))
         if not grasps:
-            stats["reason"] = _zero_yield_reason(hand, ref, stats, hand_dirs, config.protocol)
+            slips = longest_held([slip for batch in sorted(batches) for slip in batches[batch].get("slipped", [])],
+                                 PROBE_GRASPS)
+            stats["reason"], probe = _zero_yield_reason(hand, ref, stats, hand_dirs, config.protocol, slips,
+                                                        previous.get((hand, ref)))
+            if probe is not None:
+                stats["payload_probe"] = probe
         summary_rows.append(stats)
     write_records(out / "grasps.jsonl", kept)
     summary = {"seed": seed, "num": num, "per_hand": per_hand or {}, "config": asdict(config), "rows": summary_rows}
@@ -254,16 +280,31 @@ def _write_outputs(found, limits, seed, num, out, config, per_hand, hand_dirs: t
     return summary
 
 
-def _zero_yield_reason(hand: str, ref: str, stats: dict, hand_dirs: tuple[str, ...] = (), protocol: str = "lift") -> str:
-    """Why the pair got no grasp (`graspopt.feasibility.zero_yield_reason`), or why that is unknown."""
-    from graspopt.feasibility import zero_yield_reason
+def _zero_yield_reason(hand: str, ref: str, stats: dict, hand_dirs: tuple[str, ...] = (), protocol: str = "lift",
+                       slips: list[dict] = (), previous: dict | None = None) -> tuple[str, dict | None]:
+    """(why the pair got no grasp, the payload probe's row entry or None).
+
+    The probe (`graspopt.feasibility.payload_probe`) runs on ``slips`` (`graspopt.attempt.slip_entry`
+    dicts), unless ``previous`` holds its result for the same slips and protocol.
+    """
+    from graspopt.feasibility import PayloadProbe, payload_probe, zero_yield_reason
+    from graspopt.record import pose_from_fields
     from graspopt.scenecache import get_scene_cache
 
     try:
         scene = get_scene_cache(hand, ref, None, hand_dirs)
     except (ValueError, FileNotFoundError) as error:
-        return f"no grasp kept; the hand or object could not be loaded to say why ({error})"
-    return zero_yield_reason(scene.spec, scene.kinematics, scene.object, stats, protocol)
+        return f"no grasp kept; the hand or object could not be loaded to say why ({error})", None
+    probe = entry = None
+    if slips:
+        inputs = {"protocol": protocol, "slips": list(slips)}
+        if previous is not None and previous.get("inputs") == inputs:
+            probe = PayloadProbe(**previous["result"])
+        else:
+            grasps = [(pose_from_fields(s["position_m"], s["quaternion_wxyz"]), np.asarray(s["q"], float)) for s in slips]
+            probe = payload_probe(scene.spec, scene.object, grasps, protocol, kinematics=scene.kinematics)
+        entry = {"inputs": inputs, "result": asdict(probe)}
+    return zero_yield_reason(scene.spec, scene.kinematics, scene.object, stats, protocol, probe), entry
 
 
 def hand_limits(

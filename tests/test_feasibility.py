@@ -1,11 +1,13 @@
 """A (hand, object) pair with no grasp gets a reason that is true, not a silent zero."""
 
+import numpy as np
 import pytest
 import trimesh
 
 from graspopt import hands
 from graspopt.feasibility import (
-    fingertip_hold_N, fingertip_squeeze_N, narrowest_piece, opening_m, peak_load_N, zero_yield_reason)
+    PayloadProbe, fingertip_hold_N, fingertip_squeeze_N, narrowest_piece, opening_m, payload_probe, peak_load_N,
+    with_mass_scaled, zero_yield_reason)
 from graspopt.objects import load_object
 
 
@@ -87,3 +89,58 @@ def trimesh_box(tmp_path, side):
     path = tmp_path / f"cube_{side}.obj"
     trimesh.creation.box((side, side, side)).export(path)
     return path
+
+
+def test_a_probe_that_held_says_the_object_is_too_heavy_and_one_that_did_not_says_weight_is_not_why():
+    held = PayloadProbe(mass_kg=1.57, grasps=2, simulations=6, held_kg=0.589, slipped_kg=0.785)
+    assert held.sentence() == (
+        "re-simulated with the object made lighter (same shape, density scaled), the best of the 2 grasps that "
+        "held longest in the lift protocol holds it at 0.589 kg and slips at 0.785 kg, against its 1.570 kg: "
+        "the object is too heavy for the grasps found")
+    none = PayloadProbe(mass_kg=1.0, grasps=1, simulations=3, held_kg=None, slipped_kg=0.125)
+    assert none.sentence().endswith("the grasp that held longest in the lift protocol slips even at 0.125 kg (12% "
+                                    "of its 1.000 kg): it does not hold whatever the weight, so the weight is not why")
+
+
+def test_the_probe_sentence_comes_before_the_fingertip_estimate_in_the_reason(panda, tmp_path):
+    spec, kinematics = panda
+    slab = _box(tmp_path, (0.10, 0.10, 0.03))
+    probe = PayloadProbe(mass_kg=slab.mass_kg, grasps=2, simulations=6, held_kg=None, slipped_kg=0.01)
+    reason = zero_yield_reason(spec, kinematics, slab, {"attempts": 16, "failed_verification": 16}, probe=probe)
+    assert "16 failed_verification; re-simulated with the object made lighter" in reason
+    assert reason.index("so the weight is not why") < reason.index("fingertip grip")
+    assert "re-simulated" not in zero_yield_reason(spec, kinematics, slab, {"attempts": 16, "failed_verification": 16})
+
+
+def test_scaling_the_mass_keeps_shape_and_centre_and_scales_inertia(tmp_path):
+    obj = _box(tmp_path, (0.10, 0.06, 0.03))
+    heavy = with_mass_scaled(obj, 4.0)
+    assert heavy.mass_kg == 4.0 * obj.mass_kg and heavy.density_kg_m3 == 4.0 * obj.density_kg_m3
+    assert np.array_equal(heavy.inertia_O, 4.0 * obj.inertia_O)
+    assert np.array_equal(heavy.com_O, obj.com_O) and np.array_equal(heavy.vertices_O, obj.vertices_O)
+    assert heavy.object_id == obj.object_id
+
+
+@pytest.mark.slow
+def test_the_probe_finds_that_a_dataset_grasp_holds_its_object_at_its_own_mass_but_not_sixteen_times_it():
+    # A stored Panda grasp passed the lift on its bottle. On the same bottle made 16 times heavier it
+    # slips; bisecting the mass over four steps (resolution 1/16) must find a mass it holds, at least the
+    # bottle's own (the 1/16 step reproduces it exactly), and below the heavy one.
+    from graspopt.dataset import load_records
+    from graspopt.record import pose_from_fields
+    from graspopt.verification import Verifier
+
+    record = sorted(load_records("data/multigraspset_mini", hand="panda", split="train"), key=lambda r: r.record_id)[0]
+    spec, obj = hands.load_hand_spec("panda"), record.object.load()
+    X_OH = pose_from_fields(record.position_m, record.quaternion_wxyz)
+    q = np.array([record.joints[name] for name in spec.joint_names])
+    heavy = with_mass_scaled(obj, 16.0)
+    assert not Verifier(spec, heavy, "lift").verify(X_OH, q).passed  # the premise: it slips when heavy
+    probe = payload_probe(spec, heavy, [(X_OH, q)], "lift", steps=4)
+    assert probe.simulations == 4 and probe.grasps == 1
+    assert obj.mass_kg <= probe.held_kg < heavy.mass_kg
+    assert probe.held_kg < probe.slipped_kg <= heavy.mass_kg
+    for kg, passes in ((probe.held_kg, True), (probe.slipped_kg, False)):  # both ends are what they say
+        fraction = round(kg / heavy.mass_kg * 16) / 16
+        assert Verifier(spec, with_mass_scaled(heavy, fraction), "lift").verify(X_OH, q).passed is passes
+    assert "too heavy for the grasps found" in probe.sentence()

@@ -427,3 +427,58 @@ def test_the_also_protocols_flag_reads_a_comma_list_and_names_the_known_ones():
         protocol_list("dexgraspbench,shake")
     _, config = read_options(["--also-protocols", "dexgraspbench"])
     assert config.also_protocols == ("dexgraspbench",) and config.protocol == "lift"
+
+
+def test_slipped_candidates_are_kept_longest_held_first_and_only_when_they_slipped():
+    from types import SimpleNamespace
+
+    from graspopt.attempt import longest_held, slip_entry
+
+    candidate = SimpleNamespace(position=[0.0, 0.0, 0.1], quaternion=[1.0, 0.0, 0.0, 0.0], pose=SimpleNamespace(q=np.zeros(2)))
+    phases = [SimpleNamespace(passed=True), SimpleNamespace(passed=False)]
+    slipped = SimpleNamespace(passed=False, reason="slipped under +x force (2.3 cm, 4 deg)", phases=phases)
+    entry = slip_entry(candidate, slipped, 3)
+    assert entry == {"position_m": [0.0, 0.0, 0.1], "quaternion_wxyz": [1.0, 0.0, 0.0, 0.0], "q": [0.0, 0.0],
+                     "phases_held": 1, "reason": "slipped under +x force (2.3 cm, 4 deg)", "attempt": 3}
+    pushed = SimpleNamespace(passed=False, reason="pushed away while squeezing (6.0 cm, 3 deg)", phases=[])
+    assert slip_entry(candidate, pushed, 0) is None  # not a load the object's weight makes
+    assert slip_entry(candidate, SimpleNamespace(passed=True, reason="", phases=phases), 0) is None
+    slips = [{"phases_held": 1, "attempt": 0}, {"phases_held": 4, "attempt": 1}, {"phases_held": 4, "attempt": 2}]
+    assert [s["attempt"] for s in longest_held(slips, 2)] == [1, 2]
+
+
+@pytest.mark.slow
+def test_an_object_too_heavy_for_the_allegro_gets_a_measured_payload_reason_reused_on_rewrite(can, tmp_path, monkeypatch):
+    # The library can made ten times heavier (about 3 kg): the Allegro's grasps slip in the lift. The
+    # summary re-simulates the two that held longest, lighter, and says what they hold; rewriting the
+    # summary from the same shards reuses that result instead of simulating again.
+    from graspopt import feasibility
+    from graspopt.attempt import SLIPS_KEPT
+    from graspopt.feasibility import with_mass_scaled
+    from graspopt.objects import export_object
+    from graspopt.record import pose_from_fields
+    from graspopt.scenecache import get_scene_cache
+    from graspopt.synthesize import PROBE_GRASPS
+
+    folder = tmp_path / "heavy_can"
+    export_object(with_mass_scaled(can, 10.0), folder)
+    config = dataclasses.replace(SMALL, attempts_per_batch=2, max_batches=1)
+    out = tmp_path / "run"
+    row = synthesize(["allegro"], [str(folder)], 1, 0, out, config, progress=False)["rows"][0]
+    assert row["kept"] == 0 and row["failed_verification"] >= 1
+    shard = json.loads(next(out.glob("shards/*/*/*.json")).read_text())
+    assert 1 <= len(shard["slipped"]) <= SLIPS_KEPT
+    verifier = get_scene_cache("allegro", str(folder)).verifier("lift")
+    for slip in shard["slipped"]:  # each stored slip re-simulates as the same slip, bit for bit
+        result = verifier.verify(pose_from_fields(slip["position_m"], slip["quaternion_wxyz"]), np.asarray(slip["q"]))
+        assert not result.passed and result.reason == slip["reason"]
+    probe = row["payload_probe"]
+    assert len(probe["inputs"]["slips"]) <= PROBE_GRASPS and probe["result"]["mass_kg"] == pytest.approx(10 * can.mass_kg)
+    assert feasibility.PayloadProbe(**probe["result"]).sentence() in row["reason"]
+
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("the probe ran again on the same slips")
+
+    monkeypatch.setattr(feasibility, "payload_probe", no_simulation)
+    again = synthesize(["allegro"], [str(folder)], 1, 0, out, config, progress=False, compute=False)["rows"][0]
+    assert again["reason"] == row["reason"] and again["payload_probe"] == probe
