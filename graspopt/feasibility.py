@@ -223,6 +223,17 @@ def rejection_counts(stats: Mapping[str, float]) -> dict[str, int]:
     return dict(sorted(counts.items(), key=lambda item: (-item[1], item[0])))
 
 
+def aperture_reason(spec, kinematics, obj) -> str | None:
+    """"every part of the object is wider than the hand opens", when that is so (a reason that
+    holds before any attempt, whatever the attempts met); None otherwise."""
+    opening = opening_m(kinematics)
+    width, part = narrowest_piece(obj)
+    if width > opening * _WIDE_MARGIN:
+        return (f"every part of the object is wider than the {spec.name}'s {opening * 100:.1f} cm opening "
+                f"(narrowest: the {part}, about {width * 100:.1f} cm)")
+    return None
+
+
 def zero_yield_reason(spec, kinematics, obj, stats: Mapping[str, float], protocol: str = "lift",
                       probe: PayloadProbe | None = None) -> str:
     """One sentence on why no grasp of ``spec``'s hand on ``obj`` was kept.
@@ -234,11 +245,11 @@ def zero_yield_reason(spec, kinematics, obj, stats: Mapping[str, float], protoco
         protocol: the verification protocol the grasps had to pass (for its peak load).
         probe: what `payload_probe` measured on the grasps that slipped, if it ran.
     """
+    too_wide = aperture_reason(spec, kinematics, obj)
+    if too_wide:
+        return too_wide
     opening = opening_m(kinematics)
     width, part = narrowest_piece(obj)
-    if width > opening * _WIDE_MARGIN:
-        return (f"every part of the object is wider than the {spec.name}'s {opening * 100:.1f} cm opening "
-                f"(narrowest: the {part}, about {width * 100:.1f} cm)")
     attempts = int(stats.get("attempts", 0))
     counts = rejection_counts(stats)
     if not attempts or not counts:

@@ -285,9 +285,10 @@ def _zero_yield_reason(hand: str, ref: str, stats: dict, hand_dirs: tuple[str, .
     """(why the pair got no grasp, the payload probe's row entry or None).
 
     The probe (`graspopt.feasibility.payload_probe`) runs on ``slips`` (`graspopt.attempt.slip_entry`
-    dicts), unless ``previous`` holds its result for the same slips and protocol.
+    dicts), unless ``previous`` holds its result for the same slips and protocol, or the object is
+    too wide for the hand anyway.
     """
-    from graspopt.feasibility import PayloadProbe, payload_probe, zero_yield_reason
+    from graspopt.feasibility import PayloadProbe, aperture_reason, payload_probe, zero_yield_reason
     from graspopt.record import pose_from_fields
     from graspopt.scenecache import get_scene_cache
 
@@ -296,7 +297,7 @@ def _zero_yield_reason(hand: str, ref: str, stats: dict, hand_dirs: tuple[str, .
     except (ValueError, FileNotFoundError) as error:
         return f"no grasp kept; the hand or object could not be loaded to say why ({error})", None
     probe = entry = None
-    if slips:
+    if slips and not aperture_reason(scene.spec, scene.kinematics, scene.object):
         inputs = {"protocol": protocol, "slips": list(slips)}
         if previous is not None and previous.get("inputs") == inputs:
             probe = PayloadProbe(**previous["result"])

@@ -482,3 +482,22 @@ def test_an_object_too_heavy_for_the_allegro_gets_a_measured_payload_reason_reus
     monkeypatch.setattr(feasibility, "payload_probe", no_simulation)
     again = synthesize(["allegro"], [str(folder)], 1, 0, out, config, progress=False, compute=False)["rows"][0]
     assert again["reason"] == row["reason"] and again["payload_probe"] == probe
+
+
+def test_no_payload_probe_runs_for_an_object_wider_than_the_hand_opens(tmp_path, monkeypatch):
+    import trimesh
+
+    from graspopt import feasibility
+    from graspopt.synthesize import _zero_yield_reason
+
+    path = tmp_path / "wide_cube.obj"
+    trimesh.creation.box((0.15, 0.15, 0.15)).export(path)
+
+    def no_simulation(*args, **kwargs):
+        raise AssertionError("the probe ran on an object the hand cannot open around")
+
+    monkeypatch.setattr(feasibility, "payload_probe", no_simulation)
+    slip = {"position_m": [0.0, 0.0, 0.2], "quaternion_wxyz": [1.0, 0.0, 0.0, 0.0], "q": [0.04, 0.04],
+            "phases_held": 0, "reason": "slipped during lift (3.0 cm, 2 deg)", "attempt": 0}
+    reason, probe = _zero_yield_reason("panda", str(path), {"attempts": 8, "failed_verification": 8}, slips=[slip])
+    assert probe is None and reason.startswith("every part of the object is wider than the panda's 8.0 cm opening")
