@@ -180,6 +180,8 @@ def main() -> int:
     parser.add_argument("--quality", choices=("none", "wrench"), default="wrench",
                         help="grasp quality inside the NLP (graspopt.quality; ProgramConfig.quality)")
     parser.add_argument("--quality-weight", type=float, default=1.0, help="ProgramConfig.quality_weight")
+    parser.add_argument("--quality-rounds", type=int, default=1,
+                        help="ProgramConfig.quality_rounds: further quality NLPs while a pose's epsilon is 0")
     parser.add_argument("--quality-judge", action="store_true", help="ProgramConfig.quality_judge")
     parser.add_argument("--press", choices=("none", "constraint", "cost"), default="none",
                         help="keep the touching fingers' closing motion pointed into the surface "
@@ -218,6 +220,7 @@ def main() -> int:
     variant = args.starts + ("-advance" if args.advance else "") + (f"-ranked{args.ranked_starts}" if args.ranked_starts > 1 else "")
     if args.quality != "none":
         variant += f"-quality-{args.quality}" + (f"{args.quality_weight:g}" if args.quality_weight != 1.0 else "")
+        variant += f"-rounds{args.quality_rounds}" if args.quality_rounds != 1 else ""
         variant += "-judge" if args.quality_judge else ""
     if args.press != "none":
         variant += f"-press-{args.press}{args.press_cosine:g}" + (f"w{args.press_weight:g}" if args.press == "cost" else "")
@@ -252,7 +255,8 @@ def main() -> int:
         "starts": args.starts,
         "antipodal": AntipodalConfig(advance=args.advance, ranked_starts=args.ranked_starts),
         "program": ProgramConfig(quality=args.quality, quality_weight=args.quality_weight,
-                                 quality_judge=args.quality_judge, **press),
+                                 quality_judge=args.quality_judge, **press,
+                                 **({"quality_rounds": args.quality_rounds} if args.quality_rounds != 1 else {})),
         "screen": screen,
     }
     if args.min_epsilon is not None:  # a baseline also runs on a commit without `min_epsilon`

@@ -180,7 +180,11 @@ def _candidate(task: BatchTask, bench, closed: HandPose) -> Candidate | str:
         return "too_few_contacts"
     from graspopt.quality import static_judge
 
-    projected = program.project(closed, targets, static_judge(bench.analyzer) if config.program.quality_judge else None)
+    def not_in_closure(pose: HandPose) -> bool:  # another quality round while epsilon is 0
+        return not bench.analyzer.measure(pose.X_OH, pose.q)["epsilon"] > 0
+
+    projected = program.project(closed, targets, static_judge(bench.analyzer) if config.program.quality_judge else None,
+                                again=not_in_closure if config.program.quality_rounds > 1 else None)
     if isinstance(projected, ProgramFailure):
         LOG.debug("%s", projected)
         return "projection_failed"

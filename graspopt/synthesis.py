@@ -70,6 +70,11 @@ class ProgramConfig:
             has any curvature, fly far from the start).
         quality_max_iterations: SNOPT major iteration limit of the quality NLP; a feasible point
             it stops at is kept (the energy falls most in the first iterations).
+        quality_rounds: quality NLPs at most (>= 1). After the first, another starts from the
+            last one's pose, its contact points re-read there, while ``project``'s ``again(pose)``
+            says so (synthesis: while the pose's Ferrari-Canny epsilon is 0). One NLP stops at
+            ``quality_max_iterations`` and carries the start's contact points; a new round follows
+            contacts that slid.
         quality_judge: synthesis keeps the quality pose only if the exact static measure
             (`graspopt.quality.static_judge`: Ferrari-Canny epsilon, then the QP residual) does
             not rate the plain projection higher.
@@ -96,6 +101,7 @@ class ProgramConfig:
     normal_sigma_m: float = 0.004
     quality_step_limit: float = 0.1
     quality_max_iterations: int = 40
+    quality_rounds: int = 1
     quality_judge: bool = False
     press: str = "none"
     press_cosine: float = 0.5
@@ -110,6 +116,8 @@ class ProgramConfig:
         press.check_config(self)
         if not self.quality_weight >= 0:
             raise ValueError(f"quality_weight must be >= 0, got {self.quality_weight}")
+        if isinstance(self.quality_rounds, bool) or not isinstance(self.quality_rounds, int) or self.quality_rounds < 1:
+            raise ValueError(f"quality_rounds must be an integer >= 1, got {self.quality_rounds!r}")
 
 
 @dataclass(frozen=True)
@@ -412,12 +420,14 @@ class GraspProgram:
                 best[finger] = (distance, ContactTarget(link, finger, pair.hand_geometry, pair.object_geometry, part))
         return [target for _, target in best.values()]
 
-    def project(self, start: HandPose, targets: list[ContactTarget], judge=None) -> HandPose | ProgramFailure:
+    def project(self, start: HandPose, targets: list[ContactTarget], judge=None, again=None) -> HandPose | ProgramFailure:
         """Nearest (weighted) pose to ``start`` with no penetration and the targets in contact.
 
         With ``config.quality`` set, a second NLP starts from that pose and also minimises the
         quality energy (`graspopt.quality`), the change still measured from ``start``; if SNOPT
-        ends it at a point that violates a constraint, the first pose is returned. ``judge(pose)``
+        ends it at a point that violates a constraint, the first pose is returned. While
+        ``again(pose)`` is true, up to ``config.quality_rounds`` quality NLPs in all run, each
+        from the last one's pose (a failed round keeps the pose before it). ``judge(pose)``
         (higher is better, e.g. `graspopt.quality.static_judge`), if given, picks between the two
         (ties keep the quality pose). With ``config.press`` set, a last NLP of the same kind
         starts from the pose so far and adds the press terms (`graspopt.press`).
@@ -427,6 +437,13 @@ class GraspProgram:
             return projected
         if self.config.quality != "none":
             improved = self._solve(start, targets, projected)
+            for _ in range(self.config.quality_rounds - 1):
+                if isinstance(improved, ProgramFailure) or again is None or not again(improved):
+                    break
+                further = self._solve(start, targets, improved)
+                if isinstance(further, ProgramFailure):
+                    break
+                improved = further
             if not isinstance(improved, ProgramFailure):
                 projected = projected if judge is not None and judge(projected) > judge(improved) else improved
         if self.config.press != "none":

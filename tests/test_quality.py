@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from graspopt.quality import NormalField, WrenchCost, wrench_energy
+from graspopt.quality import NormalField, wrench_energy
 from graspopt.synthesis import ProgramConfig, ProgramFailure
 
 
@@ -159,3 +159,33 @@ def test_synthesis_runs_the_program_with_its_program_config(monkeypatch):
     config = SynthesisConfig(attempts_per_batch=2, program=ProgramConfig(quality="wrench", quality_weight=0.5))
     run_batch(BatchTask("barrett", objects.make_object("can", 0).object_id, 0, 0, config))
     assert seen and all(c == config.program for c in seen)
+
+
+@pytest.mark.parametrize("rounds", [0, True, 1.5])
+def test_quality_rounds_must_be_a_positive_integer(rounds):
+    with pytest.raises(ValueError, match="quality_rounds"):
+        ProgramConfig(quality="wrench", quality_rounds=rounds)
+
+
+def test_further_quality_rounds_run_only_while_again_says_so_each_from_the_last_pose(panda_mug_start, monkeypatch):
+    bench, start, targets = panda_mug_start
+    program = bench.program_for(ProgramConfig(quality="wrench", quality_rounds=3))
+    guesses, asked = [], []
+    original = type(program)._solve
+
+    def counting(self, start, targets, guess, stage="quality"):
+        solved = original(self, start, targets, guess, stage)
+        guesses.append((guess, solved))
+        return solved
+
+    monkeypatch.setattr(type(program), "_solve", counting)
+    program.project(start, targets, again=lambda pose: asked.append(pose) or True)
+    assert len(guesses) == 4 and len(asked) == 2  # the plain NLP, then three quality rounds
+    for (_, before), (guess, _) in zip(guesses[1:], guesses[2:]):
+        assert guess is before  # each round starts from the pose the last one returned
+    guesses.clear()
+    program.project(start, targets, again=lambda pose: False)
+    assert len(guesses) == 2
+    guesses.clear()
+    program.project(start, targets)  # no again: one quality NLP, as before quality_rounds
+    assert len(guesses) == 2
