@@ -19,6 +19,7 @@ Raising ``num``, ``max_batches`` or ``per_hand`` limits is not a change: it exte
 from __future__ import annotations
 
 import json
+import logging
 import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -35,6 +36,8 @@ from graspopt.scheduler import run_tasks, shard_path
 from graspopt.candidate import LiftScreenConfig
 from graspopt.starts import AntipodalConfig
 from graspopt.synthesis import ProgramConfig
+
+LOG = logging.getLogger(__name__)
 
 # Part of every shard's identity (graspopt.runstate): bump when a code change makes a batch with
 # the same config and seed produce other grasps, so that old shards are refused, not mixed in.
@@ -303,6 +306,7 @@ def _zero_yield_reason(hand: str, ref: str, stats: dict, hand_dirs: tuple[str, .
             probe = PayloadProbe(**previous["result"])
         else:
             grasps = [(pose_from_fields(s["position_m"], s["quaternion_wxyz"]), np.asarray(s["q"], float)) for s in slips]
+            LOG.info("payload probe: %s on %s, %d slipped grasps re-simulated lighter", hand, ref, len(grasps))
             probe = payload_probe(scene.spec, scene.object, grasps, protocol, kinematics=scene.kinematics)
         entry = {"inputs": inputs, "result": asdict(probe)}
     return zero_yield_reason(scene.spec, scene.kinematics, scene.object, stats, protocol, probe), entry
