@@ -160,7 +160,7 @@ class PayloadProbe:
                     f"{'it does' if one else 'they do'} not hold whatever the weight, so the weight is not why")
         best = tried if one else tried.replace(f"the {self.grasps} grasps", f"the best of the {self.grasps} grasps")
         return (f"{best} holds it at {self.held_kg:.3f} kg and slips at {self.slipped_kg:.3f} kg, against its "
-                f"{self.mass_kg:.3f} kg: the object is too heavy for the grasps found")
+                f"{self.mass_kg:.3f} kg: the grasps found are too weak for its weight")
 
 
 def with_mass_scaled(obj, fraction: float):

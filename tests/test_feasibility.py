@@ -96,7 +96,7 @@ def test_a_probe_that_held_says_the_object_is_too_heavy_and_one_that_did_not_say
     assert held.sentence() == (
         "re-simulated with the object made lighter (same shape, density scaled), the best of the 2 grasps that "
         "held longest in the lift protocol holds it at 0.589 kg and slips at 0.785 kg, against its 1.570 kg: "
-        "the object is too heavy for the grasps found")
+        "the grasps found are too weak for its weight")
     none = PayloadProbe(mass_kg=1.0, grasps=1, simulations=3, held_kg=None, slipped_kg=0.125)
     assert none.sentence().endswith("the grasp that held longest in the lift protocol slips even at 0.125 kg (12% "
                                     "of its 1.000 kg): it does not hold whatever the weight, so the weight is not why")
@@ -143,4 +143,4 @@ def test_the_probe_finds_that_a_dataset_grasp_holds_its_object_at_its_own_mass_b
     for kg, passes in ((probe.held_kg, True), (probe.slipped_kg, False)):  # both ends are what they say
         fraction = round(kg / heavy.mass_kg * 16) / 16
         assert Verifier(spec, with_mass_scaled(heavy, fraction), "lift").verify(X_OH, q).passed is passes
-    assert "too heavy for the grasps found" in probe.sentence()
+    assert "the grasps found are too weak for its weight" in probe.sentence()
