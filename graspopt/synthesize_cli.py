@@ -60,10 +60,9 @@ def per_hand_table(rows: list[dict]) -> str:
             total[key] += row.get(key, 0)
     lines = [f"{'hand':<10} {'objects':>7} {'attempts':>8} {'verified':>8} {'kept':>6} {'yield':>6} {'cpu s/grasp':>11}"]
     for hand, t in totals.items():
-        rate = t["verified"] / t["attempts"] if t["attempts"] else float("nan")
-        per = t["cpu_s"] / t["verified"] if t["verified"] else float("nan")
-        lines.append(f"{hand:<10} {t['objects']:>7} {t['attempts']:>8} {t['verified']:>8} {t['kept']:>6} "
-                     f"{rate * 100:>5.1f}% {per:>11.2f}")
+        rate = f"{t['verified'] / t['attempts'] * 100:>5.1f}%" if t["attempts"] else f"{'-':>6}"
+        per = f"{t['cpu_s'] / t['verified']:>11.2f}" if t["verified"] else f"{'-':>11}"  # no grasp: no cost per grasp
+        lines.append(f"{hand:<10} {t['objects']:>7} {t['attempts']:>8} {t['verified']:>8} {t['kept']:>6} {rate} {per}")
     return "\n".join(lines)
 
 

@@ -260,3 +260,13 @@ def test_a_bug_still_exits_1_with_its_traceback(capsys):
     assert capsys.readouterr().err == "error: you asked for the impossible\n"
     with pytest.raises(ZeroDivisionError):
         main([])
+
+
+def test_the_synthesize_table_prints_a_dash_not_nan_for_a_hand_without_grasps():
+    from graspopt.synthesize_cli import per_hand_table
+
+    table = per_hand_table([{"hand": "allegro", "attempts": 2, "verified": 0, "kept": 0, "cpu_s": 3.0},
+                            {"hand": "barrett", "attempts": 4, "verified": 2, "kept": 2, "cpu_s": 3.0}])
+    assert "nan" not in table
+    allegro, barrett = table.splitlines()[1:]
+    assert allegro.split()[-2:] == ["0.0%", "-"] and barrett.split()[-2:] == ["50.0%", "1.50"]
