@@ -307,8 +307,11 @@ def _zero_yield_reason(hand: str, ref: str, stats: dict, hand_dirs: tuple[str, .
         else:
             grasps = [(pose_from_fields(s["position_m"], s["quaternion_wxyz"]), np.asarray(s["q"], float)) for s in slips]
             LOG.info("payload probe: %s on %s, %d slipped grasps re-simulated lighter", hand, ref, len(grasps))
-            probe = payload_probe(scene.spec, scene.object, grasps, protocol, kinematics=scene.kinematics)
-        entry = {"inputs": inputs, "result": asdict(probe)}
+            try:
+                probe = payload_probe(scene.spec, scene.object, grasps, protocol, kinematics=scene.kinematics)
+            except (RuntimeError, ValueError) as error:  # the summary is written without it, never lost
+                LOG.warning("payload probe of %s on %s failed: %s", hand, ref, error)
+        entry = {"inputs": inputs, "result": asdict(probe)} if probe is not None else None
     return zero_yield_reason(scene.spec, scene.kinematics, scene.object, stats, protocol, probe), entry
 
 

@@ -501,3 +501,18 @@ def test_no_payload_probe_runs_for_an_object_wider_than_the_hand_opens(tmp_path,
             "phases_held": 0, "reason": "slipped during lift (3.0 cm, 2 deg)", "attempt": 0}
     reason, probe = _zero_yield_reason("panda", str(path), {"attempts": 8, "failed_verification": 8}, slips=[slip])
     assert probe is None and reason.startswith("every part of the object is wider than the panda's 8.0 cm opening")
+
+
+def test_a_payload_probe_that_fails_leaves_the_reason_without_it(can, monkeypatch, caplog):
+    from graspopt import feasibility
+    from graspopt.synthesize import _zero_yield_reason
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("a scene that does not build")
+
+    monkeypatch.setattr(feasibility, "payload_probe", broken)
+    slip = {"position_m": [0.0, 0.0, 0.2], "quaternion_wxyz": [1.0, 0.0, 0.0, 0.0], "q": [0.0] * 8,
+            "phases_held": 0, "reason": "slipped during lift (3.0 cm, 2 deg)", "attempt": 0}
+    reason, probe = _zero_yield_reason("barrett", can.object_id, {"attempts": 8, "failed_verification": 8}, slips=[slip])
+    assert probe is None and "re-simulated" not in reason and "most often the grasps slipped" in reason
+    assert "payload probe of barrett" in caplog.text
