@@ -180,8 +180,8 @@ def main() -> int:
     parser.add_argument("--quality", choices=("none", "wrench"), default="wrench",
                         help="grasp quality inside the NLP (graspopt.quality; ProgramConfig.quality)")
     parser.add_argument("--quality-weight", type=float, default=1.0, help="ProgramConfig.quality_weight")
-    parser.add_argument("--close-contact-m", type=float, default=None,
-                        help="ProgramConfig.close_contact_m: a start's finger stops closing this close (m; default 0.003)")
+    parser.add_argument("--close-contact-m", type=float, default=ProgramConfig.close_contact_m,
+                        help="ProgramConfig.close_contact_m: a start's finger stops closing this close (m)")
     parser.add_argument("--quality-rounds", type=int, default=1,
                         help="ProgramConfig.quality_rounds: further quality NLPs while a pose's epsilon is 0")
     parser.add_argument("--quality-judge", action="store_true", help="ProgramConfig.quality_judge")
@@ -224,7 +224,7 @@ def main() -> int:
         variant += f"-quality-{args.quality}" + (f"{args.quality_weight:g}" if args.quality_weight != 1.0 else "")
         variant += f"-rounds{args.quality_rounds}" if args.quality_rounds != 1 else ""
         variant += "-judge" if args.quality_judge else ""
-    if args.close_contact_m is not None:
+    if args.close_contact_m != ProgramConfig.close_contact_m:
         variant += f"-close{args.close_contact_m * 1000:g}mm"
     if args.press != "none":
         variant += f"-press-{args.press}{args.press_cosine:g}" + (f"w{args.press_weight:g}" if args.press == "cost" else "")
@@ -259,9 +259,8 @@ def main() -> int:
         "starts": args.starts,
         "antipodal": AntipodalConfig(advance=args.advance, ranked_starts=args.ranked_starts),
         "program": ProgramConfig(quality=args.quality, quality_weight=args.quality_weight,
-                                 quality_judge=args.quality_judge, **press,
-                                 **({"quality_rounds": args.quality_rounds} if args.quality_rounds != 1 else {}),
-                                 **({"close_contact_m": args.close_contact_m} if args.close_contact_m is not None else {})),
+                                 quality_judge=args.quality_judge, quality_rounds=args.quality_rounds,
+                                 close_contact_m=args.close_contact_m, **press),
         "screen": screen,
     }
     if args.min_epsilon is not None:  # a baseline also runs on a commit without `min_epsilon`

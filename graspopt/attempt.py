@@ -279,8 +279,9 @@ SLIPS_KEPT = 2  # slipped candidates a batch keeps for the payload probe (`grasp
 def slip_entry(candidate: Candidate, result, attempt_index: int) -> dict | None:
     """A candidate that slipped under the main protocol's loads, as a batch keeps it for
     `graspopt.feasibility.payload_probe`: its stored pose fields (O, metres), joints (spec order),
-    how many load phases it held and why it failed. None for any other outcome."""
-    if result.passed or not result.reason.startswith("slipped"):
+    how many load phases it held and why it failed. None for any other outcome (passed, or failed
+    before the loads: penetrating, pushed away while squeezing, no contact, diverged)."""
+    if result.passed or not result.phases or result.phases[-1].passed:
         return None
     return {"position_m": [float(v) for v in candidate.position], "quaternion_wxyz": [float(v) for v in candidate.quaternion],
             "q": [float(v) for v in candidate.pose.q], "phases_held": sum(phase.passed for phase in result.phases),

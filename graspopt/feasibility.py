@@ -152,15 +152,16 @@ class PayloadProbe:
     def sentence(self, protocol: str = "lift") -> str:
         """What the probe found, as a clause of `zero_yield_reason`."""
         one = self.grasps == 1
-        tried = (f"re-simulated with the object made lighter (same shape, density scaled), "
-                 f"{'the grasp' if one else f'the {self.grasps} grasps'} that held longest in the {protocol} protocol")
+        grasps = "the grasp" if one else f"the {self.grasps} grasps"
+        lighter = "re-simulated with the object made lighter (same shape, density scaled), "
+        longest = f"that held longest in the {protocol} protocol"
         if self.held_kg is None:
-            return (f"{tried} {'slips' if one else 'slip'} even at {self.slipped_kg:.3f} kg "
+            return (f"{lighter}{grasps} {longest} {'slips' if one else 'slip'} even at {self.slipped_kg:.3f} kg "
                     f"({self.slipped_kg / self.mass_kg:.0%} of its {self.mass_kg:.3f} kg): "
                     f"{'it does' if one else 'they do'} not hold whatever the weight, so the weight is not why")
-        best = tried if one else tried.replace(f"the {self.grasps} grasps", f"the best of the {self.grasps} grasps")
-        return (f"{best} holds it at {self.held_kg:.3f} kg and slips at {self.slipped_kg:.3f} kg, against its "
-                f"{self.mass_kg:.3f} kg: the grasps found are too weak for its weight")
+        best = grasps if one else f"the best of {grasps}"
+        return (f"{lighter}{best} {longest} holds it at {self.held_kg:.3f} kg and slips at {self.slipped_kg:.3f} kg, "
+                f"against its {self.mass_kg:.3f} kg: the grasps found are too weak for its weight")
 
 
 def with_mass_scaled(obj, fraction: float):
@@ -223,19 +224,29 @@ def rejection_counts(stats: Mapping[str, float]) -> dict[str, int]:
     return dict(sorted(counts.items(), key=lambda item: (-item[1], item[0])))
 
 
-def aperture_reason(spec, kinematics, obj) -> str | None:
-    """"every part of the object is wider than the hand opens", when that is so (a reason that
-    holds before any attempt, whatever the attempts met); None otherwise."""
-    opening = opening_m(kinematics)
+@dataclass(frozen=True)
+class Aperture:
+    """The hand's widest opening against the object's narrowest convex piece (m)."""
+
+    opening_m: float
+    width_m: float
+    part: str
+
+    @property
+    def too_wide(self) -> bool:
+        """Every piece is wider than the hand opens (claimed only beyond `_WIDE_MARGIN`: the widths
+        are estimates): a reason that holds before any attempt, whatever the attempts met."""
+        return self.width_m > self.opening_m * _WIDE_MARGIN
+
+
+def aperture(kinematics, obj) -> Aperture:
+    """`opening_m` of the hand against `narrowest_piece` of the object."""
     width, part = narrowest_piece(obj)
-    if width > opening * _WIDE_MARGIN:
-        return (f"every part of the object is wider than the {spec.name}'s {opening * 100:.1f} cm opening "
-                f"(narrowest: the {part}, about {width * 100:.1f} cm)")
-    return None
+    return Aperture(opening_m(kinematics), width, part)
 
 
 def zero_yield_reason(spec, kinematics, obj, stats: Mapping[str, float], protocol: str = "lift",
-                      probe: PayloadProbe | None = None) -> str:
+                      probe: PayloadProbe | None = None, fit: Aperture | None = None) -> str:
     """One sentence on why no grasp of ``spec``'s hand on ``obj`` was kept.
 
     Args:
@@ -244,12 +255,13 @@ def zero_yield_reason(spec, kinematics, obj, stats: Mapping[str, float], protoco
         stats: the attempt statistics of the pair (attempts and rejection counts).
         protocol: the verification protocol the grasps had to pass (for its peak load).
         probe: what `payload_probe` measured on the grasps that slipped, if it ran.
+        fit: `aperture` of the hand and object, if the caller has it (computed otherwise).
     """
-    too_wide = aperture_reason(spec, kinematics, obj)
-    if too_wide:
-        return too_wide
-    opening = opening_m(kinematics)
-    width, part = narrowest_piece(obj)
+    fit = fit or aperture(kinematics, obj)
+    opening, width, part = fit.opening_m, fit.width_m, fit.part
+    if fit.too_wide:
+        return (f"every part of the object is wider than the {spec.name}'s {opening * 100:.1f} cm opening "
+                f"(narrowest: the {part}, about {width * 100:.1f} cm)")
     attempts = int(stats.get("attempts", 0))
     counts = rejection_counts(stats)
     if not attempts or not counts:

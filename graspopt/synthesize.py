@@ -291,7 +291,7 @@ def _zero_yield_reason(hand: str, ref: str, stats: dict, hand_dirs: tuple[str, .
     dicts), unless ``previous`` holds its result for the same slips and protocol, or the object is
     too wide for the hand anyway.
     """
-    from graspopt.feasibility import PayloadProbe, aperture_reason, payload_probe, zero_yield_reason
+    from graspopt.feasibility import PayloadProbe, aperture, payload_probe, zero_yield_reason
     from graspopt.record import pose_from_fields
     from graspopt.scenecache import get_scene_cache
 
@@ -300,7 +300,8 @@ def _zero_yield_reason(hand: str, ref: str, stats: dict, hand_dirs: tuple[str, .
     except (ValueError, FileNotFoundError) as error:
         return f"no grasp kept; the hand or object could not be loaded to say why ({error})", None
     probe = entry = None
-    if slips and not aperture_reason(scene.spec, scene.kinematics, scene.object):
+    fit = aperture(scene.kinematics, scene.object)
+    if slips and not fit.too_wide:
         inputs = {"protocol": protocol, "slips": list(slips)}
         if previous is not None and previous.get("inputs") == inputs:
             probe = PayloadProbe(**previous["result"])
@@ -312,7 +313,7 @@ def _zero_yield_reason(hand: str, ref: str, stats: dict, hand_dirs: tuple[str, .
             except (RuntimeError, ValueError) as error:  # the summary is written without it, never lost
                 LOG.warning("payload probe of %s on %s failed: %s", hand, ref, error)
         entry = {"inputs": inputs, "result": asdict(probe)} if probe is not None else None
-    return zero_yield_reason(scene.spec, scene.kinematics, scene.object, stats, protocol, probe), entry
+    return zero_yield_reason(scene.spec, scene.kinematics, scene.object, stats, protocol, probe, fit), entry
 
 
 def hand_limits(

@@ -127,13 +127,11 @@ def test_the_probe_finds_that_a_dataset_grasp_holds_its_object_at_its_own_mass_b
     # slips; bisecting the mass over four steps (resolution 1/16) must find a mass it holds, at least the
     # bottle's own (the 1/16 step reproduces it exactly), and below the heavy one.
     from graspopt.dataset import load_records
-    from graspopt.record import pose_from_fields
     from graspopt.verification import Verifier
 
     record = sorted(load_records("data/multigraspset_mini", hand="panda", split="train"), key=lambda r: r.record_id)[0]
     spec, obj = hands.load_hand_spec("panda"), record.object.load()
-    X_OH = pose_from_fields(record.position_m, record.quaternion_wxyz)
-    q = np.array([record.joints[name] for name in spec.joint_names])
+    X_OH, q = record.X_OH(), spec.joint_vector(record.joints)
     heavy = with_mass_scaled(obj, 16.0)
     assert not Verifier(spec, heavy, "lift").verify(X_OH, q).passed  # the premise: it slips when heavy
     probe = payload_probe(spec, heavy, [(X_OH, q)], "lift", steps=4)
