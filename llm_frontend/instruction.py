@@ -4,7 +4,8 @@
 the same lexicon (`graspopt.annotate`): every hand, finger, part and category phrase becomes a
 whole-word regex, so a new hand, part or synonym needs no change here. Beyond the templates it
 reads bare finger names ("thumb and index"), exclusions ("not the blade", "avoid the spout") and
-position words ("the top of the bottle"), and it refuses what it cannot honour: a misspelt hand, a
+position words ("the top of the bottle"), near-synonyms of a part the object has ("the bottle's
+lid" is its cap, with a note), and it refuses what it cannot honour: a misspelt hand, a
 part the object does not have, an instruction of which nothing but the hand is understood
 (word lists: `llm_frontend.vocabulary`; the compiled, cached phrase tables: `llm_frontend.lexicon`).
 No torch import.
@@ -157,6 +158,24 @@ def _foreign_parts(masked: str) -> list[Mention]:
     found = list(library.find(masked))
     found += [m for m in common.find(mask(masked, found)) if _PART_CONTEXT.search(masked[: m.start])]
     return found
+
+
+def _stand_ins(foreign: Sequence[Mention], own: Sequence[Mention], part_names: Sequence[str],
+               category: str | None) -> tuple[list[Mention], list[str]]:
+    """Foreign part nouns with a near-synonym the object has (`vocabulary.STAND_IN_PARTS`) become
+    mentions of that part, each with a note saying so; the others are returned unchanged. A stand-in
+    the text also names in its own words is not used ("the cap, not the lid" stays a refusal)."""
+    named = {m.value for m in own}
+    mentions, notes = [], []
+    for mention in foreign:
+        options = vocab.STAND_IN_PARTS.get(mention.value, ())
+        part = next((p for p in options if p in part_names and p not in named), None)
+        if part is None:
+            mentions.append(mention)
+            continue
+        mentions.append(Mention(mention.start, mention.end, mention.phrase, part, "part"))
+        notes.append(f"the {_object_noun(category)} has no part '{mention.phrase}'; read as its {part}")
+    return mentions, notes
 
 
 def _share_finger_nouns(text: str, tables: HandTables) -> str:
@@ -372,7 +391,8 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     listed with a finger or placed ("thumb and index", "index on the rim"); a negation cue ("not",
     "avoid", "don't touch", "without", ...) excludes the parts it is followed by; a position word
     (top, middle, bottom, end, tip) standing for a part becomes the part `vocabulary.POSITION_PARTS`
-    names for it on this object ("the top of the bottle" -> cap).
+    names for it on this object ("the top of the bottle" -> cap); a part noun the object lacks stands
+    for a near-synonym it has (`vocabulary.STAND_IN_PARTS`: "the bottle's lid" -> cap), with a note.
 
     Args:
         text: the instruction.
@@ -392,8 +412,8 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     Raises:
         InstructionError: two different hands are named; a word looks like a misspelt hand (without
             `explicit_hand`); a finger the hand does not have is named; one finger is placed on two
-            parts; a part (or position) the object does not have is asked for (the message lists
-            its parts); a part is both asked for and excluded; or nothing beyond a hand is
+            parts; a part (or position) the object does not have, and no near-synonym of, is asked
+            for (the message lists its parts); a part is both asked for and excluded; or nothing beyond a hand is
             understood (without `allow_unrecognised`).
     """
     tables = hand_tables(hands)
@@ -409,11 +429,12 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     parts = list(part_lexicon.find(mask(text, [*fingers, *categories])))
     taken = [*fingers, *categories, *parts, *tables.hands.find(text)]
     positions = _positions(text, mask(text, taken), taken, part_names)
-    foreign = _foreign_parts(mask(text, [*taken, *positions]))
+    foreign, notes = _stand_ins(_foreign_parts(mask(text, [*taken, *positions])), [*parts, *positions],
+                                part_names, category)
     part_like = sorted([*parts, *positions, *foreign], key=lambda m: m.start)
     # Cues inside category nouns ("cup without a handle") negate nothing.
     negated = _negated(mask(text, categories), sorted([*fingers, *part_like], key=lambda m: m.start))
-    notes = _refuse_missing_parts(part_like, negated, part_names, category)
+    notes += _refuse_missing_parts(part_like, negated, part_names, category)
     if not _understood_beyond_hand(text, [*taken, *part_like]):
         problem = ("only the hand was understood" if hand else "nothing was understood") + " in this instruction"
         if not allow_unrecognised:

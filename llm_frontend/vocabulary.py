@@ -49,6 +49,31 @@ POSITION_PARTS: dict[str, tuple[str, ...]] = {
     "tip": ("tip", "nozzle", "blade", "head"),
 }
 
+# Part noun -> parts of other names that it most plausibly means on an object lacking a part of
+# that name, most likely first; the first the object has stands in, with a note ("the bottle's lid"
+# -> its cap, "the knife's hilt" -> its handle). Only near-synonyms: a word with no close stand-in
+# is refused with the object's parts listed, never guessed.
+STAND_IN_PARTS: dict[str, tuple[str, ...]] = {
+    "lid": ("cap",),
+    "cap": ("lid",),
+    "screw cap": ("cap", "lid"),
+    "cork": ("cap", "lid"),
+    "stopper": ("cap", "lid"),
+    "knob": ("lid",),
+    "hilt": ("handle", "grip"),
+    "pommel": ("handle", "grip"),
+    "shaft": ("handle", "grip"),
+    "handle": ("grip",),
+    "grip": ("handle",),
+    "mouth": ("rim",),
+    "opening": ("rim",),
+    "spout": ("nozzle",),
+    "nozzle": ("spout",),
+    "neck": ("stem",),
+    "stem": ("neck",),
+    "body": ("bowl",),
+}
+
 # Words that start an exclusion ("not the blade", "avoid the spout", "don't touch the handle"); text
 # normalised ("don't" -> "don t"). Multi-word cues are matched as phrases.
 NEGATION_CUES = ("not", "never", "avoid", "avoids", "avoiding", "without", "except", "excluding", "nor", "no",

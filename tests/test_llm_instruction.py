@@ -290,6 +290,28 @@ def test_a_part_the_object_lacks_is_refused_listing_its_parts():
         parse("grasp the mug by its spout")
 
 
+@pytest.mark.parametrize("category, text, part", [
+    ("bottle", "grasp the bottle by its lid", "cap"),
+    ("teapot", "grasp the teapot by the cap", "lid"),
+    ("knife", "grab the knife by its hilt", "handle"),
+    ("spatula", "hold the spatula by its shaft", "handle"),
+    ("wine_glass", "hold the wine glass by its body", "bowl"),
+    ("spray_bottle", "press the spout", "nozzle"),
+])
+def test_a_near_synonym_the_object_lacks_stands_in_for_its_part_with_a_note(category, text, part):
+    parsed = parse(text, category)
+    assert parsed.part == part
+    assert any(note.endswith(f"read as its {part}") for note in parsed.notes)
+
+
+def test_a_stand_in_excludes_too_and_is_never_used_against_the_text():
+    assert parse("grasp the mug's body, avoid its mouth").excluded_parts == ("rim",)
+    parsed = parse("grasp the bottle's cap, not the lid", "bottle")  # the lid is not read as the cap here
+    assert parsed.part == "cap" and parsed.excluded_parts == ()
+    with pytest.raises(InstructionError, match="the mug has no part 'spout'"):  # no near-synonym on a mug
+        parse("grasp the mug by its spout")
+
+
 def test_every_part_of_the_library_is_recognised_on_every_object():
     """A part noun of any category is either the object's own part or refused on it, never skipped."""
     for category, parts in PARTS.items():
