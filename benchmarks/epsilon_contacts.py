@@ -1,0 +1,138 @@
+"""How much of "epsilon 0" is the contact model? Ferrari-Canny epsilon of stored grasps, measured
+with the project's contacts and with each contact's whole region added.
+
+    python benchmarks/epsilon_contacts.py GRASPS.jsonl [--hands panda,barrett]
+
+The project measures force closure (`graspopt.evaluate.GraspAnalyzer.measure`) on one contact per
+hand link within 2 mm of the object: Drake's witness point of the link's closest pair, spread into
+a 4 mm patch (`graspopt.evaluate.patch_contacts`). Where a flat pad lies on a flat face the whole
+overlap is at distance ~0 and the witness is one arbitrary point of it, often a corner of the pad,
+so two pads squarely on opposite faces can get witnesses whose connecting line leaves both
+friction cones: epsilon 0 for a grasp in force closure.
+
+This re-measures every grasp of a grasps file both ways: the project's contacts ("witness
+patches"), and the same contacts plus the link's region ("+ regions": of 64 samples per collision
+primitive of each contact link (`HandKinematics.sample_link_surface_points`), those within the same
+2 mm of the mesh, at their closest mesh points with those faces' normals, thinned to 6 per link by
+farthest-point sampling). Adding contacts can only grow the grasp wrench space, so a grasp in force
+closure stays so ("turned 0" must be 0); "turned > 0" counts grasps that the regions put in
+closure. Friction and centre as the project's measure. Nothing is simulated and the grasps file is
+not changed. Prints Markdown (Wilson 95 % intervals) and the commit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import rate_with_interval  # noqa: E402
+from graspopt.cli import run_main  # noqa: E402
+
+PER_LINK = 6  # region points kept per contact link
+SAMPLES_PER_PRIMITIVE = 64
+
+
+def farthest_points(points: np.ndarray, count: int) -> np.ndarray:
+    """Indices of ``count`` points chosen greedily farthest from those already chosen (the first
+    point first); all indices when there are at most ``count``."""
+    if len(points) <= count:
+        return np.arange(len(points))
+    chosen = [0]
+    distance = np.linalg.norm(points - points[0], axis=1)
+    for _ in range(count - 1):
+        chosen.append(int(np.argmax(distance)))
+        distance = np.minimum(distance, np.linalg.norm(points - points[chosen[-1]], axis=1))
+    return np.array(chosen)
+
+
+def region_contacts(analyzer, X_OH, q: np.ndarray, annotations, threshold_m: float) -> list:
+    """Force-closure contacts of each annotated link's region within ``threshold_m`` of the mesh
+    (points and outward normals in O), at most `PER_LINK` per link."""
+    from graspopt import force_closure, metrics
+
+    samples = analyzer.kinematics.sample_link_surface_points(X_OH, q, points_per_geometry=SAMPLES_PER_PRIMITIVE)
+    face_normals = np.asarray(analyzer.mesh.face_normals)
+    contacts = []
+    for annotation in annotations:
+        signed, closest, faces = metrics.closest_surface_points(samples[annotation.link], analyzer.mesh)
+        near = np.abs(signed) <= threshold_m
+        closest, faces = closest[near], faces[near]
+        for i in farthest_points(closest, PER_LINK):
+            contacts.append(force_closure.Contact(point_O=closest[i], normal_O=face_normals[faces[i]],
+                                                  finger=annotation.finger, link=annotation.link, part=annotation.part))
+    return contacts
+
+
+def epsilons(row: dict) -> tuple[str, float, float]:
+    """(hand, epsilon with the project's contacts, epsilon with the regions added) of one stored grasp."""
+    from graspopt import force_closure
+    from graspopt.acceptance import FRICTION
+    from graspopt.evaluate import CONTACT_THRESHOLD_M, patch_contacts
+    from graspopt.record import record_from_dict
+    from graspopt.scenecache import get_scene_cache
+
+    record = record_from_dict(row)
+    cache = get_scene_cache(record.hand, record.object)
+    analyzer = cache.analyzer
+    X_OH, q = record.X_OH(), cache.spec.joint_vector(record.joints)
+    annotations = analyzer.contacts(X_OH, q, CONTACT_THRESHOLD_M)
+    config = force_closure.ForceClosureConfig(friction=FRICTION)
+    center = np.asarray(analyzer.object.com_O, float)
+    witness = patch_contacts(annotations)
+    regions = witness + region_contacts(analyzer, X_OH, q, annotations, CONTACT_THRESHOLD_M)
+    return (record.hand, force_closure.evaluate_force_closure(witness, config, center_O=center).epsilon,
+            force_closure.evaluate_force_closure(regions, config, center_O=center).epsilon)
+
+
+def table(measured: list[tuple[str, float, float]]) -> str:
+    """Markdown: per hand and over all, the grasps with epsilon > 0 each way and how many changed."""
+    by_hand: dict[str, list[tuple[float, float]]] = defaultdict(list)
+    for hand, witness, regions in measured:
+        by_hand[hand].append((witness, regions))
+    by_hand["all"] = [pair for hand in sorted(by_hand) for pair in by_hand[hand]]
+    lines = ["| hand | grasps | eps > 0, witness patches | eps > 0, + regions | turned > 0 | turned 0 |",
+             "|---|---|---|---|---|---|"]
+    for hand, pairs in by_hand.items():
+        witness = sum(w > 0 for w, _ in pairs)
+        regions = sum(r > 0 for _, r in pairs)
+        lines.append(f"| {hand} | {len(pairs)} | {rate_with_interval(witness, len(pairs))} | "
+                     f"{rate_with_interval(regions, len(pairs))} | {sum(w <= 0 < r for w, r in pairs)} | "
+                     f"{sum(r <= 0 < w for w, r in pairs)} |")
+    return "\n".join(lines)
+
+
+@run_main
+def main(argv: list[str] | None = None) -> int:
+    import json
+
+    from tqdm import tqdm
+
+    import graspopt  # noqa: F401  (Drake's parser before coacd)
+    from graspopt.provenance import git_commit
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("grasps", type=Path, help="a grasps.jsonl (synthesize's or a dataset's)")
+    parser.add_argument("--hands", default=None, help="comma-separated hands (default: every hand in the file)")
+    args = parser.parse_args(argv)
+    if not args.grasps.is_file():
+        parser.error(f"grasps file not found: {args.grasps}")
+    hands = set(args.hands.split(",")) if args.hands else None
+    rows = [json.loads(line) for line in Path(args.grasps).read_text().splitlines() if line.strip()]
+    rows = [row for row in rows if hands is None or row["hand"] in hands]
+    measured = [epsilons(row) for row in tqdm(rows, desc="grasps", unit="grasp")]
+    print(f"# epsilon_contacts: commit {git_commit()}, {args.grasps}, {len(rows)} grasps; "
+          f"{PER_LINK} region points per link of {SAMPLES_PER_PRIMITIVE} samples per primitive")
+    print(table(measured))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
