@@ -1,7 +1,7 @@
 """How much of "epsilon 0" is the contact model? Ferrari-Canny epsilon of stored grasps, measured
 with the project's contacts and with each contact's whole region added.
 
-    python benchmarks/epsilon_contacts.py GRASPS.jsonl [--hands panda,barrett]
+    python benchmarks/epsilon_contacts.py GRASPS.jsonl|DATASET_DIR [...] [--hands panda,barrett]
 
 The project measures force closure (`graspopt.evaluate.GraspAnalyzer.measure`) on one contact per
 hand link within 2 mm of the object: Drake's witness point of the link's closest pair, spread into
@@ -70,15 +70,14 @@ def region_contacts(analyzer, X_OH, q: np.ndarray, annotations, threshold_m: flo
     return contacts
 
 
-def epsilons(row: dict) -> tuple[str, float, float]:
-    """(hand, epsilon with the project's contacts, epsilon with the regions added) of one stored grasp."""
+def epsilons(record) -> tuple[str, float, float]:
+    """(hand, epsilon with the project's contacts, epsilon with the regions added) of one stored
+    grasp (a `graspopt.record.GraspRecord`)."""
     from graspopt import force_closure
     from graspopt.acceptance import FRICTION
     from graspopt.evaluate import CONTACT_THRESHOLD_M, patch_contacts
-    from graspopt.record import record_from_dict
     from graspopt.scenecache import get_scene_cache
 
-    record = record_from_dict(row)
     cache = get_scene_cache(record.hand, record.object)
     analyzer = cache.analyzer
     X_OH, q = record.X_OH(), cache.spec.joint_vector(record.joints)
@@ -108,27 +107,36 @@ def table(measured: list[tuple[str, float, float]]) -> str:
     return "\n".join(lines)
 
 
-@run_main
-def main(argv: list[str] | None = None) -> int:
+def read_grasps(path: Path) -> list:
+    """The grasp records of a synthesize grasps.jsonl or of a dataset folder."""
     import json
 
+    from graspopt.dataset import load_records
+    from graspopt.record import record_from_dict
+
+    if path.is_dir():
+        return load_records(path)
+    return [record_from_dict(json.loads(line)) for line in path.read_text().splitlines() if line.strip()]
+
+
+@run_main
+def main(argv: list[str] | None = None) -> int:
     from tqdm import tqdm
 
-    import graspopt  # noqa: F401  (Drake's parser before coacd)
     from graspopt.provenance import git_commit
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("grasps", type=Path, help="a grasps.jsonl (synthesize's or a dataset's)")
+    parser.add_argument("grasps", type=Path, nargs="+", help="grasps.jsonl files (synthesize's) or dataset folders")
     parser.add_argument("--hands", default=None, help="comma-separated hands (default: every hand in the file)")
     args = parser.parse_args(argv)
-    if not args.grasps.is_file():
-        parser.error(f"grasps file not found: {args.grasps}")
+    missing = [str(path) for path in args.grasps if not path.exists()]
+    if missing:
+        parser.error(f"not found: {', '.join(missing)}")
     hands = set(args.hands.split(",")) if args.hands else None
-    rows = [json.loads(line) for line in Path(args.grasps).read_text().splitlines() if line.strip()]
-    rows = [row for row in rows if hands is None or row["hand"] in hands]
-    measured = [epsilons(row) for row in tqdm(rows, desc="grasps", unit="grasp")]
-    print(f"# epsilon_contacts: commit {git_commit()}, {args.grasps}, {len(rows)} grasps; "
+    rows = [record for path in args.grasps for record in read_grasps(path) if hands is None or record.hand in hands]
+    measured = [epsilons(record) for record in tqdm(rows, desc="grasps", unit="grasp")]
+    print(f"# epsilon_contacts: commit {git_commit()}, {' '.join(map(str, args.grasps))}, {len(rows)} grasps; "
           f"{PER_LINK} region points per link of {SAMPLES_PER_PRIMITIVE} samples per primitive")
     print(table(measured))
     return 0
