@@ -1,23 +1,22 @@
-"""How much of "epsilon 0" is the contact model? Ferrari-Canny epsilon of stored grasps, measured
-with the project's contacts and with each contact's whole region added.
+"""How much of "epsilon 0" was the contact model? Ferrari-Canny epsilon of stored grasps on witness
+patches alone (the measure until e65b528, which the mini dataset's records store) and with each
+contact link's region added (`graspopt.evaluate.GraspAnalyzer.closure_contacts`, the measure since).
 
     python benchmarks/epsilon_contacts.py GRASPS.jsonl|DATASET_DIR [...] [--hands panda,barrett]
 
-The project measures force closure (`graspopt.evaluate.GraspAnalyzer.measure`) on one contact per
-hand link within 2 mm of the object: Drake's witness point of the link's closest pair, spread into
-a 4 mm patch (`graspopt.evaluate.patch_contacts`). Where a flat pad lies on a flat face the whole
-overlap is at distance ~0 and the witness is one arbitrary point of it, often a corner of the pad,
-so two pads squarely on opposite faces can get witnesses whose connecting line leaves both
-friction cones: epsilon 0 for a grasp in force closure.
+Force closure is measured on the hand links within 2 mm of the object. Until e65b528 each was one
+contact: Drake's witness point of the link's closest pair, spread into a 4 mm patch
+(`graspopt.evaluate.patch_contacts`). Where a flat pad lies on a flat face the whole overlap is at
+distance ~0 and the witness is one arbitrary point of it, often a corner of the pad, so two pads
+squarely on opposite faces can get witnesses whose connecting line leaves both friction cones:
+epsilon 0 for a grasp in force closure. The measure now adds each link's region
+(`graspopt.evaluate.region_contacts`: of its surface samples, those within the same 2 mm, at their
+closest mesh points with those faces' normals, thinned by farthest-point sampling).
 
-This re-measures every grasp of a grasps file both ways: the project's contacts ("witness
-patches"), and the same contacts plus the link's region ("+ regions": of 64 samples per collision
-primitive of each contact link (`HandKinematics.sample_link_surface_points`), those within the same
-2 mm of the mesh, at their closest mesh points with those faces' normals, thinned to 6 per link by
-farthest-point sampling). Adding contacts can only grow the grasp wrench space, so a grasp in force
-closure stays so ("turned 0" must be 0); "turned > 0" counts grasps that the regions put in
-closure. Friction and centre as the project's measure. Nothing is simulated and the grasps file is
-not changed. Prints Markdown (Wilson 95 % intervals) and the commit.
+This re-measures every grasp of the files both ways. Adding contacts can only grow the grasp
+wrench space, so a grasp in force closure stays so ("turned 0" should be 0); "turned > 0" counts
+grasps that the regions put in closure. Nothing is simulated and no file is changed. Prints
+Markdown (Wilson 95 % intervals) and the commit.
 """
 
 from __future__ import annotations
@@ -35,44 +34,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import rate_with_interval  # noqa: E402
 from graspopt.cli import run_main  # noqa: E402
 
-PER_LINK = 6  # region points kept per contact link
-SAMPLES_PER_PRIMITIVE = 64
-
-
-def farthest_points(points: np.ndarray, count: int) -> np.ndarray:
-    """Indices of ``count`` points chosen greedily farthest from those already chosen (the first
-    point first); all indices when there are at most ``count``."""
-    if len(points) <= count:
-        return np.arange(len(points))
-    chosen = [0]
-    distance = np.linalg.norm(points - points[0], axis=1)
-    for _ in range(count - 1):
-        chosen.append(int(np.argmax(distance)))
-        distance = np.minimum(distance, np.linalg.norm(points - points[chosen[-1]], axis=1))
-    return np.array(chosen)
-
-
-def region_contacts(analyzer, X_OH, q: np.ndarray, annotations, threshold_m: float) -> list:
-    """Force-closure contacts of each annotated link's region within ``threshold_m`` of the mesh
-    (points and outward normals in O), at most `PER_LINK` per link."""
-    from graspopt import force_closure, metrics
-
-    samples = analyzer.kinematics.sample_link_surface_points(X_OH, q, points_per_geometry=SAMPLES_PER_PRIMITIVE)
-    face_normals = np.asarray(analyzer.mesh.face_normals)
-    contacts = []
-    for annotation in annotations:
-        signed, closest, faces = metrics.closest_surface_points(samples[annotation.link], analyzer.mesh)
-        near = np.abs(signed) <= threshold_m
-        closest, faces = closest[near], faces[near]
-        for i in farthest_points(closest, PER_LINK):
-            contacts.append(force_closure.Contact(point_O=closest[i], normal_O=face_normals[faces[i]],
-                                                  finger=annotation.finger, link=annotation.link, part=annotation.part))
-    return contacts
-
-
 def epsilons(record) -> tuple[str, float, float]:
-    """(hand, epsilon with the project's contacts, epsilon with the regions added) of one stored
-    grasp (a `graspopt.record.GraspRecord`)."""
+    """(hand, epsilon on witness patches alone, epsilon with the regions added) of one stored grasp
+    (a `graspopt.record.GraspRecord`)."""
     from graspopt import force_closure
     from graspopt.acceptance import FRICTION
     from graspopt.evaluate import CONTACT_THRESHOLD_M, patch_contacts
@@ -84,9 +48,8 @@ def epsilons(record) -> tuple[str, float, float]:
     annotations = analyzer.contacts(X_OH, q, CONTACT_THRESHOLD_M)
     config = force_closure.ForceClosureConfig(friction=FRICTION)
     center = np.asarray(analyzer.object.com_O, float)
-    witness = patch_contacts(annotations)
-    regions = witness + region_contacts(analyzer, X_OH, q, annotations, CONTACT_THRESHOLD_M)
-    return (record.hand, force_closure.evaluate_force_closure(witness, config, center_O=center).epsilon,
+    regions = analyzer.closure_contacts(X_OH, q, annotations, CONTACT_THRESHOLD_M)
+    return (record.hand, force_closure.evaluate_force_closure(patch_contacts(annotations), config, center_O=center).epsilon,
             force_closure.evaluate_force_closure(regions, config, center_O=center).epsilon)
 
 
@@ -96,7 +59,7 @@ def table(measured: list[tuple[str, float, float]]) -> str:
     for hand, witness, regions in measured:
         by_hand[hand].append((witness, regions))
     by_hand["all"] = [pair for hand in sorted(by_hand) for pair in by_hand[hand]]
-    lines = ["| hand | grasps | eps > 0, witness patches | eps > 0, + regions | turned > 0 | turned 0 |",
+    lines = ["| hand | grasps | eps > 0, witness patches | eps > 0, + regions (now) | turned > 0 | turned 0 |",
              "|---|---|---|---|---|---|"]
     for hand, pairs in by_hand.items():
         witness = sum(w > 0 for w, _ in pairs)
@@ -123,6 +86,7 @@ def read_grasps(path: Path) -> list:
 def main(argv: list[str] | None = None) -> int:
     from tqdm import tqdm
 
+    from graspopt.evaluate import REGION_POINTS_PER_LINK, REGION_SAMPLES_PER_PRIMITIVE
     from graspopt.provenance import git_commit
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
@@ -137,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = [record for path in args.grasps for record in read_grasps(path) if hands is None or record.hand in hands]
     measured = [epsilons(record) for record in tqdm(rows, desc="grasps", unit="grasp")]
     print(f"# epsilon_contacts: commit {git_commit()}, {' '.join(map(str, args.grasps))}, {len(rows)} grasps; "
-          f"{PER_LINK} region points per link of {SAMPLES_PER_PRIMITIVE} samples per primitive")
+          f"{REGION_POINTS_PER_LINK} region points per link of {REGION_SAMPLES_PER_PRIMITIVE} samples per primitive")
     print(table(measured))
     return 0
 

@@ -29,6 +29,48 @@ from graspopt.scene import SceneConfig, SceneQuery, build_scene
 
 CONTACT_THRESHOLD_M = 0.002
 PATCH_RADIUS_M = 0.004  # force-closure contacts are small patches (see `patch_contacts`)
+REGION_POINTS_PER_LINK = 3  # and the region each link lies on (see `region_contacts`)
+REGION_SAMPLES_PER_PRIMITIVE = 64
+
+
+def farthest_points(points: np.ndarray, count: int) -> np.ndarray:
+    """Indices of ``count`` of ``points`` (N, 3), each chosen farthest from those before it (the
+    first point first); every index when N <= count. Deterministic."""
+    if len(points) <= count:
+        return np.arange(len(points))
+    chosen = [0]
+    distance = np.linalg.norm(points - points[0], axis=1)
+    for _ in range(count - 1):
+        chosen.append(int(np.argmax(distance)))
+        distance = np.minimum(distance, np.linalg.norm(points - points[chosen[-1]], axis=1))
+    return np.array(chosen)
+
+
+def region_contacts(link_points: dict[str, np.ndarray], mesh, annotations, threshold_m: float,
+                    per_link: int = REGION_POINTS_PER_LINK) -> list:
+    """Force-closure contacts over the region where each annotated link lies on the surface.
+
+    A link flat on a flat face is within ``threshold_m`` of it over a whole patch, and the witness
+    point of its closest pair is an arbitrary point of that patch (often a corner of the pad); two
+    pads squarely on opposite faces can get witnesses whose connecting line leaves both friction
+    cones. So each link's surface samples (``link_points``: link -> (K, 3) in O) within
+    ``threshold_m`` of the mesh, thinned to ``per_link`` by `farthest_points`, become contacts at
+    their closest mesh points with those faces' outward normals (O frame, metres).
+    """
+    if not annotations:
+        return []
+    face_normals = np.asarray(mesh.face_normals)
+    samples = [link_points[annotation.link] for annotation in annotations]
+    signed, closest, faces = metrics.closest_surface_points(np.vstack(samples), mesh)  # one query for all links
+    ends = np.cumsum([len(points) for points in samples])
+    contacts = []
+    for annotation, stop in zip(annotations, ends):
+        rows = np.arange(stop - len(link_points[annotation.link]), stop)
+        rows = rows[np.abs(signed[rows]) <= threshold_m]
+        for i in rows[farthest_points(closest[rows], per_link)]:
+            contacts.append(force_closure.Contact(point_O=closest[i], normal_O=face_normals[faces[i]],
+                                                  finger=annotation.finger, link=annotation.link, part=annotation.part))
+    return contacts
 
 
 def patch_contacts(annotations, radius_m: float = PATCH_RADIUS_M) -> list:
@@ -56,7 +98,9 @@ class GraspAnalyzer:
 
     Contacts are exact: Drake's signed distance between each hand collision primitive and each
     convex piece of the object (the pieces tile the mesh); the contact normal is the mesh's
-    outward face normal at the witness point. Penetration is two-sided: 512 hand surface samples
+    outward face normal at the witness point. Force closure is measured on each contact link's
+    witness patch and on the region where the link lies within the threshold of the surface
+    (`closure_contacts`). Penetration is two-sided: 512 hand surface samples
     against the real mesh, and the object's probe points against the hand's primitives
     (`graspopt.metrics.two_sided_penetration`).
     """
@@ -89,6 +133,13 @@ class GraspAnalyzer:
             for pair, normal in zip(pairs, normals)
         ]
 
+    def closure_contacts(self, X_OH, q: np.ndarray, annotations, threshold_m: float = CONTACT_THRESHOLD_M) -> list:
+        """The contacts force closure is measured on: each annotated link's witness point as a
+        patch (`patch_contacts`) and the region it lies on (`region_contacts`)."""
+        link_points = {} if not annotations else self.kinematics.sample_link_surface_points(
+            X_OH, q, points_per_geometry=REGION_SAMPLES_PER_PRIMITIVE)
+        return patch_contacts(annotations) + region_contacts(link_points, self.mesh, annotations, threshold_m)
+
     def penetration(self, X_OH, q: np.ndarray) -> "metrics.Penetration":
         """Two-sided penetration (`graspopt.metrics.Penetration`) of the grasp, cm."""
         return metrics.grasp_penetration(self.kinematics, X_OH, q, self.mesh)
@@ -100,8 +151,8 @@ class GraspAnalyzer:
         epsilon, fc_residual."""
         annotations = self.contacts(X_OH, q, contact_threshold_m)
         closure = force_closure.evaluate_force_closure(
-            patch_contacts(annotations), force_closure.ForceClosureConfig(friction=friction),
-            center_O=np.asarray(self.object.com_O, float))
+            self.closure_contacts(X_OH, q, annotations, contact_threshold_m),
+            force_closure.ForceClosureConfig(friction=friction), center_O=np.asarray(self.object.com_O, float))
         penetration = self.penetration(X_OH, q)
         return {
             "penetration_cm": float(penetration.cm),

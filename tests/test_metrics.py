@@ -267,3 +267,62 @@ def test_annotation_end_to_end_with_the_two_part_mesh():
     assert mapping == {"thumb": "handle", "index": "body", "ring": "body"}  # tie -> deepest
     assert contacts_match(annotations, {"thumb": "handle", "index": "body"})
     assert not contacts_on_part(annotations, "handle")
+
+
+# ----------------------------------------------------------------------------- force-closure contacts
+
+
+def _pads_on_a_box(gap_m: float = 0.0005):
+    """A 6 cm box and two 4 x 4 cm pads lying flat on its +-x faces (``gap_m`` off them), their
+    witness points at opposite corners of the overlap, as Drake may return for face-on-face pairs."""
+    import trimesh
+
+    from graspopt.metrics import ContactAnnotation
+
+    box = trimesh.creation.box((0.06, 0.06, 0.06))
+    grid = np.stack(np.meshgrid(np.linspace(-0.02, 0.02, 9), np.linspace(-0.02, 0.02, 9)), -1).reshape(-1, 2)
+    pads = {link: np.column_stack([np.full(len(grid), side * (0.03 + gap_m)), grid])
+            for link, side in (("left", 1.0), ("right", -1.0))}
+    annotations = [ContactAnnotation(link, link, "body", np.array([side * 0.03, corner, corner]),
+                                     np.array([side, 0.0, 0.0]), gap_m)
+                   for link, side, corner in (("left", 1.0, 0.02), ("right", -1.0, -0.02))]
+    return box, pads, annotations
+
+
+def test_pads_squarely_on_opposite_faces_are_in_force_closure_over_their_regions():
+    from graspopt.evaluate import patch_contacts, region_contacts
+    from graspopt.force_closure import ForceClosureConfig, evaluate_force_closure
+
+    box, pads, annotations = _pads_on_a_box()
+    config = ForceClosureConfig(friction=0.6)
+    witnesses = evaluate_force_closure(patch_contacts(annotations), config, center_O=np.zeros(3))
+    assert witnesses.epsilon == 0.0  # the corners' connecting line (43 deg off the normals) leaves both cones
+    regions = region_contacts(pads, box, annotations, threshold_m=0.002)
+    assert {c.link for c in regions} == {"left", "right"} and len(regions) == 6
+    assert all(abs(abs(c.point_O[0]) - 0.03) < 1e-9 for c in regions)  # on the faces, not on the pads
+    closure = evaluate_force_closure(patch_contacts(annotations) + regions, config, center_O=np.zeros(3))
+    assert closure.epsilon > 0.0 and closure.residual < witnesses.residual
+
+
+def test_a_pad_beyond_the_contact_threshold_adds_no_region():
+    from graspopt.evaluate import region_contacts
+
+    box, pads, annotations = _pads_on_a_box(gap_m=0.003)
+    assert region_contacts(pads, box, annotations, threshold_m=0.002) == []
+    assert region_contacts(pads, box, [], threshold_m=0.002) == []
+
+
+def test_a_stored_panda_grasp_squarely_across_a_box_is_measured_in_force_closure():
+    from pathlib import Path
+
+    from graspopt.dataset import load_records
+    from graspopt.scenecache import get_scene_cache
+
+    dataset = Path(__file__).parents[1] / "data" / "multigraspset_mini"
+    record = next(r for r in load_records(dataset, hand="panda") if r.record_id == "panda-box-s0-40f62c32-b0000-a04")
+    assert record.metrics["epsilon"] == 0.0  # as the dataset build measured it, on witness patches alone
+    cache = get_scene_cache("panda", record.object)
+    measured = cache.analyzer.measure(record.X_OH(), cache.spec.joint_vector(record.joints))
+    normals = {c["finger"]: np.array(c["normal_O"]) for c in measured["contact_details"]}
+    assert normals["left"] @ normals["right"] < -0.99  # the pads sit on opposite faces
+    assert measured["epsilon"] > 0.0
