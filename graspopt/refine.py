@@ -287,6 +287,15 @@ _SUMMARY_KEYS = ("penetration_cm", "penetration_hand_in_object_cm", "penetration
                  "num_contacts", "epsilon", "fc_residual")
 
 
+# Metrics that report a simulation of the input's pose: they say nothing of the refined grasp (and a
+# failed refinement's proposal is not verified in its place), so refine never carries them over.
+SIMULATION_KEYS = ("verification", "also_verified", "verification_unrefined")
+
+
+def _without_simulations(metrics: dict) -> dict:
+    return {key: value for key, value in metrics.items() if key not in SIMULATION_KEYS}
+
+
 def refine_record(record, bench, config: RefineConfig = RefineConfig(), protocol: str | None = None,
                   verify_unrefined: bool = False):
     """Refine one grasp record with the post-solver; the library form of ``python -m graspopt.refine``.
@@ -303,7 +312,9 @@ def refine_record(record, bench, config: RefineConfig = RefineConfig(), protocol
         The output record. ``metrics["refine"]["success"]`` is true only when the post-solver's
         grasp, as it reads back from the file, passes the acceptance rule; then the record holds
         that grasp and (with ``protocol``) its ``verification``. On failure the record keeps the
-        proposal's pose, its measurements and the reason, and has no ``verification``.
+        proposal's pose, its measurements and the reason, and has no ``verification``. Either way
+        no simulation result of the input (`SIMULATION_KEYS`) is carried over: without
+        ``protocol`` the output has none.
 
     Raises:
         RecordError / ValueError: the record does not fit its hand or object.
@@ -332,13 +343,14 @@ def refine_record(record, bench, config: RefineConfig = RefineConfig(), protocol
     diagnostics = {"success": not reason, "reason": reason, "steps": outcome.steps, "time_s": outcome.time_s,
                    "before": {key: before[key] for key in _SUMMARY_KEYS}}
     if reason:  # failed: the proposal stays, measured as it is, and is not verified in its place
-        metrics = {**record.metrics, **{key: before[key] for key in _SUMMARY_KEYS}, "refine": diagnostics}
-        metrics.pop("verification", None)
+        metrics = {**_without_simulations(record.metrics), **{key: before[key] for key in _SUMMARY_KEYS},
+                   "refine": diagnostics}
         if protocol and verify_unrefined:
             metrics["verification_unrefined"] = bench.verifier(protocol).verify(record.X_OH(), q).to_json()
         return record.with_updates(metrics=metrics)
     after = bench.analyzer.measure(pose.X_OH, pose.q)
-    metrics = {**record.metrics, **{key: after[key] for key in _SUMMARY_KEYS}, "refine": diagnostics}
+    metrics = {**_without_simulations(record.metrics), **{key: after[key] for key in _SUMMARY_KEYS},
+               "refine": diagnostics}
     if protocol:
         metrics["verification"] = bench.verifier(protocol).verify(pose.X_OH, pose.q).to_json()
     return record.with_updates(
@@ -367,6 +379,8 @@ def refine_one(task: tuple) -> tuple[int, dict | None, str | None]:
         return line, record_to_dict(refined), None
     except (RecordError, ValueError, FileNotFoundError) as error:
         return line, None, str(error)
+    except SystemExit as error:  # pydrake reports a failed internal check (e.g. on a pose 1e15 m away) so
+        return line, None, f"Drake failed on this grasp ({str(error).splitlines()[0][:160]}); is its pose near the object?"
 
 
 def accounting(results: list[dict]) -> dict[str, int]:

@@ -279,3 +279,39 @@ def test_thumb_and_index_asked_on_the_mug_handle_get_a_start_with_both_on_the_ha
     assert pinches
     both = [pose for pose in pinches if len(program.contact_targets(pose, wanted, 0.03)) == 2]
     assert both, "no pinch start has the thumb and the index within 3 cm of the handle"
+
+
+def test_a_refined_record_never_carries_the_inputs_simulation_results():
+    """Without a protocol nothing is simulated, so a stored ``verification`` (of the input's pose)
+    must not reappear as if it were the refined grasp's; a failed refinement drops it too."""
+    from graspopt.record import record_from_dict, record_to_dict
+    from graspopt.refine import SIMULATION_KEYS, refine_record
+
+    record = [r for _, r in read_records(FIXTURES / "grasps" / "barrett_can.jsonl")[0]][0]
+    stale = {"passed": True, "reason": "", "protocol": "lift", "wall_time_s": 0.4233}
+    data = record_to_dict(record)
+    data["metrics"] = {**data.get("metrics", {}), "verification": stale, "also_verified": {"dexgraspbench": stale},
+                       "verification_unrefined": stale}
+    bench = get_workbench(record.hand, record.object.ref)
+    refined = refine_record(record_from_dict(data), bench, RefineConfig())
+    assert refined.metrics["refine"]["success"]
+    assert not set(SIMULATION_KEYS) & set(refined.metrics)
+    from graspopt.acceptance import AcceptanceConfig
+
+    never = RefineConfig(acceptance=AcceptanceConfig(min_epsilon=1e9), part_starts=0, antipodal_starts=0, restarts=0)
+    failed = refine_record(record_from_dict(data), bench, never)
+    assert not failed.metrics["refine"]["success"] and not set(SIMULATION_KEYS) & set(failed.metrics)
+
+
+def test_a_drake_failure_on_one_record_is_that_records_error_not_the_runs(monkeypatch):
+    import graspopt.refine as refine_module
+    from graspopt.record import record_to_dict
+
+    record = [r for _, r in read_records(FIXTURES / "grasps" / "barrett_can.jsonl")[0]][0]
+
+    def fails(*args, **kwargs):
+        raise SystemExit("Failure at geometry/proximity/distance_to_shape_touching.cc:122 in BoxBoxGradient()")
+
+    monkeypatch.setattr(refine_module, "refine_record", fails)
+    line, output, error = refine_module.refine_one((7, record_to_dict(record), None, ()))
+    assert (line, output) == (7, None) and error.startswith("Drake failed on this grasp (Failure at")
