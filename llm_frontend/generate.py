@@ -418,6 +418,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         _check_request(request)
         check_memory(args.model, request)
+        if args.points and args.object:
+            raise GenerateError("give the object either as a mesh or library id (--object) or as a cloud (--points), "
+                                "not both")
         if args.points and args.html:
             raise GenerateError("--html needs the object's mesh: pass --object MESH instead of --points")
         if args.points and (args.refine or args.verify):

@@ -20,7 +20,8 @@ from typing import Any, Mapping, Sequence
 from graspopt.annotate import finger_sort_key
 from llm_frontend import vocabulary as vocab
 from llm_frontend.lexicon import (
-    BARE_FINGERS, HandTables, Lexicon, Mention, foreign_lexicons, hand_tables, mask, normalize, object_lexicons)
+    BARE_FINGERS, HandTables, Lexicon, Mention, foreign_lexicons, hand_tables, mask, normalize, object_lexicons,
+    other_category_lexicon)
 
 # Words between a finger group and the next part that tie the group to that part ("thumb on the
 # handle", "the thumb touches the rim") ...
@@ -70,11 +71,51 @@ class ParsedInstruction:
 # ----------------------------------------------------------------------------- mentions -> meaning
 
 
-def _named_hand(text: str, lexicon: Lexicon) -> str | None:
-    named = list(dict.fromkeys(m.value for m in lexicon.find(text)))
+def _hand_refused(text: str, mention: Mention) -> bool:
+    """Is this hand mention ruled out by a negation cue just before it ("do not use the Allegro",
+    "without the Shadow hand")? Only hand-choosing words may sit between the cue and the hand, so
+    "never let the Allegro touch the rim" still names the Allegro."""
+    for cue in _NEGATION.finditer(text[: mention.start]):
+        if set(text[cue.end(): mention.start].split()) <= vocab.HAND_CHOICE_WORDS:
+            return True
+    return False
+
+
+def _named_hand(text: str, lexicon: Lexicon, explicit_hand: str | None = None) -> str | None:
+    """The hand the instruction names (registry name), or None; refuses two hands, and a hand it
+    only rules out ("do not use the Allegro") when nothing else names one."""
+    mentions = list(lexicon.find(text))
+    refused = list(dict.fromkeys(m.value for m in mentions if _hand_refused(text, m)))
+    named = list(dict.fromkeys(m.value for m in mentions if not _hand_refused(text, m)))
     if len(named) > 1:
         raise InstructionError(f"the instruction names two hands ({' and '.join(named)}); name one")
+    if explicit_hand in refused:
+        raise InstructionError(f"--hand {explicit_hand}, but the instruction says not to use the {explicit_hand} hand")
+    if refused and not named and explicit_hand is None:
+        raise InstructionError(f"the instruction says not to use the {refused[0]} hand but names no hand to use: "
+                               "name one (e.g. 'with the Shadow hand') or pass --hand")
     return named[0] if named else None
+
+
+def _unknown_hand_note(text: str, words: Mapping[str, str], hands: Sequence[str]) -> str | None:
+    """A note when the text names a hand or gripper by a word that is no hand's ("the Robotiq
+    gripper"); None when there is no such phrase."""
+    for match in re.finditer(r"([a-z][a-z0-9]*)\s+(?:robot\s+|robotic\s+)?(hand|gripper)s?(?![a-z0-9])", text):
+        if match[1] not in words and match[1] not in vocab.NOT_HAND_NAMES:
+            return (f"'{match[1]} {match[2]}' is not a hand this model knows (its hands: {', '.join(sorted(hands))}); "
+                    "the hand is the model's choice, or pass --hand")
+    return None
+
+
+def _other_object_note(masked: str, category: str | None) -> str | None:
+    """A note when the text names another library category than the object's ("grasp the hammer"
+    for a mug): the object given is grasped, whatever the text calls it."""
+    if not category or category == "imported":
+        return None
+    for mention in other_category_lexicon(category).find(masked):
+        return (f"the instruction names a {mention.value}, but the object is a {_object_noun(category)}; "
+                f"grasping the {_object_noun(category)}")
+    return None
 
 
 def _linked(text: str, start: int, end: int, cues: frozenset[str]) -> bool:
@@ -418,9 +459,10 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     """
     tables = hand_tables(hands)
     text = _split_fused_hands(normalize(text), tables.words)
-    hand = _named_hand(text, tables.hands)
+    hand = _named_hand(text, tables.hands, explicit_hand)
     if explicit_hand is None:
         _check_hand_spelling(text, hand, tables.words)
+    unknown_hand = None if hand or explicit_hand else _unknown_hand_note(text, tables.words, list(hands))
     text = _spell_out_bare_fingers(_share_finger_nouns(text, tables), tables.finger_elements)
     fingers = list(tables.fingers.find(text))
     resolved = {m.start: _resolve_finger(m, hand or explicit_hand, hands) for m in fingers}  # raises first
@@ -431,6 +473,7 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     positions = _positions(text, mask(text, taken), taken, part_names)
     foreign, notes = _stand_ins(_foreign_parts(mask(text, [*taken, *positions])), [*parts, *positions],
                                 part_names, category)
+    notes += [note for note in (unknown_hand, _other_object_note(mask(text, [*taken, *positions]), category)) if note]
     part_like = sorted([*parts, *positions, *foreign], key=lambda m: m.start)
     # Cues inside category nouns ("cup without a handle") negate nothing.
     negated = _negated(mask(text, categories), sorted([*fingers, *part_like], key=lambda m: m.start))

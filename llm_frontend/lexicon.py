@@ -193,6 +193,21 @@ def object_lexicons(part_names: Sequence[str], category: str | None) -> tuple[Le
     return _object_lexicons(tuple(part_names), category)
 
 
+@lru_cache(maxsize=_TABLE_CACHE_SIZE)
+def other_category_lexicon(category: str) -> Lexicon:
+    """The nouns of every library category but ``category``, its own nouns and its loose names
+    (`vocabulary.LOOSE_CATEGORY_NAMES`): "hammer" for a mug, not "cup with a handle" nor "cup";
+    each only right after a determiner ("the can", never "can you")."""
+    from graspopt.objects import list_categories
+
+    own = {normalize(p) for p in category_phrases(category)}
+    others = set(list_categories()) - {category} - vocab.LOOSE_CATEGORY_NAMES.get(category, frozenset())
+    phrases = {f"{determiner} {normalize(p)}": normalize(category_phrases(other)[0])
+               for other in sorted(others) for p in category_phrases(other)
+               if normalize(p) not in own for determiner in DETERMINERS if determiner not in ("it", "its")}
+    return Lexicon.build("category", phrases, plural=True)
+
+
 @lru_cache(maxsize=1)
 def foreign_lexicons() -> tuple[Lexicon, Lexicon]:
     """(part nouns of the whole library, `vocabulary.COMMON_PART_WORDS`): for parts an object lacks."""

@@ -74,6 +74,24 @@ STAND_IN_PARTS: dict[str, tuple[str, ...]] = {
     "body": ("bowl",),
 }
 
+# Words that may stand between a negation cue and a hand it rules out ("do not use the Allegro",
+# "not with the Shadow hand", "without the Barrett").
+HAND_CHOICE_WORDS = frozenset({"use", "using", "with", "the", "a", "an", "by", "via", "pick", "choose", "employ",
+                               "take", "any"})
+# Words before "hand"/"gripper" that do not name a hand ("the robot hand", "your left hand").
+NOT_HAND_NAMES = frozenset("""the a an this that my your our their his her its any each either other another same
+    robot robotic dexterous left right second free human whole open closed one two three four five 2 3 4 5 finger
+    fingered parallel jaw soft rigid multi by in of and or with which what whose same new given chosen current
+    real simulated same""".split())
+
+# Library categories whose nouns loosely name another's objects ("the cup" for a mug, "the pot" for
+# a teapot): naming them is not naming a different object.
+LOOSE_CATEGORY_NAMES: dict[str, frozenset[str]] = {
+    "mug": frozenset({"cup"}), "cup": frozenset({"mug", "wine_glass"}), "wine_glass": frozenset({"cup"}),
+    "teapot": frozenset({"pot"}), "pot": frozenset({"teapot", "pan"}), "pan": frozenset({"pot"}),
+    "spray_bottle": frozenset({"bottle"}), "bottle": frozenset({"spray_bottle"}),
+}
+
 # Words that start an exclusion ("not the blade", "avoid the spout", "don't touch the handle"); text
 # normalised ("don't" -> "don t"). Multi-word cues are matched as phrases.
 NEGATION_CUES = ("not", "never", "avoid", "avoids", "avoiding", "without", "except", "excluding", "nor", "no",

@@ -437,3 +437,38 @@ def test_generate_does_not_target_an_excluded_part(tmp_path, capsys):
     assert record.contacts == {"thumb": "body", "index": "body"}
     assert record.instruction_target == InstructionTarget("body", {"thumb": "body", "index": "body"}, ("handle",))
     assert "instructed_part" not in record.provenance
+
+
+# ----------------------------------------------------------------------------- what is named but not acted on
+
+
+def test_a_hand_the_instruction_rules_out_is_not_the_hand_it_names():
+    assert parse("Not with the Allegro hand but with the Shadow hand, grasp the mug.").hand == "shadow"
+    assert parse("Never let the Allegro hand touch the rim.").hand == "allegro"  # a placement, not a refusal
+    with pytest.raises(InstructionError, match="says not to use the allegro hand but names no hand"):
+        parse("Grasp the mug but do not use the Allegro hand.")
+    with pytest.raises(InstructionError, match="--hand allegro, but the instruction says not to use"):
+        parse_instruction("Grasp the mug without the Allegro hand.", hands=HANDS, part_names=PARTS["mug"],
+                          category="mug", explicit_hand="allegro")
+    assert parse_instruction("Grasp the mug but do not use the Allegro hand.", hands=HANDS, part_names=PARTS["mug"],
+                             category="mug", explicit_hand="shadow").hand is None
+
+
+def test_a_hand_no_model_knows_is_noted_and_ordinary_hand_words_are_not():
+    parsed = parse("Use the Robotiq gripper to grasp the mug by its handle.")
+    assert parsed.hand is None and parsed.part == "handle"
+    assert any("'robotiq gripper' is not a hand this model knows" in note for note in parsed.notes)
+    for text in ("Use the robot hand to grasp the mug.", "With your left hand, grab the mug.",
+                 "Grab the mug with a two finger gripper."):
+        assert not any("not a hand" in note for note in parse(text).notes), text
+
+
+def test_another_object_named_in_the_text_is_noted_and_loose_names_are_not():
+    parsed = parse("Grasp the hammer with the Allegro hand.")
+    assert parsed.hand == "allegro"
+    assert "the instruction names a hammer, but the object is a mug; grasping the mug" in parsed.notes
+    for text, category in (("Can you grasp the mug by its handle?", "mug"), ("Grasp the cup by its handle.", "mug"),
+                           ("Grasp the pot by its lid.", "teapot")):
+        assert not any("names a" in note for note in parse(text, category).notes), text
+    assert parse_instruction("Grasp the hammer by its handle.", hands=HANDS, part_names=("handle", "head"),
+                             category=None).notes == ()

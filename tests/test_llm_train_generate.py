@@ -268,6 +268,8 @@ def test_cli_refine_all_order_refines_every_proposal(trained, tmp_path, capsys):
     (["--instruction", "grasp the mug by its blade with the Allegro hand"], "the mug has no part 'blade'"),
     (["--instruction", "grasp the mug with the Allegro hand", "--refine", "--fallback-dataset", "models"],
      "not a Multi-GraspSet folder"),
+    (["--instruction", "grasp the mug with the Allegro hand", "--points", "cloud.npy"], "not both"),
+    (["--instruction", "grasp the mug but do not use the Allegro hand"], "says not to use the allegro hand"),
 ])
 def test_cli_mistakes_exit_2_with_a_reason(trained, capsys, arguments, message):
     code = generate.main(["--model", str(trained[0] / "model"), "--object", "mug-s0-188d427e", *arguments])
