@@ -33,6 +33,19 @@ def _parse_contacts(text: str | None) -> dict[str, str] | None:
     return pairs
 
 
+def _mesh_file_hint(error: Exception, spec) -> str:
+    """For a mesh file synthesize could not take as it is: how to import it with a scale or repair
+    (synthesize reads a file in metres, unrepaired); "" otherwise."""
+    from graspopt.objects import ObjectError
+
+    files = [ref.strip() for ref in (spec if isinstance(spec, list) else str(spec).split(","))
+             if Path(str(ref).strip()).is_file()] if not isinstance(spec, dict) else []
+    if not isinstance(error, ObjectError) or not files:
+        return ""
+    return (f" (synthesize reads a mesh file in metres, as it is; to scale or repair it, import it first: "
+            f"python -m graspopt.objects --import {files[0]} [--scale S] [--repair] --out DIR, then --object DIR)")
+
+
 def object_refs(spec, seed: int) -> list[str]:
     """Object references from a CLI string ("mug,can", ids, paths) or a config mapping
     ``{categories: all | [names], seeds: [..] | N}`` (N: seeds 0..N-1)."""
@@ -207,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
         if not args.collect:
             check_request(hand_names, refs, config, tuple(hand_dir))
     except ValueError as error:
-        raise UserError(str(error)) from None
+        raise UserError(str(error) + _mesh_file_hint(error, args.object)) from None
     try:
         summary = synthesize(hand_names, refs, args.num, args.seed, args.out, config, args.workers, args.backend,
                              args.address, tuple(hand_dir), progress=not args.quiet, compute=not args.collect,

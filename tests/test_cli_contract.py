@@ -132,6 +132,8 @@ BAD_INPUT = [
     ("objects", ["--import", "{meshes}/garbage.glb", "--out", "{out}"], "garbage.glb", "{out}"),
     ("synthesize", ["--config", "{empty_yaml}"], "--out", None),
     ("synthesize", ["--config", "{garbled_yaml}"], "not valid YAML", None),
+    ("synthesize", ["--hand", "panda", "--object", "{meshes}/open_box.obj", "--num", "1", "--out", "{out}"],
+     "import it first: python -m graspopt.objects --import", "{out}"),
     ("dataset", ["build", "--config", "{garbled_yaml}"], "not valid YAML", None),
     ("train", ["--config", "{garbled_yaml}"], "not valid YAML", None),
     ("verify", ["{empty}", "--out", "{out}"], "no grasp records", "{out}"),

@@ -198,6 +198,20 @@ def test_import_with_per_face_labels_and_without_labels(tmp_path):
         import_mesh(FIXTURES / "peg.obj", face_labels=["body"] * 3, cache_dir=tmp_path)
 
 
+@pytest.mark.parametrize("extent_m, suggested, not_suggested", [
+    (80.0, ["millimetres pass --scale 0.001", "centimetres pass --scale 0.01"], ["inches"]),
+    (5.0, ["centimetres pass --scale 0.01", "inches pass --scale 0.0254"], ["millimetres"]),
+    (0.002, ["pass --scale S"], ["millimetres", "centimetres"]),
+])
+def test_the_units_hint_names_only_units_that_bring_the_object_to_a_graspable_size(extent_m, suggested, not_suggested):
+    from graspopt.objects.importer import _resolve_scale
+
+    with pytest.raises(ObjectError) as excinfo:
+        _resolve_scale(extent_m, None, "scan.stl")
+    message = str(excinfo.value)
+    assert all(text in message for text in suggested) and not any(text in message for text in not_suggested)
+
+
 def test_import_rejects_wrong_units_and_accepts_scale(tmp_path):
     with pytest.raises(ObjectError, match=r"extent 40 .*--scale 0\.001"):
         import_mesh(FIXTURES / "cube_mm.stl", cache_dir=tmp_path)

@@ -35,6 +35,7 @@ log = logging.getLogger(__name__)
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf", ".off")
 EXTENT_LIMITS_M = (0.01, 1.0)
+UNIT_SCALES = (("millimetres", 0.001), ("centimetres", 0.01), ("inches", 0.0254))  # to metres, for the units hint
 CACHE_FORMAT = 1
 DEFAULT_PART = "body"
 
@@ -130,8 +131,10 @@ def _resolve_scale(extent_m: float, scale: float | None, what: str) -> float:
     lo, hi = EXTENT_LIMITS_M
     if scale is None:
         if not lo <= extent_m <= hi:
-            unit_hint = ("if the file is in millimetres pass --scale 0.001 (scale=0.001)"
-                         if extent_m > hi else "pass --scale S (scale=S) to convert it to metres")
+            fits = [f"in {unit} pass --scale {factor:g} (scale={factor:g})" for unit, factor in UNIT_SCALES
+                    if lo <= extent_m * factor <= hi]
+            unit_hint = ("if the file is " + ", if ".join(fits) if fits
+                         else "pass --scale S (scale=S) to convert it to metres")
             raise ObjectError(f"{what}: mesh extent {extent_m:.4g} (units?) is outside "
                               f"{lo}-{hi} m; {unit_hint}")
         return 1.0
