@@ -251,6 +251,46 @@ def stored_pose(X_OH):
     return pose_from_fields(position, quaternion), position, quaternion
 
 
+def _brief(value: Any, limit: int = 60) -> str:
+    """``type repr`` of a bad value for an error message, the repr cut to ``limit`` characters."""
+    text = repr(value)
+    return f"{type(value).__name__} {text if len(text) <= limit else text[:limit - 3] + '...'}"
+
+
+def _optional(data: dict[str, Any], key: str, kind: type, expected: str) -> Any:
+    """``data[key]`` when it is a ``kind``, an empty ``kind`` when absent or null.
+
+    Raises:
+        RecordError: it is another type; the message names ``key`` and says it must be ``expected``.
+    """
+    value = data.get(key)
+    if value is None:
+        return kind()
+    if not isinstance(value, kind):
+        raise RecordError(f"{key} must be {expected}, got {_brief(value)}")
+    return value
+
+
+def _contacts(data: dict[str, Any]) -> dict[str, str]:
+    """The ``contacts`` field: finger -> part name, both strings ({} when absent)."""
+    contacts = _optional(data, "contacts", dict, "an object mapping finger -> part name")
+    for finger, part in contacts.items():
+        if not isinstance(part, str):
+            raise RecordError(f"contacts.{finger} must be a part name (a string), got {_brief(part)}")
+    return dict(contacts)
+
+
+def _contact_details(data: dict[str, Any]) -> list[dict[str, Any]]:
+    """The ``contact_details`` field: a list of per-link objects ([] when absent)."""
+    expected = "a list of objects (link, finger, part, point_O, normal_O, distance_m)"
+    details = _optional(data, "contact_details", list, expected)
+    for index, detail in enumerate(details):
+        if not isinstance(detail, dict):
+            raise RecordError(f"contact_details[{index}] must be an object (link, finger, part, point_O, "
+                              f"normal_O, distance_m), got {_brief(detail)}")
+    return list(details)
+
+
 def record_from_dict(data: dict[str, Any]) -> GraspRecord:
     """Parse the JSON form (see docs/grasp_record.md). Structural checks only; see `validate_record`."""
     if not isinstance(data, dict):
@@ -271,8 +311,13 @@ def record_from_dict(data: dict[str, Any]) -> GraspRecord:
             joint_values[str(name)] = float(value)
         except (TypeError, ValueError) as error:
             raise RecordError(f"joint '{name}' has a non-numeric value {value!r}") from error
-    contacts = {str(k): str(v) for k, v in (data.get("contacts") or {}).items()}
-    provenance = dict(data.get("provenance") or {})
+    contacts = _contacts(data)
+    contact_details = _contact_details(data)
+    metrics = dict(_optional(data, "metrics", dict, "an object of measured values (penetration_cm, epsilon, ...)"))
+    provenance = dict(_optional(data, "provenance", dict, "an object (seed, batch, version, parameters)"))
+    instruction = data.get("instruction")
+    if instruction is not None and not isinstance(instruction, str):
+        raise RecordError(f"instruction must be a string or null, got {_brief(instruction)}")
     if data.get("instruction_target") is not None:
         target = InstructionTarget.from_json(data["instruction_target"])
     else:  # older records: the targets travelled in provenance; they move to the typed field
@@ -286,11 +331,11 @@ def record_from_dict(data: dict[str, Any]) -> GraspRecord:
         quaternion_wxyz=_finite_list(pose["quaternion_wxyz"], 4, "X_OH.quaternion_wxyz"),
         joints=joint_values,
         contacts=contacts,
-        contact_details=list(data.get("contact_details") or []),
-        instruction=data.get("instruction"),
+        contact_details=contact_details,
+        instruction=instruction,
         instruction_target=target,
         source=str(data.get("source", "unknown")),
-        metrics=dict(data.get("metrics") or {}),
+        metrics=metrics,
         provenance=provenance,
         record_id=str(data.get("id", "")),
     )

@@ -154,6 +154,57 @@ def test_read_records_reports_bad_lines_with_their_numbers(tmp_path):
     assert "invalid JSON" in errors[0][1] and "missing the required field" in errors[1][1]
 
 
+# (field, a value of the wrong type, the start of the message naming the field and the type expected).
+# Lists of pairs and one-character strings are here because ``dict()`` / ``list()`` would take them.
+WRONG_TYPES = [
+    ("contacts", "left:body", r"contacts must be an object mapping finger -> part name, got str 'left:body'"),
+    ("contacts", [["left", "body"]], r"contacts must be an object mapping finger -> part name, got list"),
+    ("contacts", {"left": 3}, r"contacts.left must be a part name \(a string\), got int 3"),
+    ("metrics", "x", r"metrics must be an object of measured values .*, got str 'x'"),
+    ("metrics", [["epsilon", 0.1]], r"metrics must be an object of measured values .*, got list"),
+    ("provenance", "x", r"provenance must be an object .*, got str 'x'"),
+    ("provenance", [["seed", 3]], r"provenance must be an object .*, got list"),
+    ("contact_details", "x", r"contact_details must be a list of objects .*, got str 'x'"),
+    ("contact_details", {"link": "panda_leftfinger"}, r"contact_details must be a list of objects .*, got dict"),
+    ("contact_details", [{"finger": "left"}, "x"], r"contact_details\[1\] must be an object .*, got str 'x'"),
+    ("instruction", 3, r"instruction must be a string or null, got int 3"),
+]
+
+
+@pytest.mark.parametrize("key, value, message", WRONG_TYPES, ids=[f"{k}-{type(v).__name__}" for k, v, _ in WRONG_TYPES])
+def test_an_optional_field_of_the_wrong_type_is_a_record_error_naming_it(key, value, message):
+    with pytest.raises(RecordError, match=message):
+        record_from_dict(panda_record(**{key: value}))
+
+
+def test_absent_or_null_optional_fields_read_as_empty():
+    record = record_from_dict(panda_record(contacts=None, contact_details=None, metrics=None, provenance=None,
+                                           instruction=None))
+    assert (record.contacts, record.contact_details, record.metrics, record.provenance) == ({}, [], {}, {})
+    assert record.instruction is None
+
+
+def test_read_records_skips_a_line_with_a_wrong_typed_field_and_keeps_the_rest(tmp_path):
+    path = tmp_path / "grasps.jsonl"
+    lines = [panda_record(), panda_record(contacts="left:body"), panda_record(metrics="x"), panda_record()]
+    path.write_text("".join(json.dumps(line) + "\n" for line in lines))
+    records, errors = read_records(path)
+    assert [line for line, _ in records] == [1, 4]
+    assert [(line, message.split(" must ")[0]) for line, message in errors] == [(2, "contacts"), (3, "metrics")]
+
+
+def test_verify_reports_each_wrong_typed_record_on_its_line_without_a_traceback(tmp_path, capsys):
+    from graspopt import verify
+
+    path, out = tmp_path / "bad.jsonl", tmp_path / "out.jsonl"
+    path.write_text(json.dumps(panda_record(contacts="left:body")) + "\n" + json.dumps(panda_record(provenance="x")) + "\n")
+    assert verify.main([str(path), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "bad.jsonl:1: skipped: contacts must be an object mapping finger -> part name" in err
+    assert "bad.jsonl:2: skipped: provenance must be an object" in err
+    assert "error: no valid grasp records" in err and "Traceback" not in err and not out.exists()
+
+
 def test_write_records_is_atomic_and_leaves_no_temporary_files(tmp_path):
     path = tmp_path / "out" / "grasps.jsonl"
     write_records(path, [record_from_dict(panda_record())])
