@@ -480,22 +480,28 @@ def read_records(path: str | Path) -> tuple[list[tuple[int, GraspRecord]], list[
     Returns:
         (records, errors): ``records`` as (line number, record); ``errors`` as (line number, message)
         for every line that could not be parsed. Blank lines are ignored; nothing is dropped silently.
+
+    Raises:
+        RecordError: ``path`` is missing or is not UTF-8 text (e.g. a binary file).
     """
     path = Path(path)
     if not path.is_file():
         raise RecordError(f"grasp file not found: {path}")
     records: list[tuple[int, GraspRecord]] = []
     errors: list[tuple[int, str]] = []
-    with path.open("r", encoding="utf-8") as handle:
-        for line_number, line in enumerate(handle, start=1):
-            if not line.strip():
-                continue
-            try:
-                records.append((line_number, record_from_dict(json.loads(line))))
-            except json.JSONDecodeError as error:
-                errors.append((line_number, f"invalid JSON: {error.msg} (column {error.colno})"))
-            except RecordError as error:
-                errors.append((line_number, str(error)))
+    try:
+        with path.open("r", encoding="utf-8") as handle:
+            for line_number, line in enumerate(handle, start=1):
+                if not line.strip():
+                    continue
+                try:
+                    records.append((line_number, record_from_dict(json.loads(line))))
+                except json.JSONDecodeError as error:
+                    errors.append((line_number, f"invalid JSON: {error.msg} (column {error.colno})"))
+                except RecordError as error:
+                    errors.append((line_number, str(error)))
+    except UnicodeDecodeError:  # a binary file (.npy, .ply, ...) given as the grasps
+        raise RecordError(f"not a UTF-8 text JSONL file: {path}") from None
     return records, errors
 
 

@@ -51,6 +51,7 @@ def place(tmp_path):
     (tmp_path / "unverified.jsonl").write_text(json.dumps(manual) + "\n")
     (tmp_path / "garbage.jsonl").write_text("not json\n[1, 2]\n")
     (tmp_path / "a_file").write_text("a regular file\n")
+    (tmp_path / "cloud.npy").write_bytes(b"\x93NUMPY\x01\x00v\x00{'descr': '<f8', 'shape': (3,), }\n" + bytes(24))
     (tmp_path / "a_dir").mkdir()
     (tmp_path / "empty_dir").mkdir()
     (tmp_path / "empty.yaml").write_text("")
@@ -60,7 +61,7 @@ def place(tmp_path):
     bad_hand.mkdir(parents=True)
     (bad_hand / "spec.yaml").write_text("name: broken\njoints: [\n")
     names = {"empty": "empty.jsonl", "allbad": "allbad.jsonl", "unverified": "unverified.jsonl", "garbage": "garbage.jsonl",
-             "a_file": "a_file", "a_dir": "a_dir", "empty_dir": "empty_dir", "empty_yaml": "empty.yaml", "garbled_yaml": "garbled.yaml",
+             "binary": "cloud.npy", "a_file": "a_file", "a_dir": "a_dir", "empty_dir": "empty_dir", "empty_yaml": "empty.yaml", "garbled_yaml": "garbled.yaml",
              "negative_num_yaml": "negative_num.yaml", "bad_hands": "hands", "out": "out", "missing": "missing"}
     values = {key: str(tmp_path / name) for key, name in names.items()}
     values.update(example=str(EXAMPLE), verified=str(VERIFIED), dataset=str(DATASET), model=str(MODEL),
@@ -138,8 +139,10 @@ BAD_INPUT = [
     ("train", ["--config", "{garbled_yaml}"], "not valid YAML", None),
     ("verify", ["{empty}", "--out", "{out}"], "no grasp records", "{out}"),
     ("verify", ["{allbad}", "--out", "{out}"], "no valid grasp records", "{out}"),
+    ("verify", ["{binary}", "--out", "{out}"], "not a UTF-8 text JSONL file", "{out}"),
     ("refine", ["{empty}", "--out", "{out}"], "no grasp records", "{out}"),
     ("refine", ["{allbad}", "--out", "{out}"], "no valid grasp records", "{out}"),
+    ("refine", ["{binary}", "--out", "{out}"], "not a UTF-8 text JSONL file", "{out}"),
     ("evaluate", ["{empty}"], "no grasp records", None),
     ("evaluate", ["{garbage}"], "no valid grasp records", None),
     ("viz", ["--grasp", "{empty}", "--out", "{out}"], "no grasp records", "{out}"),

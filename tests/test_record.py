@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -203,6 +204,13 @@ def test_verify_reports_each_wrong_typed_record_on_its_line_without_a_traceback(
     assert "bad.jsonl:1: skipped: contacts must be an object mapping finger -> part name" in err
     assert "bad.jsonl:2: skipped: provenance must be an object" in err
     assert "error: no valid grasp records" in err and "Traceback" not in err and not out.exists()
+
+
+def test_a_binary_grasp_file_is_a_record_error_saying_it_is_not_utf8_text(tmp_path):
+    path = tmp_path / "cloud.npy"
+    path.write_bytes(b"\x93NUMPY\x01\x00v\x00{'descr': '<f8', 'fortran_order': False, 'shape': (3,), }\n" + bytes(24))
+    with pytest.raises(RecordError, match=f"^not a UTF-8 text JSONL file: {re.escape(str(path))}$"):
+        read_records(path)
 
 
 def test_write_records_is_atomic_and_leaves_no_temporary_files(tmp_path):
