@@ -28,7 +28,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Collection, Sequence
 
 import numpy as np
 
@@ -53,6 +53,25 @@ def sample_rows(rows: Sequence[dict], per_cell: int, seed: int, hands: Sequence[
         group = cells[key]
         chosen += [group[i] for i in sorted(rng.permutation(len(group))[:per_cell])]
     return chosen
+
+
+def check_hands(requested: Sequence[str] | None, available: Collection[str], reason: str) -> None:
+    """Refuse ``--hand`` names outside ``available``; None or [] (every hand) passes.
+
+    Names match exactly, as in the hand registry (`graspopt.hands.load_hand_spec`, ``synthesize
+    --hand``): 'Allegro' is not 'allegro'.
+
+    Args:
+        requested: the ``--hand`` values.
+        available: the hands allowed here (the registry's, the model's, or those with requests).
+        reason: what a refused name is, e.g. "unknown hand; known hands".
+
+    Raises:
+        UserError: ``--hand NAME[, NAME]: <reason>: <available, comma separated>``.
+    """
+    refused = [hand for hand in dict.fromkeys(requested or ()) if hand not in available]
+    if refused:
+        raise UserError(f"--hand {', '.join(refused)}: {reason}: {', '.join(sorted(available)) or 'none'}")
 
 
 def hand_points(record) -> np.ndarray:
@@ -132,7 +151,12 @@ def failed_refinement_score(instructed_part: str | None, instructed: dict[str, s
 
 def evaluate(bundle, dataset: str | Path, split: str, per_cell: int, seed: int, refine: bool,
              progress: bool = True, hands_filter: Sequence[str] | None = None) -> list[dict[str, Any]]:
-    """Per-conversation results: hand, level, held-out phrasing, and scores ``raw`` (and ``refined``)."""
+    """Per-conversation results: hand, level, held-out phrasing, and scores ``raw`` (and ``refined``).
+
+    Raises:
+        UserError: a ``hands_filter`` hand the bundle was not trained for or without single-round
+            requests in ``split``, or no such request at all (checked before any proposal).
+    """
     from tqdm import tqdm
 
     from graspopt import hands
@@ -145,8 +169,14 @@ def evaluate(bundle, dataset: str | Path, split: str, per_cell: int, seed: int, 
     from llm_frontend.instruction import parse_instruction
     from llm_frontend.pointcloud import cloud_from_object
 
+    check_hands(hands_filter, bundle.hands, "the model was not trained for it; it knows")
+    conversations = load_conversations(dataset, split=split)
+    check_hands(hands_filter, {row["hand"] for row in sample_rows(conversations, 1, seed)},
+                f"no single-round {split} requests for it in {dataset}; hands with some")
+    rows = sample_rows(conversations, per_cell, seed, hands_filter)
+    if not rows:  # nothing to score: a user error (exit 2), not an empty table
+        raise UserError(f"no single-round {split} requests in {dataset}")
     records = {r.record_id: r for r in load_records(dataset, split=split)}
-    rows = sample_rows(load_conversations(dataset, split=split), per_cell, seed, hands_filter)
     specs = {h: hands.load_hand_spec(h) for h in bundle.hands}
     clouds: dict[str, Any] = {}
     results = []
@@ -231,6 +261,9 @@ def main(argv: list[str] | None = None) -> int:
         if not (args.dataset / folder).is_dir():
             raise UserError(f"--dataset {args.dataset}: not a Multi-GraspSet folder (no {folder}/); build one "
                             "with `python -m graspopt.dataset build`")
+    from graspopt import hands
+
+    check_hands(args.hand, hands.list_hands(), "unknown hand; known hands")  # before the model loads
     logging.basicConfig(level=logging.WARNING)
     from graspopt.dataset import DatasetError
     from graspopt.fileio import atomic_write

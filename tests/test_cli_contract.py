@@ -153,6 +153,8 @@ BAD_INPUT = [
     ("dataset", ["stats", "--dataset", "{empty_dir}"], "", None),
     ("generate", ["--instruction", " ", "--object", "mug", "--out", "{out}"], "instruction is empty", "{out}"),
     ("llm-evaluate", ["--model", "{model}", "--dataset", "{empty_dir}", "--out", "{out}"], "", "{out}"),
+    ("llm-evaluate", ["--hand", "robotiq", "--model", "{model}", "--per-cell", "1", "--out", "{out}"], "unknown hand",
+     "{out}"),
     ("train", ["--dataset", "{empty_dir}", "--out", "{out}"], "not a multi-graspset folder", "{out}"),
 ]
 
