@@ -482,9 +482,13 @@ def read_records(path: str | Path) -> tuple[list[tuple[int, GraspRecord]], list[
         for every line that could not be parsed. Blank lines are ignored; nothing is dropped silently.
 
     Raises:
-        RecordError: ``path`` is missing or is not UTF-8 text (e.g. a binary file).
+        RecordError: ``path`` is missing, is a folder, or is not UTF-8 text (e.g. a binary file).
     """
     path = Path(path)
+    if path.is_dir():
+        inside = path / "grasps.jsonl"  # what synthesis writes in its --out folder
+        hint = f" (did you mean {inside}?)" if inside.is_file() else ""
+        raise RecordError(f"{path} is a folder; a JSONL file of grasp records is expected{hint}")
     if not path.is_file():
         raise RecordError(f"grasp file not found: {path}")
     records: list[tuple[int, GraspRecord]] = []

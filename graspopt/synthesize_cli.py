@@ -15,8 +15,8 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Literal
 
-from graspopt.cli import (UserError, check_output_path, check_typed_values, existing_dir, positive_int, read_config,
-                          run_main)
+from graspopt.cli import (UserError, check_output_path, check_typed_values, existing_dir, non_negative_float,
+                          positive_int, read_config, run_main)
 from graspopt.configfile import load_config
 from graspopt.runstate import RunStateError
 from graspopt.synthesize import STARTS, SynthesisConfig, check_request, hand_limits, synthesize
@@ -153,7 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--also-protocols", type=protocol_list, metavar="P[,P]",
                         help="kept grasps must also pass these protocols, after --protocol (e.g. dexgraspbench); a "
                              "candidate failing one counts as failing verification and the next is simulated")
-    parser.add_argument("--min-epsilon", type=float, metavar="EPS",
+    parser.add_argument("--min-epsilon", type=non_negative_float, metavar="EPS",
                         help="keep only grasps whose Ferrari-Canny epsilon exceeds EPS (0: force closure proper; "
                              "default: not tested, the force-closure QP residual decides)")
     parser.add_argument("--starts", choices=STARTS,

@@ -213,6 +213,14 @@ def test_a_binary_grasp_file_is_a_record_error_saying_it_is_not_utf8_text(tmp_pa
         read_records(path)
 
 
+def test_a_folder_given_as_the_grasp_file_is_called_a_folder(tmp_path):
+    with pytest.raises(RecordError, match=r"is a folder; a JSONL file of grasp records is expected$"):
+        read_records(tmp_path)
+    (tmp_path / "grasps.jsonl").write_text(json.dumps(panda_record()) + "\n")  # a synthesis --out folder
+    with pytest.raises(RecordError, match=rf"is a folder; .* \(did you mean {re.escape(str(tmp_path / 'grasps.jsonl'))}\?\)"):
+        read_records(tmp_path)
+
+
 def test_write_records_is_atomic_and_leaves_no_temporary_files(tmp_path):
     path = tmp_path / "out" / "grasps.jsonl"
     write_records(path, [record_from_dict(panda_record())])
