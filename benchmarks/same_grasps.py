@@ -18,6 +18,10 @@ screen simulating up to 5 candidates); on another CPU (the session-9 machine aga
 one) the two legacy cases were identical and the third differed by about 1e-5 m in the wrist
 positions, one contact label with it, its counters the same. To check a refactor, run the
 script on the same machine before and after it (``--out``) and compare the digests.
+
+Re-recorded in session 18 (at the commit after a6a2ee2, digest e2dc0a55...): the force-closure
+measure now includes the contact regions (246b404), which changes what synthesis accepts, on
+purpose; the golden before it had also fallen behind the summary's ``payload_probe`` (6208165).
 """
 
 from __future__ import annotations
