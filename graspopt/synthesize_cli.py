@@ -18,7 +18,7 @@ from typing import Any, Literal
 from graspopt.cli import (UserError, check_output_path, check_typed_values, existing_dir, non_negative_float,
                           positive_int, read_config, run_main)
 from graspopt.configfile import load_config
-from graspopt.runstate import RunStateError
+from graspopt.runstate import RunStateError, has_shards
 from graspopt.synthesize import STARTS, SynthesisConfig, check_request, hand_limits, synthesize
 
 def _parse_contacts(text: str | None) -> dict[str, str] | None:
@@ -205,6 +205,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.out is None:
         raise UserError("--out is required (or `out:` in --config)")
     check_output_path(args.out, "dir")
+    if args.collect and not has_shards(Path(args.out)):
+        raise UserError(f"--collect: {args.out} holds no batch shards to collect; run without --collect first")
+    if args.address and args.backend != "ray":
+        raise UserError(f"--address {args.address} is a Ray cluster address: pass --backend ray with it")
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     from graspopt import hands
 

@@ -135,6 +135,8 @@ BAD_INPUT = [
     ("synthesize", ["--config", "{garbled_yaml}"], "not valid YAML", None),
     ("synthesize", ["--hand", "panda", "--object", "{meshes}/open_box.obj", "--num", "1", "--out", "{out}"],
      "import it first: python -m graspopt.objects --import", "{out}"),
+    ("synthesize", ["--collect", "--out", "{out}"], "holds no batch shards to collect", "{out}/grasps.jsonl"),
+    ("synthesize", ["--address", "auto", "--out", "{out}"], "pass --backend ray with it", None),
     ("dataset", ["build", "--config", "{garbled_yaml}"], "not valid YAML", None),
     ("train", ["--config", "{garbled_yaml}"], "not valid YAML", None),
     ("verify", ["{empty}", "--out", "{out}"], "no grasp records", "{out}"),
