@@ -428,6 +428,10 @@ def main(argv: list[str] | None = None) -> int:
         import torch
 
         torch.set_num_threads(args.threads)
+        if args.quiet:  # transformers' own "Loading weights" bar
+            from transformers.utils import logging as transformers_logging
+
+            transformers_logging.disable_progress_bar()
         bundle = load_bundle(args.model)
         bundle.info["path"] = str(args.model)
         obj, cloud, ref, part_names, category = load_target(args.object, args.points, bundle.num_points, args.seed, args.scale)

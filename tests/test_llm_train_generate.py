@@ -361,3 +361,17 @@ def test_a_local_pretrained_lm_folder_gets_the_special_tokens_and_trains(pretrai
 def test_a_folder_that_is_not_a_model_is_refused_by_the_cli(tmp_path, capsys):
     assert train.main(["--lm", str(tmp_path), "--out", str(tmp_path / "run"), "--quiet"]) == 2
     assert "no config.json" in capsys.readouterr().err
+
+
+def test_quiet_silences_the_weight_loading_bar_too(trained, capsys):
+    import transformers.utils.logging as transformers_logging
+
+    argv = ["--model", str(trained[0] / "model"), "--object", "mug-s0-188d427e", "--num", "1",
+            "--instruction", "Grasp the mug with the Barrett hand."]
+    try:
+        assert generate.main(argv) == 0
+        assert "Loading weights" in capsys.readouterr().err
+        assert generate.main([*argv, "--quiet"]) == 0
+        assert "Loading weights" not in capsys.readouterr().err
+    finally:
+        transformers_logging.enable_progress_bar()  # process-wide: leave it as other tests expect
