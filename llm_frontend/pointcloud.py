@@ -54,6 +54,8 @@ def check_points(points: np.ndarray, what: str = "point cloud", scale: float | N
             numbers look like millimetres).
     """
     points = np.asarray(points, dtype=float)
+    if points.size == 0:
+        raise CloudError(f"{what} is empty")
     if points.ndim != 2 or points.shape[1] < 3:
         raise CloudError(f"{what}: expected an (N, 3) array of x, y, z, got shape {points.shape}")
     points = points[:, :3]
@@ -150,8 +152,11 @@ def read_points(path: str | Path) -> np.ndarray:
         if suffix == ".pcd":
             lines = path.read_text().splitlines()
             start = next((i for i, l in enumerate(lines) if l.strip().upper().startswith("DATA")), None)
-            if start is None or "ascii" not in lines[start].lower():
-                raise CloudError(f"{path}: only ASCII .pcd files are supported")
+            if start is None:
+                raise CloudError(f"{path}: not a .pcd file (no DATA line in its header)")
+            if "ascii" not in lines[start].lower():
+                raise CloudError(f"{path}: only ASCII .pcd files are supported (DATA ascii); this one is "
+                                 f"'{lines[start].strip()[:40]}'")
             return np.loadtxt(lines[start + 1:], ndmin=2)
         if suffix == ".ply":
             import trimesh
@@ -160,6 +165,8 @@ def read_points(path: str | Path) -> np.ndarray:
             return np.asarray(loaded.vertices)
         if suffix in CLOUD_SUFFIXES:
             text = path.read_text().replace(",", " ")
+            if not text.strip():
+                raise CloudError(f"point cloud {path} is empty")
             return np.loadtxt(text.splitlines(), ndmin=2)
     except CloudError:
         raise
