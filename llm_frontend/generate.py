@@ -245,20 +245,33 @@ def best_first(results: Sequence[dict]) -> list[dict]:
     return sorted(results, key=key)
 
 
-def load_target(object_arg: str | None, points_arg: str | None, num_points: int, seed: int, scale: float | None):
-    """(ObjectInstance or None, ObjectCloud, ObjectRef, part names, category) of the CLI's object."""
+def load_target(object_arg: str | None, points_arg: str | None, scale: float | None):
+    """(ObjectInstance or None, the cloud's points in its own frame (metres) or None, ObjectRef, part
+    names, category) of the CLI's object; read and checked before the model loads, so a wrong
+    path or a bad cloud is reported at once."""
     from graspopt.objects import load_object
     from graspopt.record import ObjectRef
-    from llm_frontend.pointcloud import cloud_from_object, cloud_from_points, read_points
+    from llm_frontend.pointcloud import check_points, read_points
 
     if object_arg is None and points_arg is None:
         raise GenerateError("say what to grasp: --object (library id, category or mesh file) or --points FILE")
     if points_arg is not None:
-        cloud = cloud_from_points(read_points(points_arg), num_points, seed, scale, what=points_arg)
-        return None, cloud, ObjectRef(path=str(points_arg), scale=scale or 1.0), (), None
+        points = read_points(points_arg)
+        check_points(points, what=points_arg, scale=scale)
+        return None, points, ObjectRef(path=str(points_arg), scale=scale or 1.0), (), None
     obj = load_object(object_arg, scale=scale)
     ref = ObjectRef(id=obj.object_id) if obj.source.startswith("library") else ObjectRef(path=str(object_arg), scale=scale or 1.0)
-    return obj, cloud_from_object(obj, num_points, seed), ref, tuple(obj.part_names), obj.category
+    return obj, None, ref, tuple(obj.part_names), obj.category
+
+
+def target_cloud(obj, points, num_points: int, seed: int, scale: float | None, what: str | None):
+    """The model's input cloud (`llm_frontend.pointcloud.ObjectCloud`) of `load_target`'s object:
+    ``num_points`` seeded samples of the mesh, or of the user's points (``what``: their file)."""
+    from llm_frontend.pointcloud import cloud_from_object, cloud_from_points
+
+    if points is not None:
+        return cloud_from_points(points, num_points, seed, scale, what=what)
+    return cloud_from_object(obj, num_points, seed)
 
 
 def write_view(path: Path, obj, results: Sequence[dict]) -> Path:
@@ -432,9 +445,10 @@ def main(argv: list[str] | None = None) -> int:
             from transformers.utils import logging as transformers_logging
 
             transformers_logging.disable_progress_bar()
+        obj, points, ref, part_names, category = load_target(args.object, args.points, args.scale)
         bundle = load_bundle(args.model)
         bundle.info["path"] = str(args.model)
-        obj, cloud, ref, part_names, category = load_target(args.object, args.points, bundle.num_points, args.seed, args.scale)
+        cloud = target_cloud(obj, points, bundle.num_points, args.seed, args.scale, args.points)
         specs = {h: hands.load_hand_spec(h) for h in bundle.hands}
         parsed = parse_instruction(args.instruction, hands=specs, part_names=part_names, category=category,
                                    explicit_hand=args.hand, allow_unrecognised=args.allow_unrecognised)

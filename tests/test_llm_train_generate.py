@@ -375,3 +375,16 @@ def test_quiet_silences_the_weight_loading_bar_too(trained, capsys):
         assert "Loading weights" not in capsys.readouterr().err
     finally:
         transformers_logging.enable_progress_bar()  # process-wide: leave it as other tests expect
+
+
+def test_a_missing_mesh_or_bad_cloud_is_reported_before_the_model_loads(trained, tmp_path, capsys, monkeypatch):
+    def never(*args, **kwargs):
+        raise AssertionError("the model was loaded before the object was checked")
+
+    monkeypatch.setattr("llm_frontend.bundle.load_bundle", never)
+    model = str(trained[0] / "model")
+    assert generate.main(["--model", model, "--object", str(tmp_path / "none.obj"), "--instruction", "grasp it"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    (tmp_path / "empty.xyz").write_text("")
+    assert generate.main(["--model", model, "--points", str(tmp_path / "empty.xyz"), "--instruction", "grasp it"]) == 2
+    assert "is empty" in capsys.readouterr().err
