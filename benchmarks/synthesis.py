@@ -195,6 +195,8 @@ def main() -> int:
                         help="project up to K closed starts per attempt, simulated best lift score first "
                              f"(graspopt.candidate.LiftScreenConfig; default {defaults.screen.candidates})")
     parser.add_argument("--min-score", type=int, default=0, help="LiftScreenConfig.min_score (0-4)")
+    parser.add_argument("--closure-first", action="store_true",
+                        help="simulate candidates in force closure before all others (LiftScreenConfig.closure_first)")
     parser.add_argument("--simulate", type=int, metavar="S",
                         help="simulate up to S accepted candidates of an attempt, best score first, until one "
                              "passes (LiftScreenConfig.simulate; default K)")
@@ -230,12 +232,14 @@ def main() -> int:
         variant += f"-press-{args.press}{args.press_cosine:g}" + (f"w{args.press_weight:g}" if args.press == "cost" else "")
     try:
         screen = LiftScreenConfig(candidates=args.candidates, min_score=args.min_score,
-                                  simulate=args.candidates if args.simulate is None else args.simulate)
+                                  simulate=args.candidates if args.simulate is None else args.simulate,
+                                  closure_first=args.closure_first)
     except ValueError as error:
         parser.error(f"--candidates/--min-score/--simulate: {error}")
     if screen.active:
         variant += f"-screen{screen.candidates}" + (f"-min{screen.min_score}" if screen.min_score else "")
         variant += f"-sim{screen.simulate}" if screen.simulate > 1 else ""
+        variant += "-closurefirst" if screen.closure_first else ""
     if args.min_epsilon is not None:
         variant += f"-eps{args.min_epsilon:g}"
     also = args.also_protocols

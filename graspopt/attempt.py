@@ -223,7 +223,7 @@ def _ranked(task: BatchTask, bench, starts: list[HandPose], reasons: list[str]):
             continue
         if not accepted:
             return
-        best = max(accepted, key=lambda candidate: candidate.lift)
+        best = max(accepted, key=lambda candidate: screen.rank(candidate.lift))
         accepted.remove(best)
         if best.lift[0] < screen.min_score:
             reasons.append("screened_out")

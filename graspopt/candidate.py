@@ -181,6 +181,8 @@ class LiftScreenConfig:
         simulate: accepted candidates of an attempt that may be simulated, best score first,
             until one passes (>= 1; a value above ``candidates`` is lowered to it, so a config
             that lowers ``candidates`` alone stays valid and names the screen it runs).
+        closure_first: rank every candidate in force closure (epsilon > 0) above every one that
+            is not, then by score (`rank`); by default epsilon > 0 is one point of four.
     """
 
     candidates: int = 1
@@ -189,6 +191,7 @@ class LiftScreenConfig:
     min_press: float = 0.3
     min_near_links: int = 1
     simulate: int = 1
+    closure_first: bool = False
 
     def __post_init__(self) -> None:
         if self.candidates < 1 or not 0 <= self.min_score <= MAX_LIFT_SCORE:
@@ -197,6 +200,10 @@ class LiftScreenConfig:
         if self.simulate < 1:
             raise ValueError(f"simulate must be >= 1, got {self.simulate}")
         object.__setattr__(self, "simulate", min(self.simulate, self.candidates))
+
+    def rank(self, lift: tuple[int, float]) -> tuple:
+        """The sort key of a candidate's `lift_score` (higher first)."""
+        return (lift[1] > 0, *lift) if self.closure_first else lift
 
     @property
     def active(self) -> bool:
