@@ -126,6 +126,14 @@ def test_the_next_best_candidates_follow_in_score_order(monkeypatch):
     assert order == ["s2", "s1", "s0"]
 
 
+def test_closure_first_simulates_every_candidate_in_force_closure_before_the_others(monkeypatch):
+    _fake_candidates(monkeypatch, {"s0": (3, 0.0), "s1": (1, 0.02), "s2": (2, 0.01), "s3": (3, 0.0)})
+    starts = ["s0", "s1", "s2", "s3"]
+    assert _simulation_order(LiftScreenConfig(candidates=4, simulate=4), starts)[0] == ["s0", "s3", "s2", "s1"]
+    closure_first = LiftScreenConfig(candidates=4, simulate=4, closure_first=True)
+    assert _simulation_order(closure_first, starts)[0] == ["s2", "s1", "s0", "s3"]
+
+
 def test_the_screen_stops_at_a_full_score_and_projects_the_rest_only_when_asked(monkeypatch):
     tried = _fake_candidates(monkeypatch, {"s0": (MAX_LIFT_SCORE, 0.0), "s1": (MAX_LIFT_SCORE, 0.5), "s2": (1, 0.0)})
     screen = LiftScreenConfig(candidates=3, simulate=3)
