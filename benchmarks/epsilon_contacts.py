@@ -1,10 +1,10 @@
 """How much of "epsilon 0" was the contact model? Ferrari-Canny epsilon of stored grasps on witness
-patches alone (the measure until e65b528, which the mini dataset's records store) and with each
+patches alone (the measure before 246b404, which the mini dataset's records store) and with each
 contact link's region added (`graspopt.evaluate.GraspAnalyzer.closure_contacts`, the measure since).
 
     python benchmarks/epsilon_contacts.py GRASPS.jsonl|DATASET_DIR [...] [--hands panda,barrett]
 
-Force closure is measured on the hand links within 2 mm of the object. Until e65b528 each was one
+Force closure is measured on the hand links within 2 mm of the object. Until 246b404 each was one
 contact: Drake's witness point of the link's closest pair, spread into a 4 mm patch
 (`graspopt.evaluate.patch_contacts`). Where a flat pad lies on a flat face the whole overlap is at
 distance ~0 and the witness is one arbitrary point of it, often a corner of the pad, so two pads
