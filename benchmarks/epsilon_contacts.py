@@ -48,9 +48,9 @@ def epsilons(record) -> tuple[str, float, float]:
     annotations = analyzer.contacts(X_OH, q, CONTACT_THRESHOLD_M)
     config = force_closure.ForceClosureConfig(friction=FRICTION)
     center = np.asarray(analyzer.object.com_O, float)
-    regions = analyzer.closure_contacts(X_OH, q, annotations, CONTACT_THRESHOLD_M)
+    with_regions = analyzer.closure_contacts(X_OH, q, annotations, CONTACT_THRESHOLD_M)
     return (record.hand, force_closure.evaluate_force_closure(patch_contacts(annotations), config, center_O=center).epsilon,
-            force_closure.evaluate_force_closure(regions, config, center_O=center).epsilon)
+            force_closure.evaluate_force_closure(with_regions, config, center_O=center).epsilon)
 
 
 def table(measured: list[tuple[str, float, float]]) -> str:
@@ -71,15 +71,17 @@ def table(measured: list[tuple[str, float, float]]) -> str:
 
 
 def read_grasps(path: Path) -> list:
-    """The grasp records of a synthesize grasps.jsonl or of a dataset folder."""
-    import json
-
+    """The grasp records of a synthesize grasps.jsonl (bad lines are skipped with a warning) or of a
+    dataset folder."""
     from graspopt.dataset import load_records
-    from graspopt.record import record_from_dict
+    from graspopt.record import read_records
 
     if path.is_dir():
         return load_records(path)
-    return [record_from_dict(json.loads(line)) for line in path.read_text().splitlines() if line.strip()]
+    records, errors = read_records(path)
+    for line, error in errors:
+        print(f"warning: {path}:{line}: skipped: {error}", file=sys.stderr)
+    return [record for _, record in records]
 
 
 @run_main

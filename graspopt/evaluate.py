@@ -38,6 +38,8 @@ def farthest_points(points: np.ndarray, count: int) -> np.ndarray:
     first point first); every index when N <= count. Deterministic."""
     if len(points) <= count:
         return np.arange(len(points))
+    if count <= 0:
+        return np.arange(0)
     chosen = [0]
     distance = np.linalg.norm(points - points[0], axis=1)
     for _ in range(count - 1):

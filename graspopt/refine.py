@@ -379,8 +379,9 @@ def refine_one(task: tuple) -> tuple[int, dict | None, str | None]:
         return line, record_to_dict(refined), None
     except (RecordError, ValueError, FileNotFoundError) as error:
         return line, None, str(error)
-    except SystemExit as error:  # pydrake reports a failed internal check (e.g. on a pose 1e15 m away) so
-        return line, None, f"Drake failed on this grasp ({str(error).splitlines()[0][:160]}); is its pose near the object?"
+    except SystemExit as error:  # how pydrake reports a failed internal check (e.g. on a pose 1e15 m away)
+        said = (str(error).splitlines() or [repr(error.code)])[0][:160]
+        return line, None, f"Drake failed on this grasp ({said}); is its pose near the object?"
 
 
 def accounting(results: list[dict]) -> dict[str, int]:

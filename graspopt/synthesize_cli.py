@@ -38,7 +38,7 @@ def _mesh_file_hint(error: Exception, spec) -> str:
     (synthesize reads a file in metres, unrepaired); "" otherwise."""
     from graspopt.objects import ObjectError
 
-    files = [ref.strip() for ref in (spec if isinstance(spec, list) else str(spec).split(","))
+    files = [str(ref).strip() for ref in (spec if isinstance(spec, list) else str(spec).split(","))
              if Path(str(ref).strip()).is_file()] if not isinstance(spec, dict) else []
     if not isinstance(error, ObjectError) or not files:
         return ""

@@ -245,6 +245,22 @@ def best_first(results: Sequence[dict]) -> list[dict]:
     return sorted(results, key=key)
 
 
+def load_bundle_quietly(model):
+    """`llm_frontend.bundle.load_bundle` without transformers' own "Loading weights" bar (its
+    process-wide switch is restored after)."""
+    from transformers.utils import logging as transformers_logging
+
+    from llm_frontend.bundle import load_bundle
+
+    was_enabled = transformers_logging.is_progress_bar_enabled()
+    transformers_logging.disable_progress_bar()
+    try:
+        return load_bundle(model)
+    finally:
+        if was_enabled:
+            transformers_logging.enable_progress_bar()
+
+
 def load_target(object_arg: str | None, points_arg: str | None, scale: float | None):
     """(ObjectInstance or None, the cloud's points in its own frame (metres) or None, ObjectRef, part
     names, category) of the CLI's object; read and checked before the model loads, so a wrong
@@ -441,12 +457,8 @@ def main(argv: list[str] | None = None) -> int:
         import torch
 
         torch.set_num_threads(args.threads)
-        if args.quiet:  # transformers' own "Loading weights" bar
-            from transformers.utils import logging as transformers_logging
-
-            transformers_logging.disable_progress_bar()
         obj, points, ref, part_names, category = load_target(args.object, args.points, args.scale)
-        bundle = load_bundle(args.model)
+        bundle = load_bundle_quietly(args.model) if args.quiet else load_bundle(args.model)
         bundle.info["path"] = str(args.model)
         cloud = target_cloud(obj, points, bundle.num_points, args.seed, args.scale, args.points)
         specs = {h: hands.load_hand_spec(h) for h in bundle.hands}

@@ -71,22 +71,28 @@ class ParsedInstruction:
 # ----------------------------------------------------------------------------- mentions -> meaning
 
 
-def _hand_refused(text: str, mention: Mention) -> bool:
-    """Is this hand mention ruled out by a negation cue just before it ("do not use the Allegro",
-    "without the Shadow hand")? Only hand-choosing words may sit between the cue and the hand, so
-    "never let the Allegro touch the rim" still names the Allegro."""
-    for cue in _NEGATION.finditer(text[: mention.start]):
-        if set(text[cue.end(): mention.start].split()) <= vocab.HAND_CHOICE_WORDS:
-            return True
-    return False
+_OF_A_FINGER = re.compile(r"(?:\s+s)?(?:\s+[a-z]+)?\s+(?:thumb|fingers?|index|middle|ring|little|pinky)(?![a-z0-9])")
 
 
-def _named_hand(text: str, lexicon: Lexicon, explicit_hand: str | None = None) -> str | None:
-    """The hand the instruction names (registry name), or None; refuses two hands, and a hand it
-    only rules out ("do not use the Allegro") when nothing else names one."""
+def _refusing_cue(text: str, mention: Mention) -> re.Match | None:
+    """The negation cue that rules this hand mention out ("do not use the Allegro", "without the
+    Shadow hand", "any hand but the Allegro"), or None. Only hand-choosing words may sit between
+    the cue and the hand, so "never let the Allegro touch the rim" still names the Allegro, and a
+    hand followed by one of its fingers ("not the Allegro's thumb") rules out the finger only."""
+    if _OF_A_FINGER.match(text[mention.end:]):
+        return None
+    return next((cue for cue in _NEGATION.finditer(text[: mention.start])
+                 if set(text[cue.end(): mention.start].split()) <= vocab.HAND_CHOICE_WORDS), None)
+
+
+def _named_hand(text: str, lexicon: Lexicon, explicit_hand: str | None = None) -> tuple[str | None, list[Mention]]:
+    """(the hand the instruction names (registry name) or None, the negation cues spent on ruling
+    hands out, which then exclude no part). Refuses two hands, and a hand it only rules out ("do not
+    use the Allegro") when nothing else names one."""
     mentions = list(lexicon.find(text))
-    refused = list(dict.fromkeys(m.value for m in mentions if _hand_refused(text, m)))
-    named = list(dict.fromkeys(m.value for m in mentions if not _hand_refused(text, m)))
+    cues = {m.start: _refusing_cue(text, m) for m in mentions}
+    refused = list(dict.fromkeys(m.value for m in mentions if cues[m.start] is not None))
+    named = list(dict.fromkeys(m.value for m in mentions if cues[m.start] is None))
     if len(named) > 1:
         raise InstructionError(f"the instruction names two hands ({' and '.join(named)}); name one")
     if explicit_hand in refused:
@@ -94,16 +100,18 @@ def _named_hand(text: str, lexicon: Lexicon, explicit_hand: str | None = None) -
     if refused and not named and explicit_hand is None:
         raise InstructionError(f"the instruction says not to use the {refused[0]} hand but names no hand to use: "
                                "name one (e.g. 'with the Shadow hand') or pass --hand")
-    return named[0] if named else None
+    spent = [Mention(c.start(), c.end(), c[0], None, "cue") for c in cues.values() if c is not None]
+    return (named[0] if named else None), spent
 
 
 def _unknown_hand_note(text: str, words: Mapping[str, str], hands: Sequence[str]) -> str | None:
     """A note when the text names a hand or gripper by a word that is no hand's ("the Robotiq
     gripper"); None when there is no such phrase."""
-    for match in re.finditer(r"([a-z][a-z0-9]*)\s+(?:robot\s+|robotic\s+)?(hand|gripper)s?(?![a-z0-9])", text):
+    pattern = r"(?<![a-z0-9])(?:the|a|an|with|using|use)\s+([a-z][a-z0-9]*)\s+(?:robot\s+|robotic\s+)?(?:hand|gripper)s?(?![a-z0-9])"
+    for match in re.finditer(pattern, text):
         if match[1] not in words and match[1] not in vocab.NOT_HAND_NAMES:
-            return (f"'{match[1]} {match[2]}' is not a hand this model knows (its hands: {', '.join(sorted(hands))}); "
-                    "the hand is the model's choice, or pass --hand")
+            return (f"'{match[0].split(None, 1)[1]}' is not a hand this model knows (its hands: "
+                    f"{', '.join(sorted(hands))}); the hand is the model's choice, or pass --hand")
     return None
 
 
@@ -216,7 +224,7 @@ def _stand_ins(foreign: Sequence[Mention], own: Sequence[Mention], part_names: S
             continue
         mentions.append(Mention(mention.start, mention.end, mention.phrase, part, "part"))
         notes.append(f"the {_object_noun(category)} has no part '{mention.phrase}'; read as its {part}")
-    return mentions, notes
+    return mentions, list(dict.fromkeys(notes))
 
 
 def _share_finger_nouns(text: str, tables: HandTables) -> str:
@@ -459,7 +467,7 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     """
     tables = hand_tables(hands)
     text = _split_fused_hands(normalize(text), tables.words)
-    hand = _named_hand(text, tables.hands, explicit_hand)
+    hand, spent_cues = _named_hand(text, tables.hands, explicit_hand)
     if explicit_hand is None:
         _check_hand_spelling(text, hand, tables.words)
     unknown_hand = None if hand or explicit_hand else _unknown_hand_note(text, tables.words, list(hands))
@@ -476,7 +484,7 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     notes += [note for note in (unknown_hand, _other_object_note(mask(text, [*taken, *positions]), category)) if note]
     part_like = sorted([*parts, *positions, *foreign], key=lambda m: m.start)
     # Cues inside category nouns ("cup without a handle") negate nothing.
-    negated = _negated(mask(text, categories), sorted([*fingers, *part_like], key=lambda m: m.start))
+    negated = _negated(mask(text, [*categories, *spent_cues]), sorted([*fingers, *part_like], key=lambda m: m.start))
     notes += _refuse_missing_parts(part_like, negated, part_names, category)
     if not _understood_beyond_hand(text, [*taken, *part_like]):
         problem = ("only the hand was understood" if hand else "nothing was understood") + " in this instruction"

@@ -149,8 +149,8 @@ def read_points(path: str | Path) -> np.ndarray:
     try:
         if suffix == ".npy":
             return np.load(path, allow_pickle=False)
-        if suffix == ".pcd":
-            lines = path.read_text().splitlines()
+        if suffix == ".pcd":  # the header is ASCII even when the payload is binary
+            lines = path.read_bytes().decode("latin-1").splitlines()
             start = next((i for i, l in enumerate(lines) if l.strip().upper().startswith("DATA")), None)
             if start is None:
                 raise CloudError(f"{path}: not a .pcd file (no DATA line in its header)")

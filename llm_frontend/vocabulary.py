@@ -82,7 +82,7 @@ HAND_CHOICE_WORDS = frozenset({"use", "using", "with", "the", "a", "an", "by", "
 NOT_HAND_NAMES = frozenset("""the a an this that my your our their his her its any each either other another same
     robot robotic dexterous left right second free human whole open closed one two three four five 2 3 4 5 finger
     fingered parallel jaw soft rigid multi by in of and or with which what whose same new given chosen current
-    real simulated same""".split())
+    real simulated same both""".split())
 
 # Library categories whose nouns loosely name another's objects ("the cup" for a mug, "the pot" for
 # a teapot): naming them is not naming a different object.
@@ -94,7 +94,8 @@ LOOSE_CATEGORY_NAMES: dict[str, frozenset[str]] = {
 
 # Words that start an exclusion ("not the blade", "avoid the spout", "don't touch the handle"); text
 # normalised ("don't" -> "don t"). Multi-word cues are matched as phrases.
-NEGATION_CUES = ("not", "never", "avoid", "avoids", "avoiding", "without", "except", "excluding", "nor", "no",
+NEGATION_CUES = ("any hand but", "any gripper but", "anything but",
+                 "not", "never", "avoid", "avoids", "avoiding", "without", "except", "excluding", "nor", "no",
                  "dont", "doesnt", "cannot", "don t", "doesn t", "didn t", "shouldn t", "mustn t", "can t", "won t",
                  "away from", "instead of", "rather than", "other than", "apart from", "keep off", "stay off",
                  "clear of")

@@ -454,12 +454,24 @@ def test_a_hand_the_instruction_rules_out_is_not_the_hand_it_names():
                              category="mug", explicit_hand="shadow").hand is None
 
 
+def test_a_cue_spent_on_ruling_a_hand_out_excludes_no_part_and_a_finger_of_it_is_not_the_hand():
+    for text in ("Use the Shadow instead of the Allegro to hold the handle.",
+                 "Use a Shadow hand rather than the Allegro hand to grasp the handle."):
+        parsed = parse(text)
+        assert (parsed.hand, parsed.part, parsed.excluded_parts) == ("shadow", "handle", ()), text
+    parsed = parse("Grasp the handle, but do not use the Allegro hand's thumb.")
+    assert (parsed.hand, parsed.part) == ("allegro", "handle") and "thumb" not in parsed.contacts
+    with pytest.raises(InstructionError, match="says not to use the allegro hand but names no hand"):
+        parse("Any hand but the Allegro: grasp the handle.")
+
+
 def test_a_hand_no_model_knows_is_noted_and_ordinary_hand_words_are_not():
     parsed = parse("Use the Robotiq gripper to grasp the mug by its handle.")
     assert parsed.hand is None and parsed.part == "handle"
     assert any("'robotiq gripper' is not a hand this model knows" in note for note in parsed.notes)
     for text in ("Use the robot hand to grasp the mug.", "With your left hand, grab the mug.",
-                 "Grab the mug with a two finger gripper."):
+                 "Grab the mug with a two finger gripper.", "Grasp the handle, then hand it over.",
+                 "Grab the mug with both hands.", "Grasp the mug at hand."):
         assert not any("not a hand" in note for note in parse(text).notes), text
 
 

@@ -27,6 +27,14 @@ def test_a_file_that_holds_no_usable_points_is_refused_with_the_reason(tmp_path,
         check_points(read_points(path))
 
 
+def test_a_binary_pcd_is_named_as_binary_not_as_undecodable(tmp_path):
+    path = tmp_path / "scan.pcd"
+    header = "VERSION .7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nPOINTS 2\nDATA binary\n"
+    path.write_bytes(header.encode() + np.array([[0.5, -1.0, 2.0], [3.0, 1e-3, -7.0]], "<f4").tobytes())
+    with pytest.raises(CloudError, match=re.escape("only ASCII .pcd files are supported (DATA ascii)")):
+        read_points(path)
+
+
 def test_an_empty_array_is_empty_whatever_its_shape():
     for empty in (np.zeros((0, 3)), np.zeros((0,)), np.zeros((0, 1))):
         with pytest.raises(CloudError, match="is empty"):

@@ -363,18 +363,16 @@ def test_a_folder_that_is_not_a_model_is_refused_by_the_cli(tmp_path, capsys):
     assert "no config.json" in capsys.readouterr().err
 
 
-def test_quiet_silences_the_weight_loading_bar_too(trained, capsys):
+def test_quiet_silences_the_weight_loading_bar_too_and_only_while_loading(trained, capsys):
     import transformers.utils.logging as transformers_logging
 
     argv = ["--model", str(trained[0] / "model"), "--object", "mug-s0-188d427e", "--num", "1",
             "--instruction", "Grasp the mug with the Barrett hand."]
-    try:
-        assert generate.main(argv) == 0
-        assert "Loading weights" in capsys.readouterr().err
-        assert generate.main([*argv, "--quiet"]) == 0
-        assert "Loading weights" not in capsys.readouterr().err
-    finally:
-        transformers_logging.enable_progress_bar()  # process-wide: leave it as other tests expect
+    assert generate.main([*argv, "--quiet"]) == 0
+    assert "Loading weights" not in capsys.readouterr().err
+    assert transformers_logging.is_progress_bar_enabled()  # the process-wide switch is restored
+    assert generate.main(argv) == 0
+    assert "Loading weights" in capsys.readouterr().err
 
 
 def test_a_missing_mesh_or_bad_cloud_is_reported_before_the_model_loads(trained, tmp_path, capsys, monkeypatch):

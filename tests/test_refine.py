@@ -285,7 +285,9 @@ def test_a_refined_record_never_carries_the_inputs_simulation_results():
     """Without a protocol nothing is simulated, so a stored ``verification`` (of the input's pose)
     must not reappear as if it were the refined grasp's; a failed refinement drops it too."""
     from graspopt.record import record_from_dict, record_to_dict
-    from graspopt.refine import SIMULATION_KEYS, refine_record
+    from graspopt.refine import refine_record
+
+    simulations = {"verification", "also_verified", "verification_unrefined"}
 
     record = [r for _, r in read_records(FIXTURES / "grasps" / "barrett_can.jsonl")[0]][0]
     stale = {"passed": True, "reason": "", "protocol": "lift", "wall_time_s": 0.4233}
@@ -295,12 +297,12 @@ def test_a_refined_record_never_carries_the_inputs_simulation_results():
     bench = get_workbench(record.hand, record.object.ref)
     refined = refine_record(record_from_dict(data), bench, RefineConfig())
     assert refined.metrics["refine"]["success"]
-    assert not set(SIMULATION_KEYS) & set(refined.metrics)
+    assert not simulations & set(refined.metrics)
     from graspopt.acceptance import AcceptanceConfig
 
     never = RefineConfig(acceptance=AcceptanceConfig(min_epsilon=1e9), part_starts=0, antipodal_starts=0, restarts=0)
     failed = refine_record(record_from_dict(data), bench, never)
-    assert not failed.metrics["refine"]["success"] and not set(SIMULATION_KEYS) & set(failed.metrics)
+    assert not failed.metrics["refine"]["success"] and not simulations & set(failed.metrics)
 
 
 def test_a_drake_failure_on_one_record_is_that_records_error_not_the_runs(monkeypatch):
@@ -315,3 +317,5 @@ def test_a_drake_failure_on_one_record_is_that_records_error_not_the_runs(monkey
     monkeypatch.setattr(refine_module, "refine_record", fails)
     line, output, error = refine_module.refine_one((7, record_to_dict(record), None, ()))
     assert (line, output) == (7, None) and error.startswith("Drake failed on this grasp (Failure at")
+    monkeypatch.setattr(refine_module, "refine_record", lambda *args, **kwargs: (_ for _ in ()).throw(SystemExit()))
+    assert refine_module.refine_one((7, record_to_dict(record), None, ()))[2].startswith("Drake failed on this grasp (None)")
