@@ -104,11 +104,14 @@ def _named_hand(text: str, lexicon: Lexicon, explicit_hand: str | None = None) -
     return (named[0] if named else None), spent
 
 
+_BRAND_BEFORE_HAND = re.compile(r"(?<![a-z0-9])(?:the|a|an|with|using|use)\s+([a-z][a-z0-9]*)\s+"
+                                r"(?:robot\s+|robotic\s+)?(?:hand|gripper)s?(?![a-z0-9])")
+
+
 def _unknown_hand_note(text: str, words: Mapping[str, str], hands: Sequence[str]) -> str | None:
     """A note when the text names a hand or gripper by a word that is no hand's ("the Robotiq
     gripper"); None when there is no such phrase."""
-    pattern = r"(?<![a-z0-9])(?:the|a|an|with|using|use)\s+([a-z][a-z0-9]*)\s+(?:robot\s+|robotic\s+)?(?:hand|gripper)s?(?![a-z0-9])"
-    for match in re.finditer(pattern, text):
+    for match in _BRAND_BEFORE_HAND.finditer(text):
         if match[1] not in words and match[1] not in vocab.NOT_HAND_NAMES:
             return (f"'{match[0].split(None, 1)[1]}' is not a hand this model knows (its hands: "
                     f"{', '.join(sorted(hands))}); the hand is the model's choice, or pass --hand")
