@@ -71,26 +71,26 @@ class ParsedInstruction:
 # ----------------------------------------------------------------------------- mentions -> meaning
 
 
-_OF_A_FINGER = re.compile(r"(?:\s+s)?(?:\s+[a-z]+)?\s+(?:thumb|fingers?|index|middle|ring|little|pinky)(?![a-z0-9])")
-
-
-def _refusing_cue(text: str, mention: Mention) -> re.Match | None:
+def _refusing_cue(text: str, mention: Mention, fingers: Sequence[Mention]) -> re.Match | None:
     """The negation cue that rules this hand mention out ("do not use the Allegro", "without the
     Shadow hand", "any hand but the Allegro"), or None. Only hand-choosing words may sit between
     the cue and the hand, so "never let the Allegro touch the rim" still names the Allegro, and a
-    hand followed by one of its fingers ("not the Allegro's thumb") rules out the finger only."""
-    if _OF_A_FINGER.match(text[mention.end:]):
+    hand followed by one of its finger mentions ("not the Allegro's thumb") rules out the finger
+    only."""
+    gap = re.match(r"(?:\s+s)?\s+", text[mention.end:])  # "allegro hand s thumb": the possessive's "s"
+    if gap and _mention_at(fingers, mention.end + gap.end()) is not None:
         return None
     return next((cue for cue in _NEGATION.finditer(text[: mention.start])
                  if set(text[cue.end(): mention.start].split()) <= vocab.HAND_CHOICE_WORDS), None)
 
 
-def _named_hand(text: str, lexicon: Lexicon, explicit_hand: str | None = None) -> tuple[str | None, list[Mention]]:
+def _named_hand(text: str, lexicon: Lexicon, fingers: Sequence[Mention],
+                explicit_hand: str | None = None) -> tuple[str | None, list[Mention]]:
     """(the hand the instruction names (registry name) or None, the negation cues spent on ruling
     hands out, which then exclude no part). Refuses two hands, and a hand it only rules out ("do not
-    use the Allegro") when nothing else names one."""
+    use the Allegro") when nothing else names one. ``fingers``: the text's finger mentions."""
     mentions = list(lexicon.find(text))
-    cues = {m.start: _refusing_cue(text, m) for m in mentions}
+    cues = {m.start: _refusing_cue(text, m, fingers) for m in mentions}
     refused = list(dict.fromkeys(m.value for m in mentions if cues[m.start] is not None))
     named = list(dict.fromkeys(m.value for m in mentions if cues[m.start] is None))
     if len(named) > 1:
@@ -470,21 +470,21 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     """
     tables = hand_tables(hands)
     text = _split_fused_hands(normalize(text), tables.words)
-    hand, spent_cues = _named_hand(text, tables.hands, explicit_hand)
+    text = _spell_out_bare_fingers(_share_finger_nouns(text, tables), tables.finger_elements)
+    fingers = list(tables.fingers.find(text))
+    hand, spent_cues = _named_hand(text, tables.hands, fingers, explicit_hand)
     if explicit_hand is None:
         _check_hand_spelling(text, hand, tables.words)
     unknown_hand = None if hand or explicit_hand else _unknown_hand_note(text, tables.words, list(hands))
-    text = _spell_out_bare_fingers(_share_finger_nouns(text, tables), tables.finger_elements)
-    fingers = list(tables.fingers.find(text))
     resolved = {m.start: _resolve_finger(m, hand or explicit_hand, hands) for m in fingers}  # raises first
     category_lexicon, part_lexicon = object_lexicons(part_names, category)
     categories = list(category_lexicon.find(text))
     parts = list(part_lexicon.find(mask(text, [*fingers, *categories])))
     taken = [*fingers, *categories, *parts, *tables.hands.find(text)]
     positions = _positions(text, mask(text, taken), taken, part_names)
-    foreign, notes = _stand_ins(_foreign_parts(mask(text, [*taken, *positions])), [*parts, *positions],
-                                part_names, category)
-    notes += [note for note in (unknown_hand, _other_object_note(mask(text, [*taken, *positions]), category)) if note]
+    rest = mask(text, [*taken, *positions])  # what no lexicon of this hand set and object read
+    foreign, notes = _stand_ins(_foreign_parts(rest), [*parts, *positions], part_names, category)
+    notes += [note for note in (unknown_hand, _other_object_note(rest, category)) if note]
     part_like = sorted([*parts, *positions, *foreign], key=lambda m: m.start)
     # Cues inside category nouns ("cup without a handle") negate nothing.
     negated = _negated(mask(text, [*categories, *spent_cues]), sorted([*fingers, *part_like], key=lambda m: m.start))

@@ -81,8 +81,8 @@ HAND_CHOICE_WORDS = frozenset({"use", "using", "with", "the", "a", "an", "by", "
 # Words before "hand"/"gripper" that do not name a hand ("the robot hand", "your left hand").
 NOT_HAND_NAMES = frozenset("""the a an this that my your our their his her its any each either other another same
     robot robotic dexterous left right second free human whole open closed one two three four five 2 3 4 5 finger
-    fingered parallel jaw soft rigid multi by in of and or with which what whose same new given chosen current
-    real simulated same both""".split())
+    fingered parallel jaw soft rigid multi by in of and or with which what whose new given chosen current real
+    simulated both""".split())
 
 # Library categories whose nouns loosely name another's objects ("the cup" for a mug, "the pot" for
 # a teapot): naming them is not naming a different object.

@@ -461,6 +461,7 @@ def test_a_cue_spent_on_ruling_a_hand_out_excludes_no_part_and_a_finger_of_it_is
         assert (parsed.hand, parsed.part, parsed.excluded_parts) == ("shadow", "handle", ()), text
     parsed = parse("Grasp the handle, but do not use the Allegro hand's thumb.")
     assert (parsed.hand, parsed.part) == ("allegro", "handle") and "thumb" not in parsed.contacts
+    assert parse("Grasp the rim without the Panda gripper's left pad.").hand == "panda"  # any hand's finger names
     with pytest.raises(InstructionError, match="says not to use the allegro hand but names no hand"):
         parse("Any hand but the Allegro: grasp the handle.")
 
