@@ -64,11 +64,11 @@ def region_contacts(link_points: dict[str, np.ndarray], mesh, annotations, thres
     face_normals = np.asarray(mesh.face_normals)
     samples = [link_points[annotation.link] for annotation in annotations]
     signed, closest, faces = metrics.closest_surface_points(np.vstack(samples), mesh)  # one query for all links
-    ends = np.cumsum([len(points) for points in samples])
+    owner = np.repeat(np.arange(len(samples)), [len(points) for points in samples])  # sample -> annotation
+    near = np.abs(signed) <= threshold_m
     contacts = []
-    for annotation, stop in zip(annotations, ends):
-        rows = np.arange(stop - len(link_points[annotation.link]), stop)
-        rows = rows[np.abs(signed[rows]) <= threshold_m]
+    for index, annotation in enumerate(annotations):
+        rows = np.flatnonzero(near & (owner == index))
         for i in rows[farthest_points(closest[rows], per_link)]:
             contacts.append(force_closure.Contact(point_O=closest[i], normal_O=face_normals[faces[i]],
                                                   finger=annotation.finger, link=annotation.link, part=annotation.part))

@@ -38,8 +38,7 @@ def _mesh_file_hint(error: Exception, spec) -> str:
     (synthesize reads a file in metres, unrepaired); "" otherwise."""
     from graspopt.objects import ObjectError
 
-    files = [str(ref).strip() for ref in (spec if isinstance(spec, list) else str(spec).split(","))
-             if Path(str(ref).strip()).is_file()] if not isinstance(spec, dict) else []
+    files = [] if isinstance(spec, dict) else [ref for ref in _listed_refs(spec) if Path(ref).is_file()]
     if not isinstance(error, ObjectError) or not files:
         return ""
     return (f" (synthesize reads a mesh file in metres, as it is; to scale or repair it, import it first: "
@@ -56,11 +55,12 @@ def object_refs(spec, seed: int) -> list[str]:
         seeds = spec.get("seeds", 1)
         seeds = list(range(seeds)) if isinstance(seeds, int) else list(seeds)
         return [objects.make_object(category, s).object_id for category in categories for s in seeds]
-    refs = []
-    for ref in (spec if isinstance(spec, list) else str(spec).split(",")):
-        ref = str(ref).strip()
-        refs.append(ref if Path(ref).exists() else objects.load_object(ref, seed=seed).object_id)
-    return refs
+    return [ref if Path(ref).exists() else objects.load_object(ref, seed=seed).object_id for ref in _listed_refs(spec)]
+
+
+def _listed_refs(spec) -> list[str]:
+    """The object references of a CLI string ("mug,can") or a config list, stripped."""
+    return [str(ref).strip() for ref in (spec if isinstance(spec, list) else str(spec).split(","))]
 
 
 def per_hand_table(rows: list[dict]) -> str:

@@ -41,11 +41,16 @@ LEVELS = ("low", "mid", "high")
 
 
 
+def is_request(row: dict) -> bool:
+    """Is this conversation row one the evaluation scores (single round, a known level)?"""
+    return row["type"] == "single_round" and row["level"] in LEVELS
+
+
 def sample_rows(rows: Sequence[dict], per_cell: int, seed: int, hands: Sequence[str] | None = None) -> list[dict]:
     """Up to ``per_cell`` single-round rows per (hand, level), drawn with a seeded generator."""
     cells: dict[tuple[str, str], list[dict]] = {}
     for row in rows:
-        if row["type"] == "single_round" and row["level"] in LEVELS and (not hands or row["hand"] in hands):
+        if is_request(row) and (not hands or row["hand"] in hands):
             cells.setdefault((row["hand"], row["level"]), []).append(row)
     rng = np.random.default_rng(seed)
     chosen = []
@@ -171,7 +176,7 @@ def evaluate(bundle, dataset: str | Path, split: str, per_cell: int, seed: int, 
 
     check_hands(hands_filter, bundle.hands, "the model was not trained for it; it knows")
     conversations = load_conversations(dataset, split=split)
-    check_hands(hands_filter, {row["hand"] for row in sample_rows(conversations, 1, seed)},
+    check_hands(hands_filter, {row["hand"] for row in conversations if is_request(row)},
                 f"no single-round {split} requests for it in {dataset}; hands with some")
     rows = sample_rows(conversations, per_cell, seed, hands_filter)
     if not rows:  # nothing to score: a user error (exit 2), not an empty table
