@@ -300,6 +300,8 @@ def test_pads_squarely_on_opposite_faces_are_in_force_closure_over_their_regions
     regions = region_contacts(pads, box, annotations, threshold_m=0.002)
     assert {c.link for c in regions} == {"left", "right"} and len(regions) == 6
     assert all(abs(abs(c.point_O[0]) - 0.03) < 1e-9 for c in regions)  # on the faces, not on the pads
+    side = {"left": 0.03, "right": -0.03}
+    assert all(abs(c.point_O[0] - side[c.link]) < 1e-9 for c in regions)  # each link's points on its own face
     closure = evaluate_force_closure(patch_contacts(annotations) + regions, config, center_O=np.zeros(3))
     assert closure.epsilon > 0.0 and closure.residual < witnesses.residual
 
