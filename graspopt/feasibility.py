@@ -12,7 +12,7 @@ the heaviest version they hold. Widths and openings are in metres, masses in kg,
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -167,8 +167,7 @@ class PayloadProbe:
 def with_mass_scaled(obj, fraction: float):
     """The object with its density (so its mass and inertia) scaled by ``fraction``; shape, parts,
     convex pieces and centre of mass unchanged."""
-    return replace(obj, density_kg_m3=obj.density_kg_m3 * fraction, mass_kg=obj.mass_kg * fraction,
-                   inertia_O=np.asarray(obj.inertia_O, float) * fraction)
+    return obj.with_mass(obj.mass_kg * fraction)
 
 
 def payload_probe(spec, obj, grasps: Sequence[tuple[object, np.ndarray]], protocol: str = "lift",

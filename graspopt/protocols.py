@@ -61,7 +61,13 @@ class Protocol:
         squeeze_revolute_rad / squeeze_prismatic_m: how far past the grasp each independent
             joint's PD target goes, in the hand's closing direction (closed_pose - open_pose).
         max_translation_m / max_rotation_deg: allowed motion of the object relative to the hand,
-            measured from its pose after the squeeze.
+            measured from its pose after the squeeze (``motion_from="squeeze"``) or from its
+            pose at the start, before the squeeze (``motion_from="start"``, as DexGraspBench
+            measures it: settling while squeezing counts against the limits).
+        motion_from: "squeeze" (default) or "start": where the load phases' motion is measured from.
+        object_mass_kg: if set, every object is simulated with this mass (its density scaled:
+            shape, centre of mass and convex pieces unchanged) and the loads scale with it, as
+            DexGraspBench sets every object to 0.1 kg; None (default): the object's own mass.
         max_initial_penetration_m: deeper grasps fail outright, before simulation.
         max_squeeze_translation_m / max_squeeze_rotation_deg: the squeeze may settle the object
             a little (gravity is off, so nothing else holds it); a squeeze that moves it farther
@@ -101,6 +107,8 @@ class Protocol:
     pregrasp_approach_s: float = 0.2
     pregrasp_margin_revolute_rad: float = 0.3
     pregrasp_margin_prismatic_m: float = 0.01
+    motion_from: str = "squeeze"
+    object_mass_kg: float | None = None
 
     def __post_init__(self) -> None:
         if self.scene.mode != "simulation":
@@ -109,6 +117,10 @@ class Protocol:
             raise ValueError(f"start_from must be 'grasp' or 'pregrasp', got {self.start_from!r}")
         if self.pregrasp_opening not in ("open_pose", "margin"):
             raise ValueError(f"pregrasp_opening must be 'open_pose' or 'margin', got {self.pregrasp_opening!r}")
+        if self.motion_from not in ("squeeze", "start"):
+            raise ValueError(f"motion_from must be 'squeeze' or 'start', got {self.motion_from!r}")
+        if self.object_mass_kg is not None and not self.object_mass_kg > 0:
+            raise ValueError(f"object_mass_kg must be > 0 or None, got {self.object_mass_kg!r}")
         if not (self.pregrasp_backoff_m >= 0 and self.pregrasp_approach_s > 0):
             raise ValueError("pregrasp_backoff_m must be >= 0 and pregrasp_approach_s > 0")
 

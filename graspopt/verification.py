@@ -134,8 +134,9 @@ class Verifier:
     def __init__(self, hand: "hands_module.HandSpec | str", obj, protocol: Protocol | str = LIFT, kinematics=None):
         self.protocol = get_protocol(protocol) if isinstance(protocol, str) else protocol
         self.spec = hands_module.load_hand_spec(hand) if isinstance(hand, str) else hand
-        self.object = obj
-        self.scene: Scene = build_scene(self.spec, obj, self.protocol.scene)
+        # DexGraspBench-style protocols simulate every object at one mass (density scaled).
+        self.object = obj if self.protocol.object_mass_kg is None else obj.with_mass(self.protocol.object_mass_kg)
+        self.scene: Scene = build_scene(self.spec, self.object, self.protocol.scene)
         self.kinematics = kinematics or hands_module.HandKinematics(self.spec)
         self.mesh = obj.mesh
         plant = self.scene.plant
@@ -331,8 +332,9 @@ class Verifier:
                 contacts = self._hand_object_contacts()
                 if first:
                     result.contacts_after_squeeze = contacts
-                X_ref = self._object_pose()
-                squeeze_motion, squeeze_rotation = _relative_motion(X_HO, X_ref)
+                X_squeezed = self._object_pose()
+                X_ref = X_HO if protocol.motion_from == "start" else X_squeezed
+                squeeze_motion, squeeze_rotation = _relative_motion(X_HO, X_squeezed)
                 if squeeze_motion > protocol.max_squeeze_translation_m or squeeze_rotation > protocol.max_squeeze_rotation_deg:
                     result.reason = f"pushed away while squeezing ({squeeze_motion * 100:.1f} cm, {squeeze_rotation:.0f} deg)"
                     break

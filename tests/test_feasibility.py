@@ -8,7 +8,7 @@ from graspopt import hands
 from graspopt.feasibility import (
     PayloadProbe, fingertip_hold_N, fingertip_squeeze_N, narrowest_piece, opening_m, payload_probe, peak_load_N,
     with_mass_scaled, zero_yield_reason)
-from graspopt.objects import load_object
+from graspopt.objects import ObjectError, load_object
 
 
 @pytest.fixture(scope="module")
@@ -119,6 +119,14 @@ def test_scaling_the_mass_keeps_shape_and_centre_and_scales_inertia(tmp_path):
     assert np.array_equal(heavy.inertia_O, 4.0 * obj.inertia_O)
     assert np.array_equal(heavy.com_O, obj.com_O) and np.array_equal(heavy.vertices_O, obj.vertices_O)
     assert heavy.object_id == obj.object_id
+
+
+def test_an_object_cannot_be_given_a_mass_that_is_not_a_positive_number(tmp_path):
+    obj = _box(tmp_path, (0.10, 0.06, 0.03))
+    assert obj.with_mass(0.1).mass_kg == 0.1
+    for mass in (0.0, -0.2, float("nan"), float("inf")):
+        with pytest.raises(ObjectError, match="positive number of kg"):
+            obj.with_mass(mass)
 
 
 @pytest.mark.slow

@@ -101,6 +101,43 @@ def test_dexgraspbench_protocol_resets_and_tests_six_directions(panda_verifier, 
     assert result.passed, result.reason
 
 
+def test_motion_from_start_counts_the_squeeze_settling_against_the_limits(can):
+    """Off-centre by 1 cm, the Panda's squeeze slides the can about 1 cm to centre it: measured from
+    the squeezed pose (the default) the load phases barely move it; measured from the start
+    (DexGraspBench's reference) every phase carries that centimetre, and a 5 mm limit fails it."""
+    X_OH, q = panda_side_grasp(can, opening_margin_m=0.012, offset_O=(0.0, 0.01, 0.0))
+    two_directions = DEXGRASPBENCH.trials[:2]
+    from_squeeze = dataclasses.replace(DEXGRASPBENCH, name="from_squeeze", trials=two_directions)
+    from_start = dataclasses.replace(from_squeeze, name="from_start", motion_from="start")
+    settled = Verifier("panda", can, from_squeeze).verify(X_OH, q)
+    carried = Verifier("panda", can, from_start).verify(X_OH, q)
+    assert settled.passed and carried.passed
+    assert all(phase.max_translation_m < 0.002 for phase in settled.phases)
+    assert all(phase.max_translation_m > 0.008 for phase in carried.phases)
+    strict = dataclasses.replace(from_start, max_translation_m=0.005)
+    failed = Verifier("panda", can, strict).verify(X_OH, q)
+    assert not failed.passed and failed.reason.startswith("slipped")
+    assert Verifier("panda", can, dataclasses.replace(strict, motion_from="squeeze")).verify(X_OH, q).passed
+
+
+def test_a_protocol_object_mass_replaces_the_objects_own_in_the_simulation(can):
+    protocol = dataclasses.replace(DEXGRASPBENCH, name="dgb_0.1kg", object_mass_kg=0.1)
+    verifier = Verifier("panda", can, protocol)
+    simulated = verifier.object_body.default_mass()
+    assert simulated == pytest.approx(0.1) and can.mass_kg != pytest.approx(0.1, rel=0.05)
+    assert np.allclose(verifier.object.inertia_O, can.inertia_O * 0.1 / can.mass_kg)
+    assert np.array_equal(verifier.object.vertices_O, can.vertices_O) and np.array_equal(verifier.object.com_O, can.com_O)
+    assert Verifier("panda", can, DEXGRASPBENCH).object_body.default_mass() == pytest.approx(can.mass_kg)
+
+
+def test_protocol_rejects_unknown_motion_reference_and_non_positive_mass():
+    with pytest.raises(ValueError, match="motion_from"):
+        dataclasses.replace(DEXGRASPBENCH, motion_from="lift")
+    for mass in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="object_mass_kg"):
+            dataclasses.replace(DEXGRASPBENCH, object_mass_kg=mass)
+
+
 def test_protocols_are_configs():
     assert set(PROTOCOLS) == {"lift", "dexgraspbench"}
     tighter = dataclasses.replace(LIFT, name="lift_tight", max_translation_m=0.005)

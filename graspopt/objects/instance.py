@@ -8,7 +8,7 @@ pieces (the import route). Everything is in the object frame O (z up, origin = b
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
 
@@ -125,6 +125,15 @@ class ObjectInstance:
         """The convex pieces labelled `name` (the closed, convex geometry of that part)."""
         self.part_index(name)
         return tuple(piece for piece in self.convex_pieces if piece.part == name)
+
+    def with_mass(self, mass_kg: float) -> "ObjectInstance":
+        """The same object with its density, mass and inertia scaled to weigh ``mass_kg`` (kg);
+        shape, parts, convex pieces and centre of mass unchanged."""
+        if not (np.isfinite(mass_kg) and mass_kg > 0):
+            raise ObjectError(f"an object's mass must be a positive number of kg, got {mass_kg!r}")
+        fraction = float(mass_kg) / float(self.mass_kg)
+        return replace(self, density_kg_m3=self.density_kg_m3 * fraction, mass_kg=float(mass_kg),
+                       inertia_O=self.inertia_O * fraction)
 
 
 @dataclass(frozen=True, eq=False)
