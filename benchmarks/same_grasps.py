@@ -22,6 +22,10 @@ script on the same machine before and after it (``--out``) and compare the diges
 Re-recorded in session 18 (at the commit after a6a2ee2, digest e2dc0a55...): the force-closure
 measure now includes the contact regions (246b404), which changes what synthesis accepts, on
 purpose; the golden before it had also fallen behind the summary's ``payload_probe`` (6208165).
+Re-recorded in session 19 (digest ae155bd1...): the default program keeps only grasps in force
+closure (``min_epsilon`` 0); the two legacy cases, which pin ``min_epsilon: None``, were identical
+before and after, the default case's Panda now rejects one of its three attempts as not in force
+closure.
 """
 
 from __future__ import annotations
@@ -43,7 +47,7 @@ from graspopt.record import read_records
 from graspopt.synthesize import SynthesisConfig, synthesize
 
 # The legacy program (`graspopt.synthesize.LEGACY_PROGRAM`) as config-file keys.
-LEGACY = {"starts": "surface", "program": {"quality": "none"}, "screen": {"candidates": 1}}
+LEGACY = {"starts": "surface", "program": {"quality": "none"}, "screen": {"candidates": 1}, "min_epsilon": None}
 # (hands, object categories (instance seed 0), seed, config-file overrides): one batch per (hand,
 # object). The first two cases run the legacy program, the third the default one.
 CASES = (

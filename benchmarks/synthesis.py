@@ -51,6 +51,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import git_commit, median, table, wilson_interval  # noqa: E402
 
 from graspopt import hands, objects  # noqa: E402
+from graspopt.cli import non_negative_float_or_none  # noqa: E402
 from graspopt.candidate import LiftScreenConfig  # noqa: E402
 from graspopt.starts import AntipodalConfig  # noqa: E402
 from graspopt.synthesis import ProgramConfig  # noqa: E402
@@ -200,7 +201,9 @@ def main() -> int:
     parser.add_argument("--simulate", type=int, metavar="S",
                         help="simulate up to S accepted candidates of an attempt, best score first, until one "
                              "passes (LiftScreenConfig.simulate; default K)")
-    parser.add_argument("--min-epsilon", type=float, help="SynthesisConfig.min_epsilon (kept grasps: epsilon above it)")
+    parser.add_argument("--min-epsilon", type=non_negative_float_or_none, default=argparse.SUPPRESS, metavar="EPS",
+                        help="SynthesisConfig.min_epsilon (kept grasps: epsilon above it; default 0, 'none': not "
+                             "tested, the program before session 19)")
     parser.add_argument("--also-protocols", type=protocol_list, default=(), metavar="P[,P]",
                         help="SynthesisConfig.also_protocols: kept grasps must also pass these (e.g. dexgraspbench)")
     parser.add_argument("--dexgraspbench", type=int, default=0, metavar="N",
@@ -240,8 +243,9 @@ def main() -> int:
         variant += f"-screen{screen.candidates}" + (f"-min{screen.min_score}" if screen.min_score else "")
         variant += f"-sim{screen.simulate}" if screen.simulate > 1 else ""
         variant += "-closurefirst" if screen.closure_first else ""
-    if args.min_epsilon is not None:
-        variant += f"-eps{args.min_epsilon:g}"
+    min_epsilon_given = hasattr(args, "min_epsilon")
+    if min_epsilon_given:
+        variant += "-epsnone" if args.min_epsilon is None else f"-eps{args.min_epsilon:g}"
     also = args.also_protocols
     if also:
         variant += "-also-" + "-".join(also)
@@ -267,7 +271,7 @@ def main() -> int:
                                  close_contact_m=args.close_contact_m, **press),
         "screen": screen,
     }
-    if args.min_epsilon is not None:  # a baseline also runs on a commit without `min_epsilon`
+    if min_epsilon_given:  # a baseline also runs on a commit without `min_epsilon`
         options["min_epsilon"] = args.min_epsilon
     if also:  # likewise: only when asked for
         options["also_protocols"] = also

@@ -21,4 +21,5 @@ protocol: lift
 starts: surface
 program: {quality: none}
 screen: {candidates: 1}
+min_epsilon: null      # no epsilon test: the QP residual alone decided
 out: data/multigraspset_mini/build

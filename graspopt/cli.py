@@ -97,6 +97,11 @@ positive_float = _bounded(_float, 0.0, False, "> 0", "argparse ``type=``: a fini
 non_negative_float = _bounded(_float, 0.0, True, ">= 0", "argparse ``type=``: a finite number >= 0.")
 
 
+def non_negative_float_or_none(text: str) -> float | None:
+    """argparse ``type=``: a finite number >= 0, or "none" (any case) for None (the test is off)."""
+    return None if text.strip().lower() == "none" else non_negative_float(text)
+
+
 def existing_dir(text: str) -> Path:
     """argparse ``type=``: a folder that exists (e.g. ``--hand-dir``)."""
     path = Path(text)
@@ -151,7 +156,7 @@ def _check(kind: Callable[[str], Any], value: Any, where: str) -> None:
         raise UserError(f"{where}: {error}") from None
 
 
-_CHECKED_TYPES = (positive_int, non_negative_int, positive_float, non_negative_float)
+_CHECKED_TYPES = (positive_int, non_negative_int, positive_float, non_negative_float, non_negative_float_or_none)
 
 
 # ----------------------------------------------------------------------------- output paths

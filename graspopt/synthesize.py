@@ -58,8 +58,11 @@ class SynthesisConfig:
         max_fc_residual: kept grasps have a force-closure QP residual at most this (unit normal force).
         min_contact_fingers: kept grasps touch the object with at least this many fingers
             (capped at the hand's finger count).
-        min_epsilon: if set, kept grasps have a Ferrari-Canny epsilon above this (0: force
-            closure proper; `graspopt.acceptance.AcceptanceConfig.min_epsilon`); None: not tested.
+        min_epsilon: kept grasps have a Ferrari-Canny epsilon, measured over the contact regions
+            (`graspopt.evaluate.GraspAnalyzer.closure_contacts`), above this; the default 0 asks
+            for force closure proper (`graspopt.acceptance.AcceptanceConfig.min_epsilon`). None:
+            not tested, the QP residual alone decides (the program before session 19, and
+            `LEGACY_PROGRAM`; docs/benchmarks.md, "Force closure as the default").
         protocol: verification protocol every kept grasp passes.
         also_protocols: further protocols a kept grasp must also pass, run in order after
             ``protocol`` passes (e.g. ("dexgraspbench",)); a candidate that fails one counts as
@@ -93,7 +96,7 @@ class SynthesisConfig:
     max_penetration_cm: float = acceptance.MAX_PENETRATION_CM
     max_fc_residual: float = acceptance.MAX_FC_RESIDUAL
     min_contact_fingers: int = acceptance.MIN_CONTACT_FINGERS
-    min_epsilon: float | None = None
+    min_epsilon: float | None = 0.0
     protocol: str = "lift"
     also_protocols: tuple[str, ...] = ()
     part: str | None = None
@@ -128,10 +131,10 @@ class SynthesisConfig:
         return spec.synthesis_starts if self.starts == "auto" else self.starts
 
 
-# The program before the measured defaults (surface starts, no quality energy, one candidate): what
-# built Multi-GraspSet-mini (configs/multigraspset_mini.yaml pins it) and what a manifest that lacks
-# one of these keys ran (`run_identity`).
-LEGACY_PROGRAM = {"starts": "surface", "program": ProgramConfig(), "screen": LiftScreenConfig()}
+# The program before the measured defaults (surface starts, no quality energy, one candidate, no
+# epsilon test): what built Multi-GraspSet-mini (configs/multigraspset_mini.yaml pins it) and what
+# a manifest that lacks one of these keys ran (`run_identity`).
+LEGACY_PROGRAM = {"starts": "surface", "program": ProgramConfig(), "screen": LiftScreenConfig(), "min_epsilon": None}
 
 def check_request(hands: list[str], object_refs: list[str], config: SynthesisConfig, hand_dirs=()) -> None:
     """Refuse a part or contact request that no hand or object can meet, naming what exists."""

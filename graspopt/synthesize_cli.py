@@ -15,8 +15,8 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Literal
 
-from graspopt.cli import (UserError, check_output_path, check_typed_values, existing_dir, non_negative_float,
-                          positive_int, read_config, run_main)
+from graspopt.cli import (UserError, check_output_path, check_typed_values, existing_dir,
+                          non_negative_float_or_none, positive_int, read_config, run_main)
 from graspopt.configfile import load_config
 from graspopt.runstate import RunStateError, has_shards
 from graspopt.synthesize import STARTS, SynthesisConfig, check_request, hand_limits, synthesize
@@ -153,9 +153,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--also-protocols", type=protocol_list, metavar="P[,P]",
                         help="kept grasps must also pass these protocols, after --protocol (e.g. dexgraspbench); a "
                              "candidate failing one counts as failing verification and the next is simulated")
-    parser.add_argument("--min-epsilon", type=non_negative_float, metavar="EPS",
-                        help="keep only grasps whose Ferrari-Canny epsilon exceeds EPS (0: force closure proper; "
-                             "default: not tested, the force-closure QP residual decides)")
+    parser.add_argument("--min-epsilon", type=non_negative_float_or_none, metavar="EPS",
+                        help="keep only grasps whose Ferrari-Canny epsilon, measured over the contact regions, "
+                             "exceeds EPS (default 0: force closure proper); 'none' turns the test off, so the "
+                             "force-closure QP residual alone decides (the program before session 19)")
     parser.add_argument("--starts", choices=STARTS,
                         help="how attempts start: auto (default: each hand spec's synthesis_starts), surface, "
                              "antipodal, or both (the candidate screen picks)")

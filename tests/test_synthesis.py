@@ -44,10 +44,22 @@ def test_synthesized_grasps_are_verified_penetration_free_and_annotated(barrett_
         assert metrics["verification"]["protocol"] == "lift"
         assert metrics["penetration_cm"] <= 0.1
         assert metrics["fc_residual"] <= SMALL.max_fc_residual
+        assert metrics["epsilon"] > 0
         assert len(record.contacts) >= 2 and set(record.contacts.values()) <= {"body", "lid", "base"}
         assert all({"link", "finger", "part", "point_O", "normal_O"} <= set(d) for d in record.contact_details)
     row = summary["rows"][0]
     assert row["attempts"] >= row["verified"] >= 2
+
+
+def test_by_default_a_grasp_with_zero_epsilon_is_rejected_as_not_in_force_closure():
+    from graspopt import acceptance
+
+    held = {"penetration_cm": 0.0, "fc_residual": 0.01, "epsilon": 0.0,
+            "contacts": {"finger_1": "body", "finger_2": "body", "finger_3": "body"}}
+    assert acceptance.check(held, SynthesisConfig().acceptance, num_fingers=3).key == "not_force_closure"
+    assert acceptance.check({**held, "epsilon": 0.02}, SynthesisConfig().acceptance, num_fingers=3) is None
+    legacy = SynthesisConfig(min_epsilon=None).acceptance
+    assert acceptance.check(held, legacy, num_fingers=3) is None
 
 
 def test_rerun_with_the_same_arguments_resumes_without_duplicates(barrett_run, can):
@@ -260,7 +272,7 @@ def test_the_committed_mini_build_matches_its_config_so_it_resumes_without_resyn
     path = root / "configs" / "multigraspset_mini.yaml"
     values = yaml.safe_load(path.read_text())
     run, config = read_options(["--config", str(path)])  # as the command reads it
-    assert (config.starts, config.program, config.screen) == tuple(LEGACY_PROGRAM.values())
+    assert (config.starts, config.program, config.screen, config.min_epsilon) == tuple(LEGACY_PROGRAM.values())
     identity = run_identity(run.seed, config, [])
     manifest = read_manifest(root / values["out"])
     assert identity_differences(manifest["batch"], identity.batch, identity.defaults) == []

@@ -127,10 +127,10 @@ def card_text(dataset_dir: Path, name: str, build_commands: list[str]) -> str:
         f"python -m graspopt.dataset stats --dataset {dataset_dir.name} --reverify 20 --seed 0",
         "```",
         "",
-        "The synthesis program (`starts`, `program`, `screen`) is the one the config file sets, and "
+        "The synthesis program (`starts`, `program`, `screen`, `min_epsilon`) is the one the config file sets, and "
         "`graspopt.synthesize.SynthesisConfig`'s defaults where it sets none; "
         "`configs/multigraspset_mini.yaml` pins `graspopt.synthesize.LEGACY_PROGRAM` (surface starts, no "
-        "quality energy, one candidate per attempt), the program that built Multi-GraspSet-mini.",
+        "quality energy, one candidate per attempt, no epsilon test), the program that built Multi-GraspSet-mini.",
         "",
         "## Licence",
         "",
