@@ -379,6 +379,17 @@ def test_config_file_keys_reach_the_typed_configs_and_flags_override_them(tmp_pa
     assert run.hand == "panda" and run.num == 5 and config == SynthesisConfig()
 
 
+def test_min_epsilon_none_turns_the_force_closure_test_off_from_the_flag_or_the_file(tmp_path):
+    from graspopt.synthesize_cli import read_options
+
+    assert read_options(["--hand", "panda", "--out", "x"])[1].min_epsilon == 0.0
+    assert read_options(["--hand", "panda", "--min-epsilon", "None", "--out", "x"])[1].min_epsilon is None
+    assert read_options(["--hand", "panda", "--min-epsilon", "0.01", "--out", "x"])[1].min_epsilon == 0.01
+    path = tmp_path / "build.yaml"
+    path.write_text("hand: panda\nmin_epsilon: null\nout: built\n")
+    assert read_options(["--config", str(path)])[1].min_epsilon is None
+
+
 def test_a_grasp_kept_under_also_protocols_passed_each_of_them_too(can, tmp_path):
     from graspopt.scenecache import get_scene_cache
 
