@@ -99,7 +99,12 @@ non_negative_float = _bounded(_float, 0.0, True, ">= 0", "argparse ``type=``: a 
 
 def non_negative_float_or_none(text: str) -> float | None:
     """argparse ``type=``: a finite number >= 0, or "none" (any case) for None (the test is off)."""
-    return None if text.strip().lower() == "none" else non_negative_float(text)
+    if str(text).strip().lower() == "none":
+        return None
+    try:
+        return non_negative_float(text)
+    except argparse.ArgumentTypeError as error:
+        raise argparse.ArgumentTypeError(f"{error} (or 'none' to turn the test off)") from None
 
 
 def existing_dir(text: str) -> Path:
