@@ -26,6 +26,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+from collections import Counter
+from itertools import groupby
 from pathlib import Path
 
 import numpy as np
@@ -77,29 +79,32 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     protocols = variants()
-    passes: dict[str, dict[str, int]] = {}
-    counts: dict[str, int] = {}
-    verifiers: dict[tuple[str, str, str], Verifier] = {}
-    rows = sample_rows(args.dataset, args.per_hand, args.seed)
-    for row in tqdm(rows, desc="re-verifying", unit="grasp"):
-        record = row_to_record(row)
-        bench = get_scene_cache(record.hand, record.object)
-        q = bench.spec.joint_vector(record.joints)
-        counts[record.hand] = counts.get(record.hand, 0) + 1
-        for label, protocol in protocols.items():
-            key = (record.hand, record.object.ref, label)
-            if key not in verifiers:
-                verifiers[key] = Verifier(bench.spec, bench.object, protocol, kinematics=bench.kinematics)
-            passed = bool(verifiers[key].verify(record.X_OH(), q).passed)
-            passes.setdefault(record.hand, {}).setdefault(label, 0)
-            passes[record.hand][label] += passed
+    passes: Counter[tuple[str, str]] = Counter()  # (hand, variant label) -> grasps passed
+    counts: Counter[str] = Counter()  # hand -> grasps tried
+    records = sorted((row_to_record(row) for row in sample_rows(args.dataset, args.per_hand, args.seed)),
+                     key=lambda r: (r.hand, r.object.ref))
+    bar = tqdm(total=len(records), desc="re-verifying", unit="grasp")
+    for (hand, _), group in groupby(records, key=lambda r: (r.hand, r.object.ref)):
+        group = list(group)
+        bench = get_scene_cache(hand, group[0].object)
+        # One scene per variant and object: the 0.1 kg variants simulate another plant.
+        verifiers = {label: Verifier(bench.spec, bench.object, protocol, kinematics=bench.kinematics)
+                     for label, protocol in protocols.items()}
+        for record in group:
+            q = bench.spec.joint_vector(record.joints)
+            counts[hand] += 1
+            for label, verifier in verifiers.items():
+                passes[hand, label] += bool(verifier.verify(record.X_OH(), q).passed)
+            bar.update()
+    bar.close()
 
     print(f"commit {git_commit()}; dataset {args.dataset}; {args.per_hand} stored grasps per hand, seed {args.seed}")
     labels = list(protocols)
-    body = [[hand, counts[hand], *(rate_with_interval(passes[hand][label], counts[hand]) for label in labels)]
+    body = [[hand, counts[hand], *(rate_with_interval(passes[hand, label], counts[hand]) for label in labels)]
             for hand in sorted(counts)]
     total = sum(counts.values())
-    body.append(["all", total, *(rate_with_interval(sum(p[label] for p in passes.values()), total) for label in labels)])
+    body.append(["all", total, *(rate_with_interval(sum(passes[hand, label] for hand in counts), total)
+                                 for label in labels)])
     print(table(["hand", "grasps", *labels], body))
     return 0
 

@@ -8,6 +8,7 @@ benchmark is a new `Protocol`, not a fork of the simulation. Protocols are named
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 from graspopt.acceptance import FRICTION
@@ -119,8 +120,8 @@ class Protocol:
             raise ValueError(f"pregrasp_opening must be 'open_pose' or 'margin', got {self.pregrasp_opening!r}")
         if self.motion_from not in ("squeeze", "start"):
             raise ValueError(f"motion_from must be 'squeeze' or 'start', got {self.motion_from!r}")
-        if self.object_mass_kg is not None and not self.object_mass_kg > 0:
-            raise ValueError(f"object_mass_kg must be > 0 or None, got {self.object_mass_kg!r}")
+        if self.object_mass_kg is not None and not (math.isfinite(self.object_mass_kg) and self.object_mass_kg > 0):
+            raise ValueError(f"object_mass_kg must be a finite number > 0 or None, got {self.object_mass_kg!r}")
         if not (self.pregrasp_backoff_m >= 0 and self.pregrasp_approach_s > 0):
             raise ValueError("pregrasp_backoff_m must be >= 0 and pregrasp_approach_s > 0")
 

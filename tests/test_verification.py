@@ -133,7 +133,7 @@ def test_a_protocol_object_mass_replaces_the_objects_own_in_the_simulation(can):
 def test_protocol_rejects_unknown_motion_reference_and_non_positive_mass():
     with pytest.raises(ValueError, match="motion_from"):
         dataclasses.replace(DEXGRASPBENCH, motion_from="lift")
-    for mass in (0.0, -1.0, float("nan")):
+    for mass in (0.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="object_mass_kg"):
             dataclasses.replace(DEXGRASPBENCH, object_mass_kg=mass)
 
