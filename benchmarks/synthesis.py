@@ -51,7 +51,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import git_commit, median, table, wilson_interval  # noqa: E402
 
 from graspopt import hands, objects  # noqa: E402
-from graspopt.cli import non_negative_float_or_none  # noqa: E402
+from graspopt.cli import margin_or_none, non_negative_float_or_none  # noqa: E402
 from graspopt.candidate import LiftScreenConfig  # noqa: E402
 from graspopt.starts import AntipodalConfig  # noqa: E402
 from graspopt.synthesis import ProgramConfig  # noqa: E402
@@ -206,6 +206,9 @@ def main() -> int:
                              "tested, the program before session 19)")
     parser.add_argument("--also-protocols", type=protocol_list, default=(), metavar="P[,P]",
                         help="SynthesisConfig.also_protocols: kept grasps must also pass these (e.g. dexgraspbench)")
+    parser.add_argument("--keep-within", type=margin_or_none, default=None, metavar="METRES,DEGREES",
+                        help="SynthesisConfig.keep_within: kept grasps' object stays within this motion over the "
+                             "protocol's load phases (e.g. 0.01,10; default none)")
     parser.add_argument("--dexgraspbench", type=int, default=0, metavar="N",
                         help="re-verify up to N kept grasps per hand with the dexgraspbench protocol")
     parser.add_argument("--profile", action="store_true", help="profile CPU time per stage (runs with 1 worker)")
@@ -249,6 +252,8 @@ def main() -> int:
     also = args.also_protocols
     if also:
         variant += "-also-" + "-".join(also)
+    if args.keep_within is not None:
+        variant += f"-within{args.keep_within[0] * 100:g}cm{args.keep_within[1]:g}deg"
     out = args.out or Path(f"benchmarks/out/synthesis-{variant}")
     refs = [objects.make_object(category, 0).object_id for category in categories]
     refused: list[tuple[str, str]] = []
@@ -275,6 +280,8 @@ def main() -> int:
         options["min_epsilon"] = args.min_epsilon
     if also:  # likewise: only when asked for
         options["also_protocols"] = also
+    if args.keep_within is not None:
+        options["keep_within"] = args.keep_within
     try:
         config = SynthesisConfig(attempts_per_batch=args.attempts_per_batch, max_batches=args.max_batches, **options)
     except ValueError as error:

@@ -247,26 +247,44 @@ def _first_to_pass(candidates, verify, limit: int):
 
 @dataclass
 class Verdict:
-    """A candidate's simulated verification: ``protocol``'s result, then those of
-    ``SynthesisConfig.also_protocols`` run while each passes (protocol -> result)."""
+    """A candidate's simulated verification: ``protocol``'s result, whether it stayed within
+    ``SynthesisConfig.keep_within``, then the results of ``SynthesisConfig.also_protocols`` run
+    while each passes (protocol -> result)."""
 
     result: object  # graspopt.verification.VerificationResult
     also: dict
+    within_margin: bool = True
 
     @property
     def passed(self) -> bool:
-        return self.result.passed and all(extra.passed for extra in self.also.values())
+        return self.result.passed and self.within_margin and all(extra.passed for extra in self.also.values())
 
     @property
     def failed_also(self) -> bool:
-        """Whether the main protocol passed and a further one did not."""
-        return self.result.passed and not self.passed
+        """Whether the main protocol passed, within the margin, and a further one did not."""
+        return self.result.passed and self.within_margin and not self.passed
+
+    @property
+    def outside_margin(self) -> bool:
+        """Whether the main protocol passed but the object moved beyond ``keep_within``."""
+        return self.result.passed and not self.within_margin
+
+
+def within(result, keep_within: tuple[float, float] | None) -> bool:
+    """Whether ``result``'s object stayed within ``keep_within`` (metres, degrees) over every
+    load phase (True without a margin)."""
+    if keep_within is None:
+        return True
+    translation = max((phase.max_translation_m for phase in result.phases), default=0.0)
+    rotation = max((phase.max_rotation_deg for phase in result.phases), default=0.0)
+    return translation <= keep_within[0] and rotation <= keep_within[1]
 
 
 def verify_candidate(bench, config: SynthesisConfig, X_OH, q) -> Verdict:
-    """``config.protocol``, then each of ``config.also_protocols`` until one fails."""
-    verdict = Verdict(bench.verifier(config.protocol).verify(X_OH, q), {})
-    for name in config.also_protocols if verdict.result.passed else ():
+    """``config.protocol`` and its margin, then each of ``config.also_protocols`` until one fails."""
+    result = bench.verifier(config.protocol).verify(X_OH, q)
+    verdict = Verdict(result, {}, within(result, config.keep_within) if result.passed else True)
+    for name in config.also_protocols if verdict.result.passed and verdict.within_margin else ():
         verdict.also[name] = bench.verifier(name).verify(X_OH, q)
         if not verdict.also[name].passed:
             break
@@ -318,7 +336,8 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict, slips
         slip = slip_entry(candidate, verdict.result, attempt_index)
         if slip is not None and slips is not None:
             slips.append(slip)
-        failed = next((f"{name}: {r.reason}" for name, r in verdict.also.items() if not r.passed), "")
+        failed = next((f"{name}: {r.reason}" for name, r in verdict.also.items() if not r.passed),
+                      "outside the keep_within margin" if verdict.outside_margin else "")
         LOG.debug("attempt %d: %s (residual %.3f, eps %.4f, contacts %s)", attempt_index,
                   verdict.result.reason or failed or "verified", candidate.measured["fc_residual"],
                   candidate.measured["epsilon"], candidate.measured["contacts"])
@@ -335,6 +354,8 @@ def _attempt(task: BatchTask, rng, attempt_index: int, tools, stats: dict, slips
         stats["failed_verification"] += 1
         if result.failed_also:
             stats["failed_also_verification"] = stats.get("failed_also_verification", 0) + 1
+        if result.outside_margin:
+            stats["outside_margin"] = stats.get("outside_margin", 0) + 1
         return None
     projected, measured = chosen.pose, chosen.measured
     stats["verified"] += 1

@@ -107,6 +107,19 @@ def non_negative_float_or_none(text: str) -> float | None:
         raise argparse.ArgumentTypeError(f"{error} (or 'none' to turn the test off)") from None
 
 
+def margin_or_none(text: str) -> tuple[float, float] | None:
+    """argparse ``type=``: "METRES,DEGREES" (each a finite number > 0), e.g. "0.01,10", or "none"."""
+    if str(text).strip().lower() == "none":
+        return None
+    parts = str(text).split(",")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"expected METRES,DEGREES (e.g. 0.01,10) or 'none', got {text!r}")
+    try:
+        return positive_float(parts[0]), positive_float(parts[1])
+    except argparse.ArgumentTypeError as error:
+        raise argparse.ArgumentTypeError(f"{text!r}: each of METRES,DEGREES {error}") from None
+
+
 def existing_dir(text: str) -> Path:
     """argparse ``type=``: a folder that exists (e.g. ``--hand-dir``)."""
     path = Path(text)

@@ -3,7 +3,8 @@
 A `Protocol` is a sequence of load phases (`ForcePhase`) with its pass limits and the
 `SceneConfig` of the simulation it runs in; `graspopt.verification.Verifier` runs it. A new
 benchmark is a new `Protocol`, not a fork of the simulation. Protocols are named: "lift",
-"dexgraspbench", and either with "+pregrasp" (executed open-then-close from a pre-grasp).
+"dexgraspbench", "dexgraspbench-squeeze" (its squeeze alone, a cheap check), and each with
+"+pregrasp" (executed open-then-close from a pre-grasp).
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ class Protocol:
     Attributes:
         trials: sequences of phases. With ``reset_each_trial`` every trial starts again from the
             grasp and re-squeezes; otherwise the trials run back to back after one squeeze.
+            A trial with no phases checks the squeeze alone.
         squeeze_duration_s / squeeze_ramp_s: the squeeze lasts this long; its PD targets ramp
             from the grasp to the squeeze target over the first ``squeeze_ramp_s``.
         support_during_squeeze: hold the object with a critically damped spring
@@ -164,7 +166,18 @@ DEXGRASPBENCH = Protocol(
     support_during_squeeze=False,
 )
 
-PROTOCOLS: dict[str, Protocol] = {protocol.name: protocol for protocol in (LIFT, DEXGRASPBENCH)}
+# DexGraspBench's squeeze alone, a cheap check (0.4 s simulated against 14.4 s): gravity off, no
+# support, so fingers that reach the surface at different moments or push unevenly knock the free
+# object away ("pushed away while squeezing", "no contact after squeeze"). A grasp that fails it
+# fails every trial of `DEXGRASPBENCH`, which resets to the same state and squeezes the same way.
+# The lift's squeeze holds the object on a soft support and so does not see this.
+DEXGRASPBENCH_SQUEEZE = replace(
+    DEXGRASPBENCH, name="dexgraspbench-squeeze", trials=((),), reset_each_trial=False,
+    description=("DexGraspBench's squeeze alone: gravity off, no support; the object must stay touched and "
+                 "within 5 cm and 45 deg while the fingers close"),
+)
+
+PROTOCOLS: dict[str, Protocol] = {protocol.name: protocol for protocol in (LIFT, DEXGRASPBENCH, DEXGRASPBENCH_SQUEEZE)}
 PREGRASP_SUFFIX = "+pregrasp"  # "lift+pregrasp": the lift protocol, executed from a pre-grasp
 
 
@@ -183,7 +196,7 @@ def protocol_names() -> list[str]:
 
 
 def get_protocol(name: str) -> Protocol:
-    """A protocol by name: "lift", "dexgraspbench", or either with "+pregrasp" appended."""
+    """A protocol by name: "lift", "dexgraspbench", "dexgraspbench-squeeze", or one with "+pregrasp" appended."""
     base = name[: -len(PREGRASP_SUFFIX)] if name.endswith(PREGRASP_SUFFIX) else name
     if base not in PROTOCOLS:
         raise ValueError(f"unknown verification protocol '{name}'; known: {protocol_names()}")

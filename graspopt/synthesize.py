@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -68,6 +69,11 @@ class SynthesisConfig:
             ``protocol`` passes (e.g. ("dexgraspbench",)); a candidate that fails one counts as
             failing verification and the screen goes on to its next candidate. Their results
             are stored in ``metrics.also_verified`` (protocol -> result).
+        keep_within: (metres, degrees), or None (default): a kept grasp's object also stays within
+            this translation and rotation of its pose after the squeeze over all of ``protocol``'s
+            load phases, a margin inside the protocol's own pass limits (the lift's 2 cm and
+            15 deg). The same simulation decides it; a candidate outside the margin counts as
+            failing verification ("outside_margin") and the screen goes on to its next one.
         part: if set, start on and keep only grasps whose contacts all lie on this part.
         contacts: if set, finger -> part contacts every kept grasp must make.
         rolls_aligned / rolls_free: initial rolls tried per attempt, relative to the roll that lines
@@ -99,6 +105,7 @@ class SynthesisConfig:
     min_epsilon: float | None = 0.0
     protocol: str = "lift"
     also_protocols: tuple[str, ...] = ()
+    keep_within: tuple[float, float] | None = None
     part: str | None = None
     contacts: dict[str, str] | None = None
     rolls_aligned: int = 4
@@ -119,6 +126,11 @@ class SynthesisConfig:
         if self.protocol in self.also_protocols or len(set(self.also_protocols)) != len(self.also_protocols):
             raise ValueError(f"also_protocols {list(self.also_protocols)} must be distinct and not repeat "
                              f"protocol {self.protocol!r}")
+        if self.keep_within is not None:
+            margin = tuple(self.keep_within)
+            if len(margin) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0 for v in margin):
+                raise ValueError(f"keep_within must be (metres > 0, degrees > 0) or None, got {self.keep_within!r}")
+            object.__setattr__(self, "keep_within", (float(margin[0]), float(margin[1])))
 
     @property
     def acceptance(self) -> "acceptance.AcceptanceConfig":

@@ -15,7 +15,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Literal
 
-from graspopt.cli import (UserError, check_output_path, check_typed_values, existing_dir,
+from graspopt.cli import (UserError, check_output_path, check_typed_values, existing_dir, margin_or_none,
                           non_negative_float_or_none, positive_int, read_config, run_main)
 from graspopt.configfile import load_config
 from graspopt.runstate import RunStateError, has_shards
@@ -153,6 +153,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--also-protocols", type=protocol_list, metavar="P[,P]",
                         help="kept grasps must also pass these protocols, after --protocol (e.g. dexgraspbench); a "
                              "candidate failing one counts as failing verification and the next is simulated")
+    parser.add_argument("--keep-within", type=margin_or_none, metavar="METRES,DEGREES",
+                        help="keep only grasps whose object stays within this translation and rotation over the "
+                             "protocol's load phases, a margin inside its pass limits (lift: 0.02,15), e.g. 0.01,10; "
+                             "a candidate outside it counts as failing and the next is simulated (default none)")
     parser.add_argument("--min-epsilon", type=non_negative_float_or_none, metavar="EPS",
                         help="keep only grasps whose Ferrari-Canny epsilon, measured over the contact regions, "
                              "exceeds EPS (default 0: force closure proper); 'none' turns the test off, so the "
