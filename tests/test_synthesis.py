@@ -452,6 +452,74 @@ def test_the_also_protocols_flag_reads_a_comma_list_and_names_the_known_ones():
     assert config.also_protocols == ("dexgraspbench",) and config.protocol == "lift"
 
 
+def _phases(translation_m: float, rotation_deg: float):
+    from types import SimpleNamespace
+
+    return [SimpleNamespace(max_translation_m=translation_m / 2, max_rotation_deg=rotation_deg / 2),
+            SimpleNamespace(max_translation_m=translation_m, max_rotation_deg=rotation_deg)]
+
+
+def test_keep_within_fails_a_passing_candidate_whose_object_moved_beyond_the_margin():
+    from types import SimpleNamespace
+
+    from graspopt.attempt import verify_candidate, within
+
+    assert within(SimpleNamespace(phases=_phases(0.009, 9.0)), (0.01, 10.0))
+    assert not within(SimpleNamespace(phases=_phases(0.011, 9.0)), (0.01, 10.0))  # translation beyond
+    assert not within(SimpleNamespace(phases=_phases(0.009, 11.0)), (0.01, 10.0))  # rotation beyond
+    assert within(SimpleNamespace(phases=_phases(0.019, 14.0)), None)  # no margin: the protocol alone decides
+
+    def bench(translation_m, ran):
+        def verifier(name):
+            def verify(X_OH, q):
+                ran.append(name)
+                return SimpleNamespace(passed=True, reason="", phases=_phases(translation_m, 1.0))
+            return SimpleNamespace(verify=verify)
+        return SimpleNamespace(verifier=verifier)
+
+    config = SynthesisConfig(keep_within=(0.01, 10.0), also_protocols=("dexgraspbench-squeeze",))
+    ran = []
+    verdict = verify_candidate(bench(0.015, ran), config, None, None)
+    assert not verdict.passed and verdict.outside_margin and not verdict.failed_also
+    assert ran == ["lift"]  # outside the margin: no further protocol runs
+    ran = []
+    verdict = verify_candidate(bench(0.005, ran), config, None, None)
+    assert verdict.passed and not verdict.outside_margin and ran == ["lift", "dexgraspbench-squeeze"]
+
+
+@pytest.mark.parametrize("margin", [(0.0, 10.0), (0.01, -1.0), (0.01, float("nan")), (0.01,), (0.01, 10.0, 1.0)])
+def test_keep_within_must_be_two_positive_finite_numbers(margin):
+    with pytest.raises(ValueError, match="keep_within"):
+        SynthesisConfig(keep_within=margin)
+    assert SynthesisConfig(keep_within=[0.01, 10]).keep_within == (0.01, 10.0)  # a YAML list
+
+
+def test_the_keep_within_flag_and_file_key_reach_the_config(tmp_path, capsys):
+    from graspopt.synthesize_cli import main, read_options
+
+    assert read_options(["--out", "x"])[1].keep_within is None
+    assert read_options(["--keep-within", "0.01,10", "--out", "x"])[1].keep_within == (0.01, 10.0)
+    assert read_options(["--keep-within", "none", "--out", "x"])[1].keep_within is None
+    path = tmp_path / "run.yaml"
+    path.write_text("keep_within: [0.005, 7.5]\nout: built\n")
+    assert read_options(["--config", str(path)])[1].keep_within == (0.005, 7.5)
+    with pytest.raises(SystemExit):
+        read_options(["--keep-within", "1cm", "--out", "x"])
+    assert "METRES,DEGREES" in capsys.readouterr().err
+    path.write_text("keep_within: [0.005, -1]\nout: built\n")
+    assert main(["--config", str(path)]) == 2
+    assert "keep_within" in capsys.readouterr().err
+
+
+def test_a_margin_no_grasp_can_meet_keeps_nothing_and_the_reason_says_so(can, tmp_path):
+    config = dataclasses.replace(SMALL, max_batches=1, keep_within=(1e-6, 1e-3))
+    summary = synthesize(["barrett"], [can.object_id], 1, 0, tmp_path, config, progress=False)
+    (row,) = summary["rows"]
+    assert row["verified"] == 0 and row["outside_margin"] >= 1
+    assert row["failed_verification"] >= row["outside_margin"]
+    assert "outside the run's keep_within margin" in row["reason"]
+
+
 def test_slipped_candidates_are_kept_longest_held_first_and_only_when_they_slipped():
     from types import SimpleNamespace
 

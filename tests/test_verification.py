@@ -1,6 +1,7 @@
 """Simulated verification: good grasps hold, bad ones fail with the right reason, runs repeat exactly."""
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,9 +9,10 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 import graspopt  # noqa: F401  (Drake's parser before coacd)
 from graspopt import hands, objects
-from graspopt.protocols import DEXGRASPBENCH, LIFT, PROTOCOLS, get_protocol
+from graspopt.protocols import DEXGRASPBENCH, DEXGRASPBENCH_SQUEEZE, LIFT, PROTOCOLS, get_protocol
 from graspopt.verification import Verifier, minimum_jerk_acceleration
 
+FIXTURES = Path(__file__).parent / "fixtures"
 PAD_CENTRE_Z_M = 0.1036  # Panda pad centre along +z of panda_hand (fact sheet: about 0.103)
 
 
@@ -139,11 +141,42 @@ def test_protocol_rejects_unknown_motion_reference_and_non_positive_mass():
 
 
 def test_protocols_are_configs():
-    assert set(PROTOCOLS) == {"lift", "dexgraspbench"}
+    assert set(PROTOCOLS) == {"lift", "dexgraspbench", "dexgraspbench-squeeze"}
     tighter = dataclasses.replace(LIFT, name="lift_tight", max_translation_m=0.005)
     assert tighter.trials == LIFT.trials and tighter.max_translation_m == 0.005
     with pytest.raises(ValueError, match="known"):
         get_protocol("nonsense")
+
+
+def test_dexgraspbench_squeeze_is_dexgraspbench_without_its_load_phases():
+    assert DEXGRASPBENCH_SQUEEZE.trials == ((),)
+    assert not DEXGRASPBENCH_SQUEEZE.support_during_squeeze and DEXGRASPBENCH_SQUEEZE.scene == DEXGRASPBENCH.scene
+    assert DEXGRASPBENCH_SQUEEZE.squeeze_duration_s == DEXGRASPBENCH.squeeze_duration_s
+    assert get_protocol("dexgraspbench-squeeze") is DEXGRASPBENCH_SQUEEZE
+
+
+def test_a_grasp_the_supported_lift_keeps_is_pushed_away_by_the_free_squeeze_as_in_dexgraspbench():
+    """A kept Jaco grasp of the library cup (synthesis at a916942): it passes `lift`, whose squeeze
+    holds the object on a soft support; without the support the squeeze turns the cup 47 deg,
+    and the squeeze check alone says so at 0.4 s of simulated time, with dexgraspbench's reason."""
+    from graspopt.record import read_records
+
+    (_, record), = read_records(FIXTURES / "grasps" / "jaco_cup_pushed_in_free_squeeze.jsonl")[0]
+    spec, cup = hands.load_hand_spec(record.hand), record.object.load()
+    q = np.array([record.joints[name] for name in spec.joint_names])
+    assert Verifier(spec, cup, LIFT).verify(record.X_OH(), q).passed
+    squeeze = Verifier(spec, cup, DEXGRASPBENCH_SQUEEZE).verify(record.X_OH(), q)
+    full = Verifier(spec, cup, DEXGRASPBENCH).verify(record.X_OH(), q)
+    assert not squeeze.passed and squeeze.reason.startswith("pushed away while squeezing")
+    assert squeeze.reason == full.reason and not full.passed
+    assert squeeze.sim_time_s == pytest.approx(0.4) and squeeze.phases == []
+
+
+def test_the_free_squeeze_passes_a_centred_panda_grasp_without_load_phases(can):
+    X_OH, q = panda_side_grasp(can)
+    result = Verifier("panda", can, DEXGRASPBENCH_SQUEEZE).verify(X_OH, q)
+    assert result.passed, result.reason
+    assert result.phases == [] and result.contacts_after_squeeze >= 2
 
 
 def test_minimum_jerk_lift_integrates_to_its_height():
