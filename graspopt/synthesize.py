@@ -70,9 +70,9 @@ class SynthesisConfig:
             failing verification and the screen goes on to its next candidate. Their results
             are stored in ``metrics.also_verified`` (protocol -> result).
         keep_within: (metres, degrees), or None (default): a kept grasp's object also stays within
-            this translation and rotation of its pose after the squeeze over all of ``protocol``'s
-            load phases, a margin inside the protocol's own pass limits (the lift's 2 cm and
-            15 deg). The same simulation decides it; a candidate outside the margin counts as
+            this translation and rotation of the protocol's reference pose (for `lift`, its pose
+            after the squeeze) over all of ``protocol``'s load phases, a margin inside the
+            protocol's own pass limits (the lift's 2 cm and 15 deg). The same simulation decides it; a candidate outside the margin counts as
             failing verification ("outside_margin") and the screen goes on to its next one.
         part: if set, start on and keep only grasps whose contacts all lie on this part.
         contacts: if set, finger -> part contacts every kept grasp must make.
@@ -128,7 +128,8 @@ class SynthesisConfig:
                              f"protocol {self.protocol!r}")
         if self.keep_within is not None:
             margin = tuple(self.keep_within)
-            if len(margin) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0 for v in margin):
+            numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in margin)
+            if len(margin) != 2 or not numbers or not all(math.isfinite(v) and v > 0 for v in margin):
                 raise ValueError(f"keep_within must be (metres > 0, degrees > 0) or None, got {self.keep_within!r}")
             object.__setattr__(self, "keep_within", (float(margin[0]), float(margin[1])))
 

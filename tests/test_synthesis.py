@@ -487,7 +487,8 @@ def test_keep_within_fails_a_passing_candidate_whose_object_moved_beyond_the_mar
     assert verdict.passed and not verdict.outside_margin and ran == ["lift", "dexgraspbench-squeeze"]
 
 
-@pytest.mark.parametrize("margin", [(0.0, 10.0), (0.01, -1.0), (0.01, float("nan")), (0.01,), (0.01, 10.0, 1.0)])
+@pytest.mark.parametrize("margin", [(0.0, 10.0), (0.01, -1.0), (0.01, float("nan")), (0.01,), (0.01, 10.0, 1.0),
+                                    (True, 10.0), ("1cm", 10.0)])
 def test_keep_within_must_be_two_positive_finite_numbers(margin):
     with pytest.raises(ValueError, match="keep_within"):
         SynthesisConfig(keep_within=margin)
