@@ -169,7 +169,8 @@ DEXGRASPBENCH = Protocol(
 # DexGraspBench's squeeze alone, a cheap check (0.4 s simulated against 14.4 s): gravity off, no
 # support, so fingers that reach the surface at different moments or push unevenly knock the free
 # object away ("pushed away while squeezing", "no contact after squeeze"). A grasp that fails it
-# fails every trial of `DEXGRASPBENCH`, which resets to the same state and squeezes the same way.
+# fails `DEXGRASPBENCH` with the same reason: each of its trials resets to the same state and
+# squeezes the same way.
 # The lift's squeeze holds the object on a soft support and so does not see this.
 DEXGRASPBENCH_SQUEEZE = replace(
     DEXGRASPBENCH, name="dexgraspbench-squeeze", trials=((),), reset_each_trial=False,
