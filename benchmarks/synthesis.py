@@ -3,6 +3,7 @@
     python benchmarks/synthesis.py [--categories 10 | --objects mug,can,box] [--num 3] [--workers 2]
         [--starts auto|surface|antipodal] [--quality wrench|none] [--press constraint|cost [--press-cosine C]]
         [--candidates K [--min-score S] [--simulate S]]
+        [--also-protocols dexgraspbench-squeeze] [--keep-within 0.01,10]
         [--dexgraspbench 10] [--profile]
         [--out benchmarks/out/synthesis]
 
