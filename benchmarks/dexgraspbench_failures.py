@@ -16,7 +16,6 @@ chooses and scores them: an in-sample estimate, to be checked by a synthesis run
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections import Counter, defaultdict
 from pathlib import Path
@@ -25,28 +24,23 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import git_commit, rate_with_interval, table  # noqa: E402
 
+from graspopt.record import read_records  # noqa: E402
+
 SQUEEZE_FAILURES = ("pushed away while squeezing", "no contact after squeeze")
 MARGINS = ((None, None), (0.01, 10.0), (0.0075, 7.5), (0.005, 15.0), (0.01, 5.0))
 
 
 def joined(kept_path: Path, dgb_path: Path) -> list[dict]:
     """One row per grasp in both files: hand, the lift's largest motion (m, deg), the dgb verdict."""
-    lift = {}
-    for line in kept_path.read_text().splitlines():
-        if line.strip():
-            record = json.loads(line)
-            lift[record["id"]] = record["metrics"]["verification"]
+    lift = {record.record_id: record.metrics["verification"] for _, record in read_records(kept_path)[0]}
     rows = []
-    for line in dgb_path.read_text().splitlines():
-        if not line.strip():
-            continue
-        record = json.loads(line)
-        stored = lift.get(record["id"])
+    for _, record in read_records(dgb_path)[0]:
+        stored = lift.get(record.record_id)
         if stored is None or not stored["passed"]:
             continue
-        dgb = record["metrics"]["verification"]
+        dgb = record.metrics["verification"]
         rows.append({
-            "hand": record["hand"], "passed": dgb["passed"], "reason": dgb["reason"].split(" (")[0],
+            "hand": record.hand, "passed": dgb["passed"], "reason": dgb["reason"].split(" (")[0],
             "translation_m": max((p["max_translation_m"] for p in stored["phases"]), default=0.0),
             "rotation_deg": max((p["max_rotation_deg"] for p in stored["phases"]), default=0.0),
         })

@@ -35,7 +35,6 @@ from common import candidate_grasps, git_commit, median, table  # noqa: E402
 from graspopt import hands, objects  # noqa: E402
 from graspopt.record import read_records  # noqa: E402
 from graspopt.scenecache import get_scene_cache as get_workbench  # noqa: E402
-from graspopt.verification import Verifier  # noqa: E402
 
 
 def header(source: str) -> str:
@@ -76,20 +75,17 @@ def records_table(path: str, hand_names: list[str] | None, count: int, seed: int
     for hand in sorted(by_hand):
         kept = by_hand[hand]
         sample = [kept[i] for i in sorted(rng.choice(len(kept), min(count, len(kept)), replace=False))]
-        spec = hands.load_hand_spec(hand)
-        verifiers = {}
         cpu, wall, passed = [], [], 0
         for record in sample:
-            key = record.object.ref
-            if key not in verifiers:
-                verifiers[key] = Verifier(spec, record.object.load(), "lift")
-            q = np.array([record.joints[name] for name in spec.joint_names])
+            bench = get_workbench(hand, record.object)
+            verifier = bench.verifier("lift")  # built (once per object) before the clock starts
+            q = bench.spec.joint_vector(record.joints)
             cpu_start, wall_start = time.process_time(), time.perf_counter()
-            result = verifiers[key].verify(record.X_OH(), q)
+            result = verifier.verify(record.X_OH(), q)
             cpu.append(time.process_time() - cpu_start)
             wall.append(time.perf_counter() - wall_start)
             passed += result.passed
-        rows.append([hand, len(sample), len(verifiers), f"{passed}/{len(sample)}", median(cpu),
+        rows.append([hand, len(sample), len({r.object.ref for r in sample}), f"{passed}/{len(sample)}", median(cpu),
                      float(np.percentile(cpu, 25)), float(np.percentile(cpu, 75)), median(wall)])
     over_hands = median([row[4] for row in rows])
     return (table(["hand", "kept grasps timed", "objects", "pass again", "median CPU s (the floor)",

@@ -283,8 +283,8 @@ def within(result, keep_within: tuple[float, float] | None) -> bool:
 def verify_candidate(bench, config: SynthesisConfig, X_OH, q) -> Verdict:
     """``config.protocol`` and its margin, then each of ``config.also_protocols`` until one fails."""
     result = bench.verifier(config.protocol).verify(X_OH, q)
-    verdict = Verdict(result, {}, within(result, config.keep_within) if result.passed else True)
-    for name in config.also_protocols if verdict.result.passed and verdict.within_margin else ():
+    verdict = Verdict(result, {}, within(result, config.keep_within))
+    for name in config.also_protocols if verdict.passed else ():
         verdict.also[name] = bench.verifier(name).verify(X_OH, q)
         if not verdict.also[name].passed:
             break

@@ -276,10 +276,13 @@ def zero_yield_reason(spec, kinematics, obj, stats: Mapping[str, float], protoco
                f"the object weighs {obj.mass_kg:.3f} kg ({protocol} peak load {load:.1f} N; a best-case "
                f"fingertip grip at the effort limits holds about {hold:.1f} N)")
     breakdown = ", ".join(f"{count} {name}" for name, count in counts.items())
-    also, margin = int(stats.get("failed_also_verification", 0)), int(stats.get("outside_margin", 0))
-    if also or margin:
-        notes = ([f"{also} passed the {protocol} protocol and failed a further one the run asked for"] if also else []) + \
-                ([f"{margin} passed it outside the run's keep_within margin"] if margin else [])
+    notes = []
+    if stats.get("failed_also_verification"):
+        notes.append(f"{int(stats['failed_also_verification'])} passed the {protocol} protocol and failed a further "
+                     "one the run asked for")
+    if stats.get("outside_margin"):
+        notes.append(f"{int(stats['outside_margin'])} passed it outside the run's keep_within margin")
+    if notes:
         breakdown += f" (of the failed_verification, {' and '.join(notes)})"
     measured = f"{probe.sentence(protocol)}; " if probe is not None else ""
     return (f"{attempts} attempts, none kept; most often {_REJECTIONS[key]} ({counts[key]} of {attempts}); "

@@ -72,8 +72,9 @@ class SynthesisConfig:
         keep_within: (metres, degrees), or None (default): a kept grasp's object also stays within
             this translation and rotation of the protocol's reference pose (for `lift`, its pose
             after the squeeze) over all of ``protocol``'s load phases, a margin inside the
-            protocol's own pass limits (the lift's 2 cm and 15 deg). The same simulation decides it; a candidate outside the margin counts as
-            failing verification ("outside_margin") and the screen goes on to its next one.
+            protocol's own pass limits (the lift's 2 cm and 15 deg). The same simulation decides
+            it; a candidate outside the margin counts as failing verification ("outside_margin")
+            and the screen goes on to its next one.
         part: if set, start on and keep only grasps whose contacts all lie on this part.
         contacts: if set, finger -> part contacts every kept grasp must make.
         rolls_aligned / rolls_free: initial rolls tried per attempt, relative to the roll that lines

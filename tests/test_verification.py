@@ -163,7 +163,7 @@ def test_a_grasp_the_supported_lift_keeps_is_pushed_away_by_the_free_squeeze_as_
 
     (_, record), = read_records(FIXTURES / "grasps" / "jaco_cup_pushed_in_free_squeeze.jsonl")[0]
     spec, cup = hands.load_hand_spec(record.hand), record.object.load()
-    q = np.array([record.joints[name] for name in spec.joint_names])
+    q = spec.joint_vector(record.joints)
     assert Verifier(spec, cup, LIFT).verify(record.X_OH(), q).passed
     squeeze = Verifier(spec, cup, DEXGRASPBENCH_SQUEEZE).verify(record.X_OH(), q)
     full = Verifier(spec, cup, DEXGRASPBENCH).verify(record.X_OH(), q)
