@@ -14,6 +14,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from graspopt.record import ANY_PART, part_matches
+
 # The project's physical constants that more than one layer uses.
 FRICTION = 0.6  # Coulomb friction of every hand/object pair: program, force closure, simulation
 MAX_PENETRATION_CM = 0.1  # two-sided penetration of an accepted grasp, cm
@@ -71,7 +73,8 @@ def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: in
         other_parts: with ``part``, further parts the instruction asks for ("by the body, bottom
             and rim"): each finger may touch one of them most instead, and ``part`` must still be
             the part some finger (or the palm) touches most.
-        contacts: if set, finger -> part contacts the grasp must make.
+        contacts: if set, finger -> part contacts the grasp must make (`graspopt.record.ANY_PART`:
+            the finger touches the object, on any part).
     """
     if measured["penetration_cm"] > config.max_penetration_cm:
         return Rejection("penetrating", f"penetration {measured['penetration_cm']:.3f} cm > "
@@ -96,7 +99,8 @@ def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: in
         if part not in held:  # the first part asked for is held, as the annotation would describe the grasp
             return Rejection("off_part", f"no finger holds the {part} (they hold the {', '.join(sorted(held))})")
     if contacts:
-        wrong = {finger: want for finger, want in contacts.items() if measured["contacts"].get(finger) != want}
+        wrong = {finger: want for finger, want in contacts.items() if not part_matches(want, measured["contacts"].get(finger))}
         if wrong:
-            return Rejection("wrong_contacts", "missing contacts " + ", ".join(f"{f}:{p}" for f, p in sorted(wrong.items())))
+            return Rejection("wrong_contacts", "missing contacts " + ", ".join(
+                f"{f}:{'any part' if p == ANY_PART else p}" for f, p in sorted(wrong.items())))
     return None

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from graspopt import acceptance, geometry
-from graspopt.record import PALM, GraspRecord, record_to_dict, stored_pose
+from graspopt.record import PALM, GraspRecord, part_matches, record_to_dict, stored_pose
 from graspopt.starts import antipodal_starts
 from graspopt.synthesis import HandPose, ProgramFailure, grip_direction, rank_scored
 
@@ -71,8 +71,8 @@ def start_score(bench, threshold_m: float, wanted: dict[str, str] | None = None)
             return (0, -float("inf"))
         fingers = {a.finger for a in annotations if a.finger != PALM}
         if wanted:
-            on_part = {a.finger for a in annotations if wanted.get(a.finger) == a.part}
-            off_part = {a.finger for a in annotations if a.finger in wanted and wanted[a.finger] != a.part}
+            on_part = {a.finger for a in annotations if a.finger in wanted and part_matches(wanted[a.finger], a.part)}
+            off_part = {a.finger for a in annotations if a.finger in wanted and not part_matches(wanted[a.finger], a.part)}
             fingers_score = len(on_part) - len(off_part)
         else:
             fingers_score = min(len(fingers), 3)

@@ -23,6 +23,21 @@ QUATERNION_TOLERANCE = 1e-3
 LIMIT_TOLERANCE = 1e-6
 WRIST_VECTOR_SIZE = 7  # [x, y, z, qw, qx, qy, qz]
 PALM = "palm"  # the contact "finger" of links outside every finger (hand specs, annotations, records)
+# The part of an instructed contact that names a finger but no part ("grasp the mug with thumb and
+# index finger"): the finger must touch the object, on whichever part. Only instruction targets hold it.
+ANY_PART = "*"
+
+
+def part_matches(wanted: str, touched: str | None) -> bool:
+    """Does a finger that touches ``touched`` (None: touches nothing) make a contact asked on ``wanted``
+    (a part name, or `ANY_PART`)?"""
+    return touched is not None and wanted in (ANY_PART, touched)
+
+
+def placed_contacts(contacts: Mapping[str, str]) -> dict[str, str]:
+    """The finger -> part contacts that name a part (those on `ANY_PART` left out): what a record's
+    own ``contacts`` may hold."""
+    return {finger: part for finger, part in contacts.items() if part != ANY_PART}
 
 
 class RecordError(ValueError):
@@ -108,7 +123,8 @@ class InstructionTarget:
     Attributes:
         part: the object part asked for (canonical part name), or None.
         contacts: finger -> part for the fingers the instruction places (the hand spec's finger
-            names, or ``palm``); empty when it places none.
+            names, or ``palm``); empty when it places none. The part is `ANY_PART` for a finger
+            the instruction names without a part ("with thumb and index finger").
         excluded_parts: parts the instruction says to keep off, in the order it names them.
         other_parts: the further parts a mid-level instruction asks for after ``part``, in its
             order ("by the body, bottom and rim": part body, other parts bottom and rim); a
@@ -434,7 +450,8 @@ def validate_contacts(record: GraspRecord, spec, part_names: Iterable[str] | Non
                 for index, detail in enumerate(record.contact_details) if isinstance(detail, dict)]
     target = record.instruction_target
     if target is not None:
-        entries += [(f"instruction_target.contacts.{finger}", finger, part) for finger, part in target.contacts.items()]
+        entries += [(f"instruction_target.contacts.{finger}", finger, None if part == ANY_PART else part)
+                    for finger, part in target.contacts.items()]
         entries += [("instruction_target.part", None, target.part)]
         entries += [(f"instruction_target.excluded_parts[{i}]", None, part) for i, part in enumerate(target.excluded_parts)]
         entries += [(f"instruction_target.other_parts[{i}]", None, part) for i, part in enumerate(target.other_parts)]

@@ -26,8 +26,8 @@ from graspopt.acceptance import AcceptanceConfig
 from graspopt.batch import map_records, write_results
 from graspopt.cli import check_output_path, existing_dir, positive_int, run_main
 from graspopt.configfile import load_config
-from graspopt.record import (RecordError, legacy_instruction_target, record_from_dict, record_to_dict, stored_pose,
-                             validate_record)
+from graspopt.record import (ANY_PART, RecordError, legacy_instruction_target, record_from_dict, record_to_dict,
+                             stored_pose, validate_record)
 from graspopt.refine_starts import instructed_part_starts, palm_point_O, release_off_part
 from graspopt.synthesis import GraspProgram, HandPose, ProgramConfig, ProgramFailure
 
@@ -205,7 +205,7 @@ def refine_pose(
     steps: list[str] = []
     needed = config.acceptance.needed_fingers(len(program.spec.fingers))
     reason = "no start reached the object"
-    parts = tuple(sorted(set(contacts.values()))) if contacts and on_part is not None else ()
+    parts = start_parts(contacts, program.object.part_names) if contacts and on_part is not None else ()
     for label, pose in _starts(program, start, config, parts, on_part):  # finite: see `_starts`
         if prepare is not None:
             pose = prepare(pose)
@@ -235,6 +235,14 @@ def refine_pose(
         steps.append(_timed(f"{label}: projected with {len(targets)} contacts", began))
         return RefineOutcome(projected, True, "", steps, time.perf_counter() - began)
     return RefineOutcome(start, False, reason, steps, time.perf_counter() - began)
+
+
+def start_parts(contacts: dict[str, str], part_names) -> tuple[str, ...]:
+    """The parts the on-part starts go to for ``contacts``: the parts they name, sorted, then (when
+    some finger may touch any part, `ANY_PART`) the object's other parts in their order."""
+    named = sorted({part for part in contacts.values() if part != ANY_PART})
+    anywhere = [part for part in part_names if part not in named] if ANY_PART in contacts.values() else []
+    return (*named, *anywhere)
 
 
 def _timed(step: str, began: float) -> str:

@@ -13,6 +13,7 @@ import zlib
 import numpy as np
 from pydrake.math import RigidTransform
 
+from graspopt.record import part_matches
 from graspopt.synthesis import GraspProgram, HandPose, ProgramFailure
 
 
@@ -125,7 +126,7 @@ def instructed_part_starts(bench, program: GraspProgram, config, wanted: dict[st
 def _pinch_fingers(frame, wanted: dict[str, str], part: str) -> tuple[str, ...]:
     """The fingers asked to touch ``part`` when they are some, not all, of the hand's and face
     each other across its closing axis (a thumb-and-index pinch), sorted; else ()."""
-    fingers = tuple(sorted(finger for finger, where in wanted.items() if where == part))
+    fingers = tuple(sorted(finger for finger, where in wanted.items() if part_matches(where, part)))
     sides = {dict(frame.finger_sides).get(finger, 0.0) for finger in fingers}
     return fingers if len(fingers) < len(frame.finger_sides) and {1.0, -1.0} <= sides else ()
 

@@ -36,6 +36,7 @@ from pydrake.solvers import SnoptSolver, SolverOptions
 
 from graspopt import hands as hands_module
 from graspopt.geometry import approach_pose, tangent_basis, tangent_component
+from graspopt.record import part_matches
 from graspopt.scene import PairDistance, Scene, SceneConfig, SceneQuery, build_scene
 
 LOG = logging.getLogger(__name__)
@@ -412,7 +413,7 @@ class GraspProgram:
                 continue
             finger = self.spec.finger_of_link(link) or "palm"
             if fingers_to_parts is not None:
-                if finger not in fingers_to_parts or fingers_to_parts[finger] != part:
+                if finger not in fingers_to_parts or not part_matches(fingers_to_parts[finger], part):
                     continue
             elif finger == "palm":
                 continue

@@ -223,6 +223,7 @@ def proposal_gap_m(record, bench, radius_m: float = 0.2) -> float:
         record: a `graspopt.record.GraspRecord` (object frame O).
         bench: the `graspopt.workbench.Workbench` of its hand and object.
     """
+    from graspopt.record import part_matches
     from graspopt.refine import instructed_contacts
 
     spec = bench.spec
@@ -232,7 +233,7 @@ def proposal_gap_m(record, bench, radius_m: float = 0.2) -> float:
     candidates = {candidate.link for candidate in spec.contact_candidates}
     for link, part, distance_m in bench.query.link_part_distances(record.X_OH(), q, radius_m):
         finger = spec.finger_of_link(link)
-        if link not in candidates or finger not in nearest or (wanted and wanted[finger] != part):
+        if link not in candidates or finger not in nearest or (wanted and not part_matches(wanted[finger], part)):
             continue
         nearest[finger] = min(nearest[finger], max(distance_m, 0.0))
     return float(np.mean(list(nearest.values())))
@@ -405,11 +406,19 @@ def warm_up(hand: str, object_ref, refine_configs: Sequence, protocol: str, hand
     _ = bench.analyzer, bench.surface, bench.verifier(protocol)
 
 
-def _instruction_key(data: dict, record) -> tuple:
-    """`rank_key` of a refined record against what its proposal was asked for (refinement may
-    fill a record's contacts with its own)."""
+def _asked(record) -> tuple[str | None, dict[str, str]]:
+    """(part, finger -> part contacts) a proposal was asked for: its instruction target's (fingers
+    on `graspopt.record.ANY_PART` included), else its own contacts (refinement may fill a
+    record's contacts with its own, so the refined record cannot say)."""
     target = record.instruction_target
-    return rank_key(data, target.part if target else None, dict(record.contacts or {}))
+    if target is None:
+        return None, dict(record.contacts or {})
+    return target.part, dict(target.contacts)
+
+
+def _instruction_key(data: dict, record) -> tuple:
+    """`rank_key` of a refined record against what its proposal was asked for."""
+    return rank_key(data, *_asked(record))
 
 
 def _outcome(data: dict) -> str:
@@ -428,10 +437,7 @@ def refine_all_best_of_n(records: Sequence, config: BestOfNConfig, refine_config
     refined = [refine_proposal(record, refine_config, hand_dirs)
                for record in tqdm(records, desc="refine", disable=not progress)]
     refine_s = time.perf_counter() - started
-    # What each proposal was asked for (refinement may fill a record's contacts with its own).
-    keys = [rank_key(data, record.instruction_target.part if record.instruction_target else None,
-                     dict(record.contacts or {}))
-            for data, record in zip(refined, records)]
+    keys = [_instruction_key(data, record) for data, record in zip(refined, records)]
     ranked = [refined[i] for i in sorted(range(len(refined)), key=keys.__getitem__)]
     accepted = [(rank, data) for rank, data in enumerate(ranked) if _refine_ok(data)]
     started = time.perf_counter()

@@ -35,6 +35,7 @@ import numpy as np
 from graspopt.acceptance import MAX_PENETRATION_CM
 from graspopt.cli import UserError, check_output_path, existing_dir, positive_int, run_main
 from graspopt.dataset.splits import SPLITS
+from graspopt.record import part_matches
 
 LOG = logging.getLogger("llm_frontend.evaluate")
 LEVELS = ("low", "mid", "high")
@@ -125,7 +126,8 @@ def instruction_scores(data: dict, instructed_part: str | None, instructed: dict
     if instructed_part:
         score["part"] = instructed_part in parts
     if instructed:
-        score["fingers"] = float(np.mean([p in made.get(f, ()) for f, p in instructed.items()]))
+        score["fingers"] = float(np.mean([any(part_matches(p, touched) for touched in made.get(f, ()))
+                                          for f, p in instructed.items()]))
     return score
 
 

@@ -108,7 +108,7 @@ def propose(bundle, cloud, request: GenerateRequest, object_ref, parsed=None) ->
     import torch
 
     from graspopt import hands
-    from graspopt.record import InstructionTarget
+    from graspopt.record import InstructionTarget, placed_contacts
     from llm_frontend import tokenizer as tok
 
     _check_request(request)
@@ -135,7 +135,7 @@ def propose(bundle, cloud, request: GenerateRequest, object_ref, parsed=None) ->
         spec = hands.load_hand_spec(hand)
         contacts = {f: p for f, p in (parsed.contacts if parsed else {}).items() if f in spec.fingers}
         record = bundle.codec.decode(  # the wrist position comes back in the cloud's source frame
-            hand, bins, spec, object_ref, cloud.frame, contacts=contacts, source="llm_frontend",
+            hand, bins, spec, object_ref, cloud.frame, contacts=placed_contacts(contacts), source="llm_frontend",
             instruction=request.instruction,
             instruction_target=(InstructionTarget(parsed.part, contacts, parsed.excluded_parts, parsed.parts_mentioned)
                                 if parsed else None),
@@ -466,6 +466,8 @@ def main(argv: list[str] | None = None) -> int:
                                    explicit_hand=args.hand, allow_unrecognised=args.allow_unrecognised)
         for note in parsed.notes:
             print(f"warning: {note}", file=sys.stderr)
+        if not args.quiet:
+            print(f"instruction read as: {parsed.summary()}")
         if parsed.part and parsed.part not in part_names:
             raise GenerateError(f"the instruction names part '{parsed.part}', which this object does not have; "
                                 f"its parts: {', '.join(part_names)}")

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 from graspopt.annotate import finger_sort_key
+from graspopt.record import ANY_PART
 from llm_frontend import vocabulary as vocab
 from llm_frontend.lexicon import (
     BARE_FINGERS, HandTables, Lexicon, Mention, foreign_lexicons, hand_tables, mask, normalize, object_lexicons,
@@ -49,7 +50,8 @@ class ParsedInstruction:
             Never one of `excluded_parts`.
         contacts: finger -> part, for the fingers the instruction places on a part (canonical
             finger order); fingers are the hand's spec names (or "palm"). No finger is placed on an
-            excluded part.
+            excluded part. A finger named when no part is asked for ("grasp the mug with thumb and
+            index finger") is placed on `graspopt.record.ANY_PART`: it must touch, on any part.
         parts_mentioned: every part asked for, canonical names, in text order, without repeats
             (excluded parts are not in it).
         level: "high" with contacts, else "mid" with a part, else "low".
@@ -66,6 +68,19 @@ class ParsedInstruction:
     level: str
     excluded_parts: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()
+
+    def summary(self) -> str:
+        """What was read, in one line for the user: "allegro hand; part handle; thumb on the handle,
+        index on any part; keep off the blade" (the level in front)."""
+        pieces = [f"{self.hand} hand" if self.hand else "hand not named"]
+        if self.parts_mentioned:
+            pieces.append(("part " if len(self.parts_mentioned) == 1 else "parts ") + ", ".join(self.parts_mentioned))
+        if self.contacts:
+            pieces.append(", ".join(f"{finger} on {'any part' if part == ANY_PART else 'the ' + part}"
+                                    for finger, part in self.contacts.items()))
+        if self.excluded_parts:
+            pieces.append("keep off the " + ", ".join(self.excluded_parts))
+        return f"{self.level} level: " + "; ".join(pieces)
 
 
 # ----------------------------------------------------------------------------- mentions -> meaning
@@ -149,8 +164,10 @@ def _finger_groups(mentions: Sequence[Mention]) -> list[tuple[int, int]]:
 def _group_part(text: str, mentions: Sequence[Mention], first: int, stop: int, parts: set[str],
                 excluded: set[int]) -> str | None:
     """The part a finger group is placed on: the next part if a forward cue links them, else the
-    previous part if a backward cue does, else the only part asked for, else None (None too when
-    the linked part is excluded: "never let the thumb touch the rim")."""
+    previous part if a backward cue does, else the only part asked for, else `ANY_PART` when no
+    part is asked for ("grasp the mug with thumb and index finger": they touch it, anywhere), else
+    None (several parts asked for and none linked; None too when the linked part is excluded:
+    "never let the thumb touch the rim")."""
     after = mentions[stop] if stop < len(mentions) else None
     before = mentions[first - 1] if first > 0 else None
     if after is not None and _linked(text, mentions[stop - 1].end, after.start, _FORWARD_CUES):
@@ -158,7 +175,7 @@ def _group_part(text: str, mentions: Sequence[Mention], first: int, stop: int, p
     elif before is not None and _linked(text, before.end, mentions[first].start, _BACKWARD_CUES):
         linked = before
     else:
-        return next(iter(parts)) if len(parts) == 1 else None
+        return next(iter(parts)) if len(parts) == 1 else None if parts else ANY_PART
     return None if linked.start in excluded else linked.value
 
 
@@ -268,6 +285,22 @@ def _check_hand_spelling(text: str, hand: str | None, words: Mapping[str, str]) 
 
 
 _LIST_SEPARATORS = frozenset({",", "and", "or", "the", "your", "its"})
+_NUMBER_WORDS = {"one": 1, "two": 2, "three": 3, "four": 4, "five": 5, "six": 6, "seven": 7, "eight": 8, "nine": 9}
+_NUMBER = rf"(?:\d+|{'|'.join(_NUMBER_WORDS)})"
+_NUMBERED_FINGERS = re.compile(rf"(?<![a-z0-9])fingers?\s+({_NUMBER}(?:\s*(?:,|and|or)\s*(?:and\s+)?{_NUMBER})*)(?![a-z0-9])")
+
+
+def _spell_out_numbered_fingers(text: str) -> str:
+    """ "fingers 1 and 2" -> "finger 1 and finger 2", "fingers one, two and three" -> "finger 1,
+    finger 2 and finger 3", "finger one" -> "finger 1": numbered fingers, one noun for several
+    (text normalised)."""
+
+    def spell_out(match: re.Match) -> str:
+        def one(number: re.Match) -> str:
+            return f"finger {_NUMBER_WORDS.get(number[0], number[0])}"
+        return re.sub(_NUMBER, one, match[1])
+
+    return _NUMBERED_FINGERS.sub(spell_out, text)
 
 
 def _spell_out_bare_fingers(text: str, element: re.Pattern) -> str:
@@ -372,7 +405,7 @@ def _negated(text: str, mentions: Sequence[Mention]) -> set[int]:
     """Starts of the mentions (text order) that a negation cue excludes: the first mention within
     `_CUE_REACH` words of the cue and the ones listed with it ("not the handle or the rim"); when
     those are fingers, also the parts they are put on in the same clause ("never put the thumb on
-    the rim" excludes the thumb and the rim)."""
+    the rim" excludes the thumb and the rim; so does "keep the thumb off the rim")."""
     excluded: set[int] = set()
     for cue in _NEGATION.finditer(text):
         index = next((i for i, m in enumerate(mentions) if m.start >= cue.end()), None)
@@ -388,6 +421,13 @@ def _negated(text: str, mentions: Sequence[Mention]) -> set[int]:
             if not _CUE_STOPS.intersection(gap) and _FORWARD_CUES.intersection(gap):
                 chain += _listed(text, mentions, after)
         excluded.update(mentions[i].start for i in chain)
+    # "keep the thumb off the rim": a finger kept off the next part of its clause (both excluded).
+    for index, mention in enumerate(mentions[:-1]):
+        if mention.kind == "finger" and re.match(r"\s+off(?![a-z0-9])", text[mention.end:]):
+            after = mentions[index + 1]
+            gap = text[mention.end: after.start].split()
+            if after.kind == "part" and len(gap) <= _CUE_REACH and not _CUE_STOPS.intersection(gap):
+                excluded.update({mention.start, after.start})
     return excluded
 
 
@@ -440,7 +480,8 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     phrases overlap the longest wins ("loop handle" over "handle"). Fingers and the object's own
     category phrases are read first and hide their words from the parts ("cup with a handle" names a
     mug, not its handle; "left jaw" is a pad, not a wrench's jaw). Bare finger names count when
-    listed with a finger or placed ("thumb and index", "index on the rim"); a negation cue ("not",
+    listed with a finger or placed ("thumb and index", "index on the rim"); fingers named when no
+    part is asked for are placed on any part (`ANY_PART`); a negation cue ("not",
     "avoid", "don't touch", "without", ...) excludes the parts it is followed by; a position word
     (top, middle, bottom, end, tip) standing for a part becomes the part `vocabulary.POSITION_PARTS`
     names for it on this object ("the top of the bottle" -> cap); a part noun the object lacks stands
@@ -470,7 +511,8 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     """
     tables = hand_tables(hands)
     text = _split_fused_hands(normalize(text), tables.words)
-    text = _spell_out_bare_fingers(_share_finger_nouns(text, tables), tables.finger_elements)
+    text = _spell_out_bare_fingers(_share_finger_nouns(_spell_out_numbered_fingers(text), tables),
+                                   tables.finger_elements)
     fingers = list(tables.fingers.find(text))
     hand, spent_cues = _named_hand(text, tables.hands, fingers, explicit_hand)
     if explicit_hand is None:

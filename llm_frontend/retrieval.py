@@ -31,7 +31,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import pdist
 
-from graspopt.record import GraspRecord, InstructionTarget, ObjectRef
+from graspopt.record import GraspRecord, InstructionTarget, ObjectRef, part_matches, placed_contacts
 from llm_frontend.pointcloud import CloudError, ObjectCloud, check_points
 
 LOG = logging.getLogger(__name__)
@@ -339,7 +339,7 @@ def match(fingers: Mapping[str, str], part: str | None, contacts: Mapping[str, s
     "any" otherwise (and for a request without part or contacts).
     """
     if contacts:
-        share = float(np.mean([fingers.get(f) == p for f, p in contacts.items()]))
+        share = float(np.mean([part_matches(p, fingers.get(f)) for f, p in contacts.items()]))
     elif part:
         share = float(np.mean([p == part for p in fingers.values()])) if fingers else 0.0
     else:
@@ -426,7 +426,7 @@ def retrieve(index: RetrievalIndex, cloud, hand: str, part: str | None = None,
         out.append(GraspRecord(
             hand=hand, object=object_ref or ObjectRef(), position_m=position + origin_S,
             quaternion_wxyz=quaternion, joints=dict(grasp.record.joints),
-            contacts=dict(instructed), source="retrieval", record_id=f"retrieval-{hand}-{seed}-{k:02d}",
+            contacts=placed_contacts(instructed), source="retrieval", record_id=f"retrieval-{hand}-{seed}-{k:02d}",
             instruction_target=target,
             provenance={"retrieved_object": obj.object_id,
                         "retrieved_grasp": grasp.record.record_id, "retrieved_contacts": dict(grasp.fingers),

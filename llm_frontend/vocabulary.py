@@ -98,7 +98,7 @@ NEGATION_CUES = ("any hand but", "any gripper but", "anything but",
                  "not", "never", "avoid", "avoids", "avoiding", "without", "except", "excluding", "nor", "no",
                  "dont", "doesnt", "cannot", "don t", "doesn t", "didn t", "shouldn t", "mustn t", "can t", "won t",
                  "away from", "instead of", "rather than", "other than", "apart from", "keep off", "stay off",
-                 "clear of")
+                 "clear of", "fingers off", "finger off", "hands off", "hand off")
 # Words that may sit between the parts of one excluded list ("not the handle or the rim").
 LIST_GAP_WORDS = frozenset({"the", "its", "a", "an", "it", "their", "this", "that", "of", "by", "on", "at", "to",
                             "from", "near", "around", "or", "and", "nor", "either", "neither", "any", ","})

@@ -2,6 +2,7 @@
 
 from graspopt import acceptance
 from graspopt.acceptance import AcceptanceConfig
+from graspopt.record import ANY_PART
 
 HELD = {"penetration_cm": 0.02, "fc_residual": 0.05, "epsilon": 0.0,
         "contacts": {"thumb": "handle", "index": "handle"}}
@@ -26,6 +27,12 @@ def test_penetration_is_tested_first_and_the_part_after_closure():
     assert acceptance.check(HELD, AcceptanceConfig(), num_fingers=4, part="body").key == "off_part"
     assert acceptance.check(HELD, AcceptanceConfig(), num_fingers=4, contacts={"middle": "handle"}).key \
         == "wrong_contacts"
+
+
+def test_a_finger_asked_on_any_part_must_touch_the_object_somewhere():
+    assert acceptance.check(HELD, AcceptanceConfig(), num_fingers=4, contacts={"thumb": ANY_PART}) is None
+    rejection = acceptance.check(HELD, AcceptanceConfig(), num_fingers=4, contacts={"thumb": ANY_PART, "middle": ANY_PART})
+    assert rejection.key == "wrong_contacts" and str(rejection) == "missing contacts middle:any part"
 
 
 def test_a_mid_level_instruction_naming_several_parts_lets_each_finger_hold_one_of_them():

@@ -570,6 +570,15 @@ def test_a_finger_touching_two_parts_makes_the_contact_asked_for_on_either():
     assert instruction_scores({"contact_details": []}, "rim", {"thumb": "rim"}) == {"part": False, "fingers": 0.0}
 
 
+def test_a_finger_asked_on_any_part_makes_its_contact_by_touching_any():
+    from graspopt.record import ANY_PART
+    from llm_frontend.evaluate import instruction_scores
+
+    data = {"contact_details": [{"finger": "thumb", "part": "body", "distance_m": 0.0}]}
+    assert instruction_scores(data, None, {"thumb": ANY_PART}) == {"fingers": 1.0}
+    assert instruction_scores(data, None, {"thumb": ANY_PART, "index": ANY_PART}) == {"fingers": 0.5}
+
+
 def test_reuse_takes_only_model_free_rows_and_only_from_the_same_run_with_another_model(tmp_path):
     from benchmarks import frontend as bench
     from graspopt.cli import UserError

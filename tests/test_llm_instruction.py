@@ -11,7 +11,7 @@ from graspopt import hands as hand_registry
 from graspopt import objects
 from graspopt.annotate import hand_phrases
 from graspopt.dataset import load_conversations, load_records, read_objects
-from graspopt.record import PALM
+from graspopt.record import ANY_PART, PALM
 from llm_frontend.instruction import InstructionError, ParsedInstruction, parse_instruction
 
 DATASET = Path(__file__).parents[1] / "data" / "multigraspset_mini"
@@ -227,9 +227,58 @@ def test_without_a_hand_an_ambiguous_finger_leaves_contacts_empty():
         "thumb": "handle", "pointer": "handle"}
 
 
-def test_fingers_without_any_part_give_no_contacts():
-    parsed = parse("Grasp the mug with the Allegro using thumb and index finger.")
-    assert (parsed.contacts, parsed.level) == ({}, "low")
+@pytest.mark.parametrize("text, contacts", [
+    ("Grasp the mug with the Allegro using thumb and index finger.", {"thumb": ANY_PART, "index": ANY_PART}),
+    ("With the Shadow hand take the mug using only the thumb, index and middle fingers",
+     {"thumb": ANY_PART, "index": ANY_PART, "middle": ANY_PART}),
+    ("Shadow hand: pinch it between thumb and ring finger", {"thumb": ANY_PART, "ring": ANY_PART}),
+])
+def test_fingers_named_without_any_part_must_touch_on_any_part(text, contacts):
+    parsed = parse(text)
+    assert (parsed.contacts, parsed.part, parsed.level) == (contacts, None, "high")
+
+
+def test_fingers_named_without_a_part_on_an_object_without_parts_must_touch_it():
+    parsed = parse_instruction("Use the Allegro: thumb and middle finger only", hands=HANDS, part_names=("body",),
+                               category=None)
+    assert parsed.contacts == {"thumb": ANY_PART, "middle": ANY_PART}
+
+
+def test_fingers_go_on_any_part_only_when_no_part_is_asked_for():
+    # Two parts asked for and no cue tying the fingers to one: they are not placed at all.
+    assert parse("Hold the body and the rim. Use the Allegro, thumb and index.").contacts == {}
+    # A finger kept off a part is not asked to touch anywhere else.
+    assert parse("Never let the thumb touch the rim, Allegro hand.").contacts == {}
+    # A finger ruled out is not placed.
+    assert parse("Grasp the mug with the Allegro, not with the index finger.").contacts == {}
+
+
+@pytest.mark.parametrize("text, contacts", [
+    ("Barrett hand: fingers 1 and 2 on the body", {"finger_1": "body", "finger_2": "body"}),
+    ("Jaco: fingers one, two and three on the rim", {"finger_1": "rim", "finger_2": "rim", "finger_3": "rim"}),
+    ("Barrett: finger one on the handle, finger 3 on the body", {"finger_1": "handle", "finger_3": "body"}),
+    ("With the Barrett, grab it using fingers 1 and 3", {"finger_1": ANY_PART, "finger_3": ANY_PART}),
+])
+def test_numbered_fingers_may_share_one_noun_and_be_spelt_as_words(text, contacts):
+    assert parse(text).contacts == contacts
+
+
+@pytest.mark.parametrize("text, part, excluded, contacts", [
+    ("Shadow hand: pick it up by the handle, keep your fingers off the rim", "handle", ("rim",), {}),
+    ("Allegro: hold the body, keep the thumb off the rim", "body", ("rim",), {}),
+    ("Allegro: thumb and index, hands off the handle", None, ("handle",), {"thumb": ANY_PART, "index": ANY_PART}),
+    # "off" alone excludes nothing: the table is not a part, and the handle is asked for.
+    ("Allegro: lift the mug off the table by its handle", "handle", (), {}),
+])
+def test_fingers_kept_off_a_part_exclude_it(text, part, excluded, contacts):
+    parsed = parse(text)
+    assert (parsed.part, parsed.excluded_parts, parsed.contacts) == (part, excluded, contacts)
+
+
+def test_the_summary_says_what_was_read():
+    assert parse("use the Allegro hand to grasp the mug with thumb and middle finger, not the handle").summary() == (
+        "high level: allegro hand; thumb on any part, middle on any part; keep off the handle")
+    assert parse("Hold the mug by its handle with the Barrett hand.").summary() == "mid level: barrett hand; part handle"
 
 
 # ----------------------------------------------------------------------------- beyond the templates
@@ -437,6 +486,24 @@ def test_generate_does_not_target_an_excluded_part(tmp_path, capsys):
     assert record.contacts == {"thumb": "body", "index": "body"}
     assert record.instruction_target == InstructionTarget("body", {"thumb": "body", "index": "body"}, ("handle",))
     assert "instructed_part" not in record.provenance
+
+
+@pytest.mark.slow  # the shipped model, two refinements and a lift (about 10 s)
+def test_generate_refine_brings_fingers_named_without_a_part_into_contact(tmp_path, capsys):
+    from graspopt.record import ANY_PART, InstructionTarget, read_records
+    from llm_frontend import generate
+
+    out = tmp_path / "g.jsonl"
+    assert generate.main(["--object", "mug-s0-188d427e", "--num", "2", "--refine", "--out", str(out),
+                          "--instruction", "Use the Allegro hand to grasp the mug with thumb and middle finger."]) == 0
+    printed = capsys.readouterr().out
+    assert "instruction read as: high level: allegro hand; thumb on any part, middle on any part" in printed
+    records = [record for _, record in read_records(out)[0]]
+    asked = InstructionTarget(contacts={"thumb": ANY_PART, "middle": ANY_PART})
+    assert all(record.instruction_target == asked for record in records)
+    best = records[0]
+    assert best.metrics["best_of_n"]["outcome"] == "verified", printed
+    assert {"thumb", "middle"} <= set(best.contacts)
 
 
 # ----------------------------------------------------------------------------- what is named but not acted on

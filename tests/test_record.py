@@ -10,10 +10,13 @@ import pytest
 
 from graspopt import hands
 from graspopt.record import (
+    ANY_PART,
     GraspRecord,
     InstructionTarget,
     ObjectRef,
     RecordError,
+    part_matches,
+    placed_contacts,
     read_records,
     record_from_dict,
     record_to_dict,
@@ -66,6 +69,18 @@ def test_the_instruction_target_round_trips_through_json_and_is_validated(panda)
         validate_record(record.with_updates(instruction_target=InstructionTarget(contacts={"thumb": "body"})), panda)
     with pytest.raises(RecordError, match="instruction_target.excluded_parts must be a list"):
         record_from_dict({**data, "instruction_target": {"excluded_parts": "rim"}})
+
+
+def test_a_finger_on_any_part_is_a_valid_target_but_never_a_records_own_contact(panda):
+    target = InstructionTarget(contacts={"left": ANY_PART, "right": "rim"})
+    record = record_from_dict(panda_record()).with_updates(instruction_target=target)
+    validate_record(record, panda, ("body", "rim"))
+    assert record_from_dict(json.loads(json.dumps(record_to_dict(record)))).instruction_target == target
+    assert placed_contacts(target.contacts) == {"right": "rim"}
+    with pytest.raises(RecordError, match=r"contacts.left: the object has no part '\*'"):
+        validate_record(record.with_updates(contacts={"left": ANY_PART}), panda, ("body", "rim"))
+    assert part_matches(ANY_PART, "body") and part_matches("body", "body")
+    assert not part_matches(ANY_PART, None) and not part_matches("rim", "body")
 
 
 def test_the_further_parts_of_a_mid_level_instruction_are_kept_and_read_back(panda):

@@ -81,6 +81,33 @@ def test_a_mid_level_instruction_naming_several_parts_keeps_a_grasp_that_holds_t
     assert lid_first.success
 
 
+def test_fingers_asked_on_any_part_are_brought_into_contact_wherever_they_land():
+    """"Grasp the can with finger 1 and finger 3": a proposal 1 cm short of the surface comes back
+    with both fingers touching (on whichever part), and the instruction target is kept."""
+    from graspopt.record import ANY_PART, InstructionTarget
+    from graspopt.refine import refine_record
+
+    record = [r for _, r in read_records(FIXTURES / "grasps" / "barrett_can.jsonl")[0]][0]
+    bench = get_workbench(record.hand, record.object.ref)
+    asked = InstructionTarget(contacts={"finger_1": ANY_PART, "finger_3": ANY_PART})
+    short = along_approach(bench, record.X_OH(), -0.01)
+    proposal = record.with_updates(position_m=short.translation(), contacts={}, instruction_target=asked)
+    refined = refine_record(proposal, bench, RefineConfig())
+    assert refined.metrics["refine"]["success"], refined.metrics["refine"]["reason"]
+    assert {"finger_1", "finger_3"} <= set(refined.contacts)
+    assert refined.instruction_target == asked
+
+
+def test_the_starts_for_a_finger_on_any_part_cover_every_part_after_the_named_ones():
+    from graspopt.record import ANY_PART
+    from graspopt.refine import start_parts
+
+    parts = ("lid", "body", "base")
+    assert start_parts({"finger_1": "base", "finger_2": "body"}, parts) == ("base", "body")
+    assert start_parts({"finger_1": "base", "finger_2": ANY_PART}, parts) == ("base", "lid", "body")
+    assert start_parts({"finger_1": ANY_PART}, parts) == parts
+
+
 def test_a_hopeless_proposal_fails_with_a_reason_not_an_exception(grasp):
     bench, X_OH, q, contacts = grasp
     R = RotationMatrix(AngleAxis(np.pi, np.array([1.0, 0.0, 0.0])))  # palm turned away, 1 m off

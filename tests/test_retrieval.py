@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 
 from graspopt.dataset import load_records, read_objects
 from graspopt.objects import load_object
-from graspopt.record import ObjectRef
+from graspopt.record import ANY_PART, ObjectRef
 from llm_frontend.pointcloud import ObjectCloud, cloud_from_object
 from llm_frontend.retrieval import (AlignConfig, DescriptorConfig, RetrievalError, RetrievalIndex, align, build_index,
                                     cached_index, describe, descriptor_distance, index_cache_key, index_object,
@@ -151,6 +151,8 @@ def test_a_high_level_request_keeps_its_contacts_and_reports_partial_matches():
     assert match(fingers, "body", None) == ("partial", pytest.approx(2 / 3))
     assert match({"thumb": "body", "index": "body"}, "body", None) == ("full", 1.0)
     assert match(fingers, "rim", None) == ("any", 0.0)
+    assert match(fingers, None, {"thumb": ANY_PART, "index": ANY_PART}) == ("full", 1.0)
+    assert match(fingers, None, {"thumb": ANY_PART, "middle": ANY_PART}) == ("partial", 0.5)
 
 
 def test_retrieval_is_deterministic_for_a_seed(index, clouds):
