@@ -1,0 +1,185 @@
+"""Requests that name fingers but no part ("grasp the mug with thumb and middle finger"), read two ways.
+
+    python benchmarks/finger_requests.py [--split test] [--workers 2] [--out RESULTS.jsonl]
+
+Until 44d308c the parser dropped fingers named without a part: such a request was a low-level
+one, and whatever grasp best-of-N verified first was returned. Since then each named finger must
+touch the object, on any part (`graspopt.record.ANY_PART`), through refinement's targets and
+acceptance. This benchmark measures both readings on the very same proposals: for every object
+of the split and every hand, one request "Use the <hand> to grasp the <object> with <finger A>
+and <finger B>." (the thumb and another finger, or two fingers of a hand without a thumb, drawn
+per request, seeded), decoded once by the shipped model
+(``generate``'s best-of-8 at T 0.8, its lazy order and search pass; no retrieval fallback), then
+
+- ``fingers ignored``: the proposals' instruction targets without the finger contacts (the old reading);
+- ``fingers on any part``: as ``generate`` now reads the request.
+
+Both are scored by what the user asked: delivered (a grasp verified by ``lift``), both fingers
+touching (the acceptance rule's contact reading), and intent = delivered, both fingers touching
+and penetration <= 0.1 cm. Intervals are Wilson 95 %. With ``--out`` each request's result is
+appended when it finishes and a rerun skips the requests already there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import zlib
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import git_commit, median, wilson_interval  # noqa: E402
+
+from graspopt.cli import UserError, positive_int, run_main  # noqa: E402
+
+DATASET = Path(__file__).resolve().parents[1] / "data" / "multigraspset_mini"
+MODEL = Path(__file__).resolve().parents[1] / "models" / "graspllm" / "tiny-centre-mini"
+READINGS = ("fingers ignored", "fingers on any part")
+
+
+def requests(dataset: Path, split: str, seed: int) -> list[dict]:
+    """One request per (object of the split, hand): the thumb and one other finger (a hand without
+    a thumb: two fingers) drawn with a generator seeded by (seed, object, hand), named as the
+    conversations name them (`graspopt.annotate`)."""
+    import numpy as np
+
+    from graspopt import hands
+    from graspopt.annotate import category_phrases, finger_phrases, hand_phrases
+    from graspopt.dataset import read_objects
+
+    out = []
+    for object_id, entry in sorted(read_objects(dataset).items()):
+        if entry["split"] != split:
+            continue
+        for hand in hands.list_hands():
+            spec = hands.load_hand_spec(hand)
+            rng = np.random.default_rng([seed, zlib.crc32(object_id.encode()), zlib.crc32(hand.encode())])
+            names = list(spec.fingers)
+            if "thumb" in names:  # an opposed pair, as a user would name it: the thumb and another finger
+                others = [f for f in names if f != "thumb"]
+                fingers = ["thumb", others[int(rng.integers(len(others)))]]
+            else:
+                fingers = [names[i] for i in sorted(rng.choice(len(names), 2, replace=False))]
+            two_pad = len(spec.fingers) == 2
+            names = [finger_phrases(f, two_pad=two_pad)[0] for f in fingers]
+            text = (f"Use {hand_phrases(hand)[0]} to grasp the {category_phrases(entry['category'])[0]} "
+                    f"with {names[0]} and {names[1]}.")
+            out.append({"key": f"{object_id}|{hand}", "object": object_id, "hand": hand, "fingers": fingers,
+                        "instruction": text, "seed": seed ^ zlib.crc32(f"{object_id}|{hand}".encode())})
+    return out
+
+
+def _without_fingers(record):
+    """The proposal as the parser read the request before 44d308c: no finger contacts at all."""
+    from graspopt.record import InstructionTarget
+
+    target = record.instruction_target or InstructionTarget()
+    return record.with_updates(contacts={}, instruction_target=InstructionTarget(
+        target.part, {}, target.excluded_parts, target.other_parts))
+
+
+def _score(best, fingers: list[str]) -> dict:
+    from graspopt.acceptance import MAX_PENETRATION_CM
+    from graspopt.record import ANY_PART
+    from llm_frontend.evaluate import instruction_scores
+
+    if not best.verified:
+        return {"delivered": False, "fingers": False, "intent": False, "pen_cm": None}
+    data = best.results[0]
+    touched = instruction_scores(data, None, {f: ANY_PART for f in fingers})["fingers"] == 1.0
+    pen = float(data["metrics"]["penetration_cm"])
+    return {"delivered": True, "fingers": touched, "intent": touched and pen <= MAX_PENETRATION_CM, "pen_cm": pen}
+
+
+def run_one(request: dict) -> dict:
+    """Both readings of one request on the same decoded proposals."""
+    import torch
+
+    from graspopt import hands
+    from graspopt.record import ObjectRef
+    from graspopt.workbench import get_workbench
+    from llm_frontend import pointcloud
+    from llm_frontend.best_of_n import BestOfNConfig, best_of_rounds
+    from llm_frontend.bundle import load_bundle
+    from llm_frontend.generate import GenerateRequest, propose
+    from llm_frontend.instruction import parse_instruction
+
+    torch.set_num_threads(1)
+    bundle = load_bundle(MODEL)
+    obj = get_workbench(request["hand"], request["object"]).object
+    specs = {h: hands.load_hand_spec(h) for h in bundle.hands}
+    parsed = parse_instruction(request["instruction"], hands=specs, part_names=obj.part_names, category=obj.category)
+    cloud = pointcloud.cloud_from_object(obj, bundle.num_points, request["seed"])
+    lm_request = GenerateRequest(request["instruction"], hand=request["hand"], num=8, temperature=0.8,
+                                 seed=request["seed"])
+    records = propose(bundle, cloud, lm_request, ObjectRef(id=request["object"]), parsed)
+    result = {**request, "read_as": parsed.summary(), "readings": {}}
+    for reading in READINGS:
+        proposals = [_without_fingers(r) for r in records] if reading == READINGS[0] else records
+        started = time.perf_counter()
+        best = best_of_rounds(proposals, None, BestOfNConfig())
+        result["readings"][reading] = {**_score(best, request["fingers"]), "s": time.perf_counter() - started}
+    return result
+
+
+def _rate(results: list[dict], reading: str, key: str) -> str:
+    hits = sum(r["readings"][reading][key] for r in results)
+    low, high = wilson_interval(hits, len(results))
+    return f"{hits}/{len(results)} = {100 * hits / len(results):.0f} % [{100 * low:.0f}, {100 * high:.0f}]"
+
+
+def table(results: list[dict]) -> str:
+    lines = ["| hand | reading | requests | delivered (lift) | both fingers touch | intent | median s |",
+             "|---|---|---|---|---|---|---|"]
+    groups = [(hand, [r for r in results if r["hand"] == hand]) for hand in sorted({r["hand"] for r in results})]
+    for hand, group in [*groups, ("all", results)]:
+        for reading in READINGS:
+            seconds = median([r["readings"][reading]["s"] for r in group])
+            lines.append(f"| {hand} | {reading} | {len(group)} | {_rate(group, reading, 'delivered')} | "
+                         f"{_rate(group, reading, 'fingers')} | {_rate(group, reading, 'intent')} | {seconds:.1f} |")
+    return "\n".join(lines)
+
+
+@run_main
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--split", default="test", choices=("train", "val", "test"))
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=positive_int, default=2, help="processes, one request each at a time")
+    parser.add_argument("--out", help="per-request results (JSONL), appended as they finish; a rerun resumes")
+    args = parser.parse_args(argv)
+    todo = requests(DATASET, args.split, args.seed)
+    if not todo:
+        raise UserError(f"the {args.split} split has no objects")
+    done: dict[str, dict] = {}
+    if args.out and Path(args.out).is_file():
+        for line in Path(args.out).read_text().splitlines():
+            if line.strip():
+                row = json.loads(line)
+                done[row["key"]] = row
+    pending = [r for r in todo if r["key"] not in done]
+    started = time.perf_counter()
+    if pending:
+        from multiprocessing import get_context
+
+        from tqdm import tqdm
+
+        with get_context("spawn").Pool(args.workers) as pool:
+            for row in tqdm(pool.imap_unordered(run_one, pending), total=len(pending), desc="requests"):
+                done[row["key"]] = row
+                if args.out:
+                    with open(args.out, "a") as handle:  # one whole line per request: a resume reads it back
+                        handle.write(json.dumps(row) + "\n")
+    results = [done[r["key"]] for r in todo]
+    print(f"# finger_requests: commit {git_commit()}, model {MODEL.name}, {DATASET.name} split {args.split}, "
+          f"{len(results)} requests (one per object x hand), seed {args.seed}, best-of-8 at T 0.8 (lazy, search), "
+          f"no fallback; {time.perf_counter() - started:.0f} s for {len(pending)} new on {args.workers} workers")
+    print(table(results))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
