@@ -28,7 +28,7 @@ from llm_frontend.lexicon import (
 # handle", "the thumb touches the rim") ...
 _FORWARD_CUES = frozenset({"on", "onto", "upon", "at", "against", "touch", "touches", "touching", "rest",
                            "rests", "resting", "contact", "contacts", "contacting", "hold", "holds",
-                           "holding", "grasp", "grasps", "grasping", "press", "presses", "pressing"})
+                           "holding", "grasp", "grasps", "grasping", "press", "presses", "pressing", "around"})
 # ... and words between a part and the next finger group that tie them ("the handle held by the
 # thumb", "by its handle with thumb and index finger", "on the handle (thumb, index finger)").
 _BACKWARD_CUES = frozenset({"by", "with", "using", "(", ":"})
@@ -203,16 +203,36 @@ def _resolve_finger(mention: Mention, hand: str | None, hands: Mapping[str, Any]
     return by_hand[hand]
 
 
-def _contacts(placed, resolved: Mapping[int, str | None]) -> dict[str, str]:
+# "the other fingers", "the others", "the remaining two", "the rest": every finger of the hand that
+# the instruction places nowhere else (`_REST` as the mention's value).
+_REST = "<the other fingers>"
+_REST_PHRASE = re.compile(r"(?<![a-z0-9])(?:(?:(?:the|its|your)\s+)?(?:(?:other|remaining)\s+(?:(?:two|three|four)"
+                          r"(?:\s+fingers?)?|fingers?)|others)|the\s+rest(?:\s+of\s+the\s+fingers)?)(?![a-z0-9])")
+
+
+def _rest_mentions(text: str, taken: Sequence[Mention]) -> list[Mention]:
+    """The phrases naming the hand's other fingers, outside the mentions already ``taken``."""
+    spans = [(m.start, m.end) for m in taken]
+    return [Mention(match.start(), match.end(), match[0], _REST, "finger") for match in _REST_PHRASE.finditer(text)
+            if not any(start < match.end() and match.start() < end for start, end in spans)]
+
+
+def _contacts(placed, resolved: Mapping[int, str | None], hand_fingers: Sequence[str] = ()) -> dict[str, str]:
     """finger -> part from the placed finger mentions (`resolved`: mention start -> finger, or None
-    when unresolved; {} if any placed mention is)."""
+    when unresolved; {} if any placed mention is). A mention of the other fingers (`_REST`) places
+    each of ``hand_fingers`` that no other mention places."""
     contacts: dict[str, str] = {}
+    rest: str | None = None
     for mention, part in placed:
         finger = resolved[mention.start]
         if finger is None:
             return {}  # Assumes: with no hand named, one ambiguous finger makes the whole plan unreliable.
-        if contacts.setdefault(finger, part) != part:
+        if finger == _REST:
+            rest = part
+        elif contacts.setdefault(finger, part) != part:
             raise InstructionError(f"the instruction puts the {finger} on both the {contacts[finger]} and the {part}")
+    if rest is not None and contacts:  # "the other fingers" of fingers named: never the whole hand alone
+        contacts.update({finger: rest for finger in hand_fingers if finger not in contacts})
     return {f: contacts[f] for f in sorted(contacts, key=finger_sort_key)}
 
 
@@ -519,6 +539,11 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
         _check_hand_spelling(text, hand, tables.words)
     unknown_hand = None if hand or explicit_hand else _unknown_hand_note(text, tables.words, list(hands))
     resolved = {m.start: _resolve_finger(m, hand or explicit_hand, hands) for m in fingers}  # raises first
+    hand_fingers = tuple(hands[hand or explicit_hand].fingers) if (hand or explicit_hand) in hands else ()
+    if hand_fingers:  # "the other fingers" mean something only on a known hand
+        rest = _rest_mentions(text, fingers)
+        fingers = sorted([*fingers, *rest], key=lambda m: m.start)
+        resolved.update({m.start: _REST for m in rest})
     category_lexicon, part_lexicon = object_lexicons(part_names, category)
     categories = list(category_lexicon.find(text))
     parts = list(part_lexicon.find(mask(text, [*fingers, *categories])))
@@ -541,7 +566,7 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     asked, excluded_parts = _asked_and_excluded(own, negated)
     placeable = [m for m in fingers if m.start not in negated]  # "not the index finger" places no finger
     mentions = sorted([*placeable, *own], key=lambda m: m.start)
-    contacts = _contacts(_placements(text, mentions, negated), resolved)
+    contacts = _contacts(_placements(text, mentions, negated), resolved, hand_fingers)
     part = asked[0] if asked else None
     level = "high" if contacts else "mid" if part else "low"
     return ParsedInstruction(hand, part, contacts, tuple(asked), level, excluded_parts, tuple(notes))

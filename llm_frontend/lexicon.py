@@ -41,9 +41,10 @@ class Mention:
 
 
 def normalize(text: str) -> str:
-    """Lower case; hyphens and underscores become spaces; punctuation that links words (, ; : ( ) . ! ?)
-    stays as separate tokens; other symbols go; "finger2" -> "finger 2"; single spaces."""
-    text = re.sub(r"[-_]", " ", text.lower())
+    """Lower case; hyphens and underscores become spaces; "&" and "+" become "and"; punctuation that
+    links words (, ; : ( ) . ! ?) stays as separate tokens; other symbols go; "finger2" -> "finger 2";
+    single spaces."""
+    text = re.sub(r"[&+]", " and ", re.sub(r"[-_]", " ", text.lower()))
     text = re.sub(r"([a-z])(\d)", r"\1 \2", text)
     text = re.sub(r"([,;:().!?])", r" \1 ", text)
     return " ".join(re.sub(r"[^a-z0-9,;:().!?]+", " ", text).split())

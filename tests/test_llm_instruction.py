@@ -263,6 +263,32 @@ def test_numbered_fingers_may_share_one_noun_and_be_spelt_as_words(text, contact
     assert parse(text).contacts == contacts
 
 
+@pytest.mark.parametrize("text, contacts", [
+    ("Use Allegro to grasp the mug, thumb touching the handle and the other fingers on the body",
+     {"thumb": "handle", "index": "body", "middle": "body", "ring": "body"}),
+    ("Barrett: finger three on the handle, the other two on the body",
+     {"finger_1": "body", "finger_2": "body", "finger_3": "handle"}),
+    ("Shadow: index and thumb on the handle, remaining fingers around the body",
+     {"thumb": "handle", "index": "handle", "middle": "body", "ring": "body", "little": "body"}),
+    ("Allegro: let the thumb rest on the rim, the rest of the fingers on the body",
+     {"thumb": "rim", "index": "body", "middle": "body", "ring": "body"}),
+])
+def test_the_other_fingers_go_where_the_instruction_puts_them(text, contacts):
+    assert parse(text).contacts == contacts
+
+
+def test_the_other_fingers_need_a_hand_and_a_finger_named_first():
+    # No hand named: which fingers are "the others" is unknown, so only the thumb is placed.
+    assert parse("Grasp it with the thumb on the handle and the other fingers on the body.").contacts == {"thumb": "handle"}
+    assert parse("Allegro, the other fingers on the body").contacts == {}  # others of none: not the whole hand
+    assert parse("Allegro: hold the handle from the other side").contacts == {}
+
+
+@pytest.mark.parametrize("joiner", ["&", "+"])
+def test_symbols_for_and_join_a_list(joiner):
+    assert parse(f"Allegro hand; handle; thumb {joiner} index").contacts == {"thumb": "handle", "index": "handle"}
+
+
 @pytest.mark.parametrize("text, part, excluded, contacts", [
     ("Shadow hand: pick it up by the handle, keep your fingers off the rim", "handle", ("rim",), {}),
     ("Allegro: hold the body, keep the thumb off the rim", "body", ("rim",), {}),
