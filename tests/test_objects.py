@@ -256,6 +256,27 @@ def test_coacd_cache_makes_the_second_load_skip_the_decomposition_and_match(tmp_
     assert len(list(tmp_path.glob("*.npz"))) == 2, "a different threshold is a different entry"
 
 
+def test_a_mesh_coacd_crashes_on_while_preprocessing_is_decomposed_again_without_it(tmp_path, monkeypatch, caplog):
+    """COACD's manifold check asserts on some real meshes (pybullet's random_urdfs 456 and 797,
+    once closed and unioned): the part is decomposed again with preprocess_mode 'off', with a warning."""
+    import os
+
+    from graspopt.objects import importer
+
+    real = importer.coacd.run_coacd
+
+    def asserting_while_preprocessing(mesh, **kwargs):  # runs in COACD's child process
+        if kwargs.get("preprocess_mode", "auto") != "off":
+            os.abort()
+        return real(mesh, **kwargs)
+
+    monkeypatch.setattr(importer.coacd, "run_coacd", asserting_while_preprocessing)
+    with caplog.at_level("WARNING", logger=importer.log.name):
+        obj = import_mesh(FIXTURES / "peg.obj", cache_dir=tmp_path, coacd_options=FAST_COACD)
+    assert obj.convex_pieces  # only the retry without preprocessing can have made them
+    assert "decomposing it again without its preprocessing" in caplog.text
+
+
 @pytest.mark.parametrize("failure", ["abort", "raise"])
 def test_a_crash_inside_coacd_becomes_a_clear_error_and_the_caller_lives_on(tmp_path, monkeypatch, capfd, failure):
     """COACD's C++ asserts on some real meshes and aborts its process: it runs in a child, whose

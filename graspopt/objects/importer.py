@@ -257,14 +257,33 @@ def convex_decomposition(part_inputs, *, threshold: float, seed: int = 0, option
     pieces = []
     for name, vertices, faces in part_inputs:
         start = time.perf_counter()
-        hulls = _isolated_coacd(name, np.asarray(vertices, float), np.asarray(faces, int),
-                                dict(threshold=threshold, seed=seed, **options))
+        hulls = _coacd_with_retry(name, np.asarray(vertices, float), np.asarray(faces, int),
+                                  dict(threshold=threshold, seed=seed, **options))
         pieces += [ConvexPiece(hull_vertices(np.asarray(hull_v, float)), name)
                    for hull_v, _ in hulls]
         log.info("COACD part %r: %d pieces in %.2f s (threshold %g)", name, len(hulls),
                  time.perf_counter() - start, threshold)
     _write_cache(cache_path, pieces)
     return tuple(pieces)
+
+
+def _coacd_with_retry(name: str, vertices: np.ndarray, faces: np.ndarray, options: dict) -> list:
+    """`_isolated_coacd`; when COACD crashes with its preprocessing on ("auto" or "on": its manifold
+    check and remeshing, where its triangle-intersection assertion fires), once more with
+    ``preprocess_mode="off"``, with a warning. The meshes given here are already closed volumes
+    with their shells unioned (`_closed_mesh`), which is what the preprocessing would make of them.
+    If that fails too, the first error is raised."""
+    try:
+        return _isolated_coacd(name, vertices, faces, options)
+    except ObjectError as error:
+        if options.get("preprocess_mode", "auto") == "off" or "crashed" not in str(error):
+            raise
+        log.warning("COACD crashed on part %r; decomposing it again without its preprocessing "
+                    "(preprocess_mode='off')", name)
+        try:
+            return _isolated_coacd(name, vertices, faces, {**options, "preprocess_mode": "off"})
+        except ObjectError:
+            raise error from None
 
 
 def _run_coacd(vertices: np.ndarray, faces: np.ndarray, options: dict) -> list:
