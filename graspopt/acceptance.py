@@ -60,7 +60,7 @@ class Rejection:
 
 def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: int, *,
           part: str | None = None, contacts: Mapping[str, str] | None = None,
-          other_parts: Sequence[str] = ()) -> Rejection | None:
+          other_parts: Sequence[str] = (), idle_fingers: Sequence[str] = ()) -> Rejection | None:
     """The first acceptance test ``measured`` fails, or None if it passes them all.
 
     Args:
@@ -75,6 +75,7 @@ def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: in
             the part some finger (or the palm) touches most.
         contacts: if set, finger -> part contacts the grasp must make (`graspopt.record.ANY_PART`:
             the finger touches the object, on any part).
+        idle_fingers: fingers that must not touch the object ("without the little finger").
     """
     if measured["penetration_cm"] > config.max_penetration_cm:
         return Rejection("penetrating", f"penetration {measured['penetration_cm']:.3f} cm > "
@@ -103,4 +104,7 @@ def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: in
         if wrong:
             return Rejection("wrong_contacts", "missing contacts " + ", ".join(
                 f"{f}:{'any part' if p == ANY_PART else p}" for f, p in sorted(wrong.items())))
+    touching = [finger for finger in idle_fingers if finger in measured["contacts"]]
+    if touching:
+        return Rejection("wrong_contacts", f"{', '.join(touching)} touching, asked not to")
     return None

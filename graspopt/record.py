@@ -129,18 +129,22 @@ class InstructionTarget:
         other_parts: the further parts a mid-level instruction asks for after ``part``, in its
             order ("by the body, bottom and rim": part body, other parts bottom and rim); a
             grasp may then hold with any of them as long as some finger holds ``part``.
+        idle_fingers: fingers that must not touch the object ("without the little finger",
+            "thumb and index only"); never one of ``contacts``.
     """
 
     part: str | None = None
     contacts: Mapping[str, str] = field(default_factory=dict)
     excluded_parts: tuple[str, ...] = ()
     other_parts: tuple[str, ...] = ()
+    idle_fingers: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:  # own copies: the target cannot change under the record
         object.__setattr__(self, "contacts", {str(f): str(p) for f, p in dict(self.contacts).items()})
         object.__setattr__(self, "excluded_parts", tuple(str(p) for p in self.excluded_parts))
         others = dict.fromkeys(str(p) for p in self.other_parts if p != self.part) if self.part else {}
         object.__setattr__(self, "other_parts", tuple(others))
+        object.__setattr__(self, "idle_fingers", tuple(str(f) for f in self.idle_fingers if f not in self.contacts))
 
     @property
     def parts(self) -> tuple[str, ...]:
@@ -151,16 +155,20 @@ class InstructionTarget:
         data = {"part": self.part, "contacts": dict(self.contacts), "excluded_parts": list(self.excluded_parts)}
         if self.other_parts:  # written only when there are some: older records read back unchanged
             data["other_parts"] = list(self.other_parts)
+        if self.idle_fingers:  # likewise
+            data["idle_fingers"] = list(self.idle_fingers)
         return data
 
     @classmethod
     def from_json(cls, obj: Any) -> "InstructionTarget":
         """Parse a record's ``instruction_target`` field (see `to_json`)."""
-        if not isinstance(obj, dict) or not set(obj) <= {"part", "contacts", "excluded_parts", "other_parts"}:
+        if not isinstance(obj, dict) or not set(obj) <= {"part", "contacts", "excluded_parts", "other_parts",
+                                                         "idle_fingers"}:
             raise RecordError("instruction_target must be {'part': name or null, 'contacts': {finger: part}, "
-                              f"'excluded_parts': [part, ...], optional 'other_parts': [part, ...]}}, got {obj!r}")
+                              "'excluded_parts': [part, ...], optional 'other_parts': [part, ...], optional "
+                              f"'idle_fingers': [finger, ...]}}, got {obj!r}")
         part, contacts, excluded = obj.get("part"), obj.get("contacts") or {}, obj.get("excluded_parts") or []
-        others = obj.get("other_parts") or []
+        others, idle = obj.get("other_parts") or [], obj.get("idle_fingers") or []
         if part is not None and not isinstance(part, str):
             raise RecordError(f"instruction_target.part must be a part name or null, got {part!r}")
         if not isinstance(contacts, dict):
@@ -170,7 +178,9 @@ class InstructionTarget:
         if not isinstance(others, list) or not all(isinstance(p, str) for p in others) or (others and not part):
             raise RecordError("instruction_target.other_parts must be a list of part names, after a part, "
                               f"got {others!r} (part {part!r})")
-        return cls(part or None, contacts, tuple(excluded), tuple(others))
+        if not isinstance(idle, list) or not all(isinstance(f, str) for f in idle):
+            raise RecordError(f"instruction_target.idle_fingers must be a list of finger names, got {idle!r}")
+        return cls(part or None, contacts, tuple(excluded), tuple(others), tuple(idle))
 
 
 def legacy_instruction_target(provenance: dict[str, Any], contacts: dict[str, str]) -> InstructionTarget | None:
@@ -455,6 +465,7 @@ def validate_contacts(record: GraspRecord, spec, part_names: Iterable[str] | Non
         entries += [("instruction_target.part", None, target.part)]
         entries += [(f"instruction_target.excluded_parts[{i}]", None, part) for i, part in enumerate(target.excluded_parts)]
         entries += [(f"instruction_target.other_parts[{i}]", None, part) for i, part in enumerate(target.other_parts)]
+        entries += [(f"instruction_target.idle_fingers[{i}]", finger, None) for i, finger in enumerate(target.idle_fingers)]
     for where, finger, part in entries:
         if finger is not None and finger not in fingers:
             raise RecordError(f"{where}: hand '{spec.name}' has no finger '{finger}'; its fingers: {', '.join(fingers)}")

@@ -28,7 +28,7 @@ from graspopt.cli import check_output_path, existing_dir, positive_int, run_main
 from graspopt.configfile import load_config
 from graspopt.record import (ANY_PART, RecordError, legacy_instruction_target, record_from_dict, record_to_dict,
                              stored_pose, validate_record)
-from graspopt.refine_starts import instructed_part_starts, palm_point_O, release_off_part
+from graspopt.refine_starts import instructed_part_starts, palm_point_O, release_fingers, release_off_part
 from graspopt.synthesis import GraspProgram, HandPose, ProgramConfig, ProgramFailure
 
 LOG = logging.getLogger("graspopt.refine")
@@ -183,6 +183,7 @@ def refine_pose(
     on_part=None,
     prepare=None,
     target_parts: tuple[str, ...] = (),
+    idle: frozenset[str] = frozenset(),
 ) -> RefineOutcome:
     """Refine one proposal: the first start (see `_starts`) whose projection is accepted.
 
@@ -200,6 +201,7 @@ def refine_pose(
             bottom, rim): each finger's target is then its nearest contact link on any of them
             (instead of on its part in ``contacts``, which still places the starts), and a start
             none of whose targets is on the first part is skipped.
+        idle: fingers the instruction keeps off the object: never contact targets.
     """
     began = time.perf_counter()
     steps: list[str] = []
@@ -214,6 +216,7 @@ def refine_pose(
         else:
             radius = config.placed_target_radius_m if contacts else config.target_radius_m
             targets = program.contact_targets(pose, contacts, max_distance_m=radius)
+        targets = [target for target in targets if target.finger not in idle]
         if len(targets) < needed:
             reason = f"{label}: too few contact targets ({len(targets)} < {needed})"
             steps.append(_timed(reason, began))
@@ -251,15 +254,17 @@ def _timed(step: str, began: float) -> str:
 
 
 # --- command line -----------------------------------------------------------------------------
-def _acceptance(bench, config: RefineConfig, parts: tuple[str, ...] = (), contacts: dict[str, str] | None = None):
+def _acceptance(bench, config: RefineConfig, parts: tuple[str, ...] = (), contacts: dict[str, str] | None = None,
+                idle: frozenset[str] = frozenset()):
     """``accept(pose) -> str``: "" when the projected grasp passes the shared acceptance rule
     (`graspopt.acceptance.check`: penetration both ways, force closure, the instructed parts (every
-    finger on one of them, the first held) or contacts), else why not."""
+    finger on one of them, the first held) or contacts, no ``idle`` finger touching), else why not."""
 
     def accept(pose: HandPose) -> str:
         measured = bench.analyzer.measure(pose.X_OH, pose.q)
         verdict = acceptance.check(measured, config.acceptance, len(bench.spec.fingers),
-                                   part=parts[0] if parts else None, other_parts=parts[1:], contacts=contacts)
+                                   part=parts[0] if parts else None, other_parts=parts[1:], contacts=contacts,
+                                   idle_fingers=sorted(idle))
         return str(verdict) if verdict else ""
 
     return accept
@@ -280,6 +285,12 @@ def instructed_targets(record, spec) -> tuple[dict[str, str] | None, tuple[str, 
     if record.contacts:
         return {f: p for f, p in record.contacts.items() if f in spec.fingers} or None, ()
     return None, ()
+
+
+def instructed_idle(record, spec) -> frozenset[str]:
+    """The fingers of ``spec`` the record's instruction keeps off the object (`InstructionTarget.idle_fingers`)."""
+    target = record.instruction_target
+    return frozenset(f for f in (target.idle_fingers if target else ()) if f in spec.fingers)
 
 
 def instructed_contacts(record, spec) -> dict[str, str] | None:
@@ -333,14 +344,17 @@ def refine_record(record, bench, config: RefineConfig = RefineConfig(), protocol
     record = record.with_updates(joints=dict(zip(spec.joint_names, q)))
     validate_record(record, spec, bench.object.part_names)
     contacts, parts = instructed_targets(record, spec)
-    accept = _acceptance(bench, config, parts=parts, contacts=contacts)
+    idle = instructed_idle(record, spec)
+    accept = _acceptance(bench, config, parts=parts, contacts=contacts, idle=idle)
     before = bench.analyzer.measure(record.X_OH(), q)
     wanted = instructed_contacts(record, spec)
     program = bench.program_for(config.program)
     on_part = instructed_part_starts(bench, program, config, wanted) if wanted else None
     prepare = release_off_part(bench, program, parts[0], parts[1:]) if parts and config.release_off_part else None
+    if idle:
+        prepare = release_fingers(bench, program, idle, then=prepare)
     outcome = refine_pose(program, HandPose(record.X_OH(), q), wanted, config, accept=accept, on_part=on_part,
-                          prepare=prepare, target_parts=parts)
+                          prepare=prepare, target_parts=parts, idle=idle)
     reason = outcome.reason
     if outcome.success:
         X_read, position, quaternion = stored_pose(outcome.pose.X_OH)  # judged as it will read back

@@ -131,6 +131,21 @@ def _pinch_fingers(frame, wanted: dict[str, str], part: str) -> tuple[str, ...]:
     return fingers if len(fingers) < len(frame.finger_sides) and {1.0, -1.0} <= sides else ()
 
 
+def release_fingers(bench, program: GraspProgram, idle: set[str], then=None):
+    """``prepare(pose)`` for `graspopt.refine.refine_pose` when the instruction keeps fingers off
+    the object ("without the little finger"): those of ``idle`` that touch are opened (unless the
+    opened pose would penetrate), then ``then(pose)`` if given (e.g. `release_off_part`)."""
+
+    def prepare(pose: HandPose) -> HandPose:
+        touching = {a.finger for a in bench.analyzer.contacts(pose.X_OH, pose.q)} & idle
+        if touching:
+            released = program.opened(pose, touching)
+            pose = released if program.min_distance(released, max_distance_m=0.01) >= 0.0 else pose
+        return then(pose) if then is not None else pose
+
+    return prepare
+
+
 def release_off_part(bench, program: GraspProgram, part: str, other_parts: tuple[str, ...] = ()):
     """``prepare(pose)`` for `graspopt.refine.refine_pose` on a mid-level instruction (every finger on
     ``part``, or on one of ``other_parts`` when the instruction names several): the fingers whose

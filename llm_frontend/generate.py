@@ -137,7 +137,8 @@ def propose(bundle, cloud, request: GenerateRequest, object_ref, parsed=None) ->
         record = bundle.codec.decode(  # the wrist position comes back in the cloud's source frame
             hand, bins, spec, object_ref, cloud.frame, contacts=placed_contacts(contacts), source="llm_frontend",
             instruction=request.instruction,
-            instruction_target=(InstructionTarget(parsed.part, contacts, parsed.excluded_parts, parsed.parts_mentioned)
+            instruction_target=(InstructionTarget(parsed.part, contacts, parsed.excluded_parts, parsed.parts_mentioned,
+                                                  tuple(f for f in parsed.idle_fingers if f in spec.fingers))
                                 if parsed else None),
             record_id=f"llm-{hand}-{request.seed}-{index:02d}",
             provenance={"seed": request.seed, "sample": index,

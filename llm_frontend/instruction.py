@@ -59,6 +59,10 @@ class ParsedInstruction:
             "don't touch the handle"), canonical names, in text order.
         notes: what was read but cannot be acted on, for the user to see (e.g. a part to avoid
             that the object does not have).
+        idle_fingers: fingers that must not touch the object (canonical order): ruled out on their
+            own ("without the little finger", "don't use the thumb"; not a finger kept off a part,
+            "never put the thumb on the rim"), or every finger but the named ones ("thumb and
+            index only", "just the thumb and middle finger"). Never a finger in `contacts`.
     """
 
     hand: str | None
@@ -68,6 +72,7 @@ class ParsedInstruction:
     level: str
     excluded_parts: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()
+    idle_fingers: tuple[str, ...] = ()
 
     def summary(self) -> str:
         """What was read, in one line for the user: "allegro hand; part handle; thumb on the handle,
@@ -80,6 +85,8 @@ class ParsedInstruction:
                                     for finger, part in self.contacts.items()))
         if self.excluded_parts:
             pieces.append("keep off the " + ", ".join(self.excluded_parts))
+        if self.idle_fingers:
+            pieces.append("not touching: " + ", ".join(self.idle_fingers))
         return f"{self.level} level: " + "; ".join(pieces)
 
 
@@ -451,6 +458,34 @@ def _negated(text: str, mentions: Sequence[Mention]) -> set[int]:
     return excluded
 
 
+_ONLY_BEFORE = re.compile(r"(?<![a-z0-9])(?:only|just|solely)(?:\s+(?:with|using|use|the|your|its|my))*\s+$")
+_ONLY_AFTER = re.compile(r"^\s+(?:fingers?\s+)?(?:only|alone)(?![a-z0-9])")
+
+
+def _idle_fingers(text: str, fingers: Sequence[Mention], parts: Sequence[Mention], negated: set[int],
+                  resolved: Mapping[int, str | None], hand_fingers: Sequence[str]) -> tuple[str, ...]:
+    """The fingers that must not touch (`ParsedInstruction.idle_fingers`): each finger ruled out
+    with no part after it in its clause (a finger kept off a part excludes the part instead), and,
+    when a list of named fingers is marked as the only ones ("only the thumb and index", "thumb
+    and index alone"), every other finger of ``hand_fingers``."""
+    named = [m for m in fingers if resolved.get(m.start) not in (None, _REST)]
+    idle = set()
+    for mention in named:
+        if mention.start not in negated:
+            continue
+        following = next((p for p in parts if p.start >= mention.end), None)
+        paired = (following is not None and following.start in negated
+                  and not _CUE_STOPS.intersection(text[mention.end: following.start].split()))
+        if not paired:
+            idle.add(resolved[mention.start])
+    used = {resolved[m.start] for m in named if m.start not in negated}
+    only = any(_ONLY_BEFORE.search(text[: m.start]) or _ONLY_AFTER.match(text[m.end:]) for m in named
+               if m.start not in negated)
+    if only and hand_fingers:
+        idle.update(finger for finger in hand_fingers if finger not in used)
+    return tuple(sorted(idle - used, key=finger_sort_key))
+
+
 def _object_noun(category: str | None) -> str:
     return category.replace("_", " ") if category and category != "imported" else "object"
 
@@ -567,6 +602,8 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     placeable = [m for m in fingers if m.start not in negated]  # "not the index finger" places no finger
     mentions = sorted([*placeable, *own], key=lambda m: m.start)
     contacts = _contacts(_placements(text, mentions, negated), resolved, hand_fingers)
+    idle = _idle_fingers(text, fingers, part_like, negated, resolved, hand_fingers)
     part = asked[0] if asked else None
     level = "high" if contacts else "mid" if part else "low"
-    return ParsedInstruction(hand, part, contacts, tuple(asked), level, excluded_parts, tuple(notes))
+    return ParsedInstruction(hand, part, contacts, tuple(asked), level, excluded_parts, tuple(notes),
+                             tuple(f for f in idle if f not in contacts))

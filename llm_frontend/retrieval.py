@@ -375,7 +375,8 @@ def _check_request(index: RetrievalIndex, cloud, hand: str, contacts: Mapping[st
 def retrieve(index: RetrievalIndex, cloud, hand: str, part: str | None = None,
              contacts: Mapping[str, str] | None = None, object_ref: ObjectRef | None = None, num: int = 1,
              seed: int = 0, config: RetrieveConfig = RetrieveConfig(),
-             excluded_parts: Sequence[str] = (), other_parts: Sequence[str] = ()) -> list[GraspRecord]:
+             excluded_parts: Sequence[str] = (), other_parts: Sequence[str] = (),
+             idle_fingers: Sequence[str] = ()) -> list[GraspRecord]:
     """Up to ``num`` grasp proposals for ``hand`` on ``cloud``, retrieved and aligned (best first).
 
     Candidates are the grasps for ``hand`` of the ``config.neighbours`` training objects nearest
@@ -397,6 +398,7 @@ def retrieve(index: RetrievalIndex, cloud, hand: str, part: str | None = None,
         excluded_parts: parts the instruction says to keep off (recorded in ``instruction_target``).
         other_parts: the further parts a mid-level instruction asks for after ``part`` (recorded
             in ``instruction_target``: refinement may then hold with them too).
+        idle_fingers: fingers the instruction keeps off the object (recorded in ``instruction_target``).
 
     Raises:
         RetrievalError: empty or invalid cloud, unknown hand or finger, no grasps of the hand in
@@ -414,7 +416,8 @@ def retrieve(index: RetrievalIndex, cloud, hand: str, part: str | None = None,
             ranked.append(((MATCH_TIERS.index(tier), -share, rank, int(tie)), tier, distance, obj, grasp))
     ranked.sort(key=lambda item: item[0])
     instructed = {f: p for f, p in (contacts or {}).items() if f in spec.fingers}
-    target = InstructionTarget(part, instructed, tuple(excluded_parts), tuple(other_parts))
+    target = InstructionTarget(part, instructed, tuple(excluded_parts), tuple(other_parts),
+                               tuple(f for f in idle_fingers if f in spec.fingers))
     origin_S = np.asarray(getattr(cloud, "origin_S", np.zeros(3)), float)
     alignments: dict[str, Alignment] = {}
     out = []
@@ -452,4 +455,4 @@ def instructed_proposals(index: RetrievalIndex, cloud, hand: str, parsed, object
     """
     return retrieve(index, cloud, hand, part=parsed.part, contacts=dict(parsed.contacts) or None,
                     object_ref=object_ref, num=num, seed=seed, config=config, excluded_parts=parsed.excluded_parts,
-                    other_parts=parsed.parts_mentioned)
+                    other_parts=parsed.parts_mentioned, idle_fingers=parsed.idle_fingers)

@@ -35,6 +35,12 @@ def test_a_finger_asked_on_any_part_must_touch_the_object_somewhere():
     assert rejection.key == "wrong_contacts" and str(rejection) == "missing contacts middle:any part"
 
 
+def test_a_finger_the_instruction_keeps_off_must_not_touch():
+    assert acceptance.check(HELD, AcceptanceConfig(), num_fingers=4, idle_fingers=("middle",)) is None
+    rejection = acceptance.check(HELD, AcceptanceConfig(), num_fingers=4, idle_fingers=("middle", "index"))
+    assert rejection.key == "wrong_contacts" and str(rejection) == "index touching, asked not to"
+
+
 def test_a_mid_level_instruction_naming_several_parts_lets_each_finger_hold_one_of_them():
     # HELD: thumb and index on the handle. Asked "by the body and the handle": accepted.
     assert acceptance.check(HELD, AcceptanceConfig(), num_fingers=4, part="handle", other_parts=("body",)) is None

@@ -301,6 +301,24 @@ def test_fingers_kept_off_a_part_exclude_it(text, part, excluded, contacts):
     assert (parsed.part, parsed.excluded_parts, parsed.contacts) == (part, excluded, contacts)
 
 
+@pytest.mark.parametrize("text, idle, contacts", [
+    ("Shadow hand: grasp the mug but not with the thumb", ("thumb",), {}),
+    ("Shadow hand, without the little finger, hold the body", ("little",), {}),
+    ("Allegro: do not use the thumb, hold the body", ("thumb",), {}),
+    ("Allegro: thumb and index only", ("middle", "ring"), {"thumb": ANY_PART, "index": ANY_PART}),
+    ("use only the thumb and middle finger of the allegro hand", ("index", "ring"), {"thumb": ANY_PART, "middle": ANY_PART}),
+    ("Allegro: pinch the handle with thumb and index finger alone", ("middle", "ring"),
+     {"thumb": "handle", "index": "handle"}),
+    # A finger kept off a part keeps the hand off the part, not the finger off the object.
+    ("Allegro: never put the thumb on the rim", (), {}),
+    ("Allegro: keep the thumb off the rim", (), {}),
+    ("Allegro: grasp the handle only", (), {}),
+])
+def test_fingers_ruled_out_or_left_out_by_only_must_not_touch(text, idle, contacts):
+    parsed = parse(text)
+    assert (parsed.idle_fingers, parsed.contacts) == (idle, contacts)
+
+
 def test_the_summary_says_what_was_read():
     assert parse("use the Allegro hand to grasp the mug with thumb and middle finger, not the handle").summary() == (
         "high level: allegro hand; thumb on any part, middle on any part; keep off the handle")

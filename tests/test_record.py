@@ -83,6 +83,20 @@ def test_a_finger_on_any_part_is_a_valid_target_but_never_a_records_own_contact(
     assert not part_matches(ANY_PART, None) and not part_matches("rim", "body")
 
 
+def test_idle_fingers_are_kept_read_back_checked_and_never_a_contact(panda):
+    target = InstructionTarget(contacts={"left": "body"}, idle_fingers=("right", "left"))
+    assert target.idle_fingers == ("right",)  # a finger asked to touch is not idle
+    record = record_from_dict(panda_record()).with_updates(instruction_target=target)
+    data = json.loads(json.dumps(record_to_dict(record)))
+    assert data["instruction_target"]["idle_fingers"] == ["right"]
+    assert record_from_dict(data).instruction_target == target
+    assert "idle_fingers" not in InstructionTarget("body").to_json()  # none: written as before
+    with pytest.raises(RecordError, match=r"instruction_target.idle_fingers\[0\]: hand 'panda' has no finger 'thumb'"):
+        validate_record(record.with_updates(instruction_target=InstructionTarget(idle_fingers=("thumb",))), panda)
+    with pytest.raises(RecordError, match="idle_fingers must be a list of finger names"):
+        record_from_dict({**data, "instruction_target": {"idle_fingers": "right"}})
+
+
 def test_the_further_parts_of_a_mid_level_instruction_are_kept_and_read_back(panda):
     several = InstructionTarget(part="body", other_parts=("body", "rim", "rim"))  # repeats and the part dropped
     assert several.other_parts == ("rim",) and several.parts == ("body", "rim")

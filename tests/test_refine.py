@@ -98,6 +98,25 @@ def test_fingers_asked_on_any_part_are_brought_into_contact_wherever_they_land()
     assert refined.instruction_target == asked
 
 
+@pytest.mark.parametrize("idle", ["finger_1", "finger_2"])
+def test_a_finger_kept_off_the_object_is_opened_and_the_grasp_holds_without_it(idle):
+    """"Without finger 2": the fixture grasp touches with all three fingers; refined, the idle finger
+    touches nothing and the other two still hold (accepted, so in force closure)."""
+    from graspopt.record import InstructionTarget
+    from graspopt.refine import refine_record
+
+    record = [r for _, r in read_records(FIXTURES / "grasps" / "barrett_can.jsonl")[0]][0]
+    assert {"finger_1", "finger_2", "finger_3"} <= set(record.contacts)
+    bench = get_workbench(record.hand, record.object.ref)
+    proposal = record.with_updates(contacts={}, instruction_target=InstructionTarget(idle_fingers=(idle,)))
+    refined = refine_record(proposal, bench, RefineConfig())
+    assert refined.metrics["refine"]["success"], refined.metrics["refine"]["reason"]
+    assert idle not in refined.contacts and len(refined.contacts) >= 2
+    # The idle finger is opened before the proposal's own pose is projected, so that start is kept.
+    assert refined.metrics["refine"]["steps"][0].startswith("as proposed: projected"), refined.metrics["refine"]["steps"]
+    assert idle not in bench.analyzer.measure(refined.X_OH(), bench.spec.joint_vector(refined.joints))["contacts"]
+
+
 def test_the_starts_for_a_finger_on_any_part_cover_every_part_after_the_named_ones():
     from graspopt.record import ANY_PART
     from graspopt.refine import start_parts
