@@ -138,12 +138,18 @@ def release_fingers(bench, program: GraspProgram, idle: set[str], then=None):
 
     def prepare(pose: HandPose) -> HandPose:
         touching = {a.finger for a in bench.analyzer.contacts(pose.X_OH, pose.q)} & idle
-        if touching:
-            released = program.opened(pose, touching)
-            pose = released if program.min_distance(released, max_distance_m=0.01) >= 0.0 else pose
+        pose = _opened_if_clear(program, pose, touching)
         return then(pose) if then is not None else pose
 
     return prepare
+
+
+def _opened_if_clear(program: GraspProgram, pose: HandPose, fingers: set[str]) -> HandPose:
+    """``pose`` with ``fingers`` opened, or unchanged when there are none or the opened pose would penetrate."""
+    if not fingers:
+        return pose
+    released = program.opened(pose, fingers)
+    return released if program.min_distance(released, max_distance_m=0.01) >= 0.0 else pose
 
 
 def release_off_part(bench, program: GraspProgram, part: str, other_parts: tuple[str, ...] = ()):
@@ -159,9 +165,6 @@ def release_off_part(bench, program: GraspProgram, part: str, other_parts: tuple
     def prepare(pose: HandPose) -> HandPose:
         touched = finger_part_map(bench.analyzer.contacts(pose.X_OH, pose.q))
         off = {finger for finger, where in touched.items() if where not in asked and finger in program.spec.fingers}
-        if not off:
-            return pose
-        released = program.opened(pose, off)
-        return released if program.min_distance(released, max_distance_m=0.01) >= 0.0 else pose
+        return _opened_if_clear(program, pose, off)
 
     return prepare
