@@ -550,6 +550,23 @@ def test_generate_refine_brings_fingers_named_without_a_part_into_contact(tmp_pa
     assert {"thumb", "middle"} <= set(best.contacts)
 
 
+@pytest.mark.slow  # the shipped model, refinements and a lift (about 20 s)
+def test_generate_refine_keeps_a_finger_the_instruction_rules_out_off_the_object(tmp_path, capsys):
+    from graspopt.record import read_records
+    from llm_frontend import generate
+
+    out = tmp_path / "g.jsonl"
+    assert generate.main(["--object", "mug-s0-188d427e", "--refine", "--out", str(out), "--instruction",
+                          "Shadow hand: hold the mug by the body, not with the little finger"]) == 0
+    printed = capsys.readouterr().out
+    assert "instruction read as: mid level: shadow hand; part body; not touching: little" in printed
+    records = [record for _, record in read_records(out)[0]]
+    assert all(record.instruction_target.idle_fingers == ("little",) for record in records)
+    best = records[0]
+    assert best.metrics["best_of_n"]["outcome"] == "verified", printed
+    assert "little" not in best.contacts and best.contacts
+
+
 # ----------------------------------------------------------------------------- what is named but not acted on
 
 
