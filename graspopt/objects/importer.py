@@ -23,6 +23,7 @@ import manifold3d
 import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
+from tqdm import tqdm
 
 from graspopt.objects.instance import (
     ConvexPiece, ObjectError, ObjectInstance, hull_vertices, instance_from_mesh, union_labelled,
@@ -255,7 +256,11 @@ def convex_decomposition(part_inputs, *, threshold: float, seed: int = 0, option
             return cached
     coacd.set_log_level("error")
     pieces = []
-    for name, vertices, faces in part_inputs:
+    # On a terminal only (disable=None): a first import of a large mesh can take minutes.
+    progress = tqdm(part_inputs, desc="convex pieces (COACD, first import of this mesh; cached after)",
+                    unit="part", disable=None, leave=False)
+    for name, vertices, faces in progress:
+        progress.set_postfix_str(f"{name}: {len(faces)} faces")
         start = time.perf_counter()
         hulls = _coacd_with_retry(name, np.asarray(vertices, float), np.asarray(faces, int),
                                   dict(threshold=threshold, seed=seed, **options))
