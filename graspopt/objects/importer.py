@@ -272,6 +272,10 @@ def convex_decomposition(part_inputs, *, threshold: float, seed: int = 0, option
     return tuple(pieces)
 
 
+class _CoacdCrash(ObjectError):
+    """COACD aborted its (child) process, e.g. on an assertion in its C++."""
+
+
 def _coacd_with_retry(name: str, vertices: np.ndarray, faces: np.ndarray, options: dict) -> list:
     """`_isolated_coacd`; when COACD crashes with its preprocessing on ("auto" or "on": its manifold
     check and remeshing, where its triangle-intersection assertion fires), once more with
@@ -280,15 +284,15 @@ def _coacd_with_retry(name: str, vertices: np.ndarray, faces: np.ndarray, option
     If that fails too, the first error is raised."""
     try:
         return _isolated_coacd(name, vertices, faces, options)
-    except ObjectError as error:
-        if options.get("preprocess_mode", "auto") == "off" or "crashed" not in str(error):
+    except _CoacdCrash as error:
+        if options.get("preprocess_mode", "auto") == "off":
             raise
         log.warning("COACD crashed on part %r; decomposing it again without its preprocessing "
                     "(preprocess_mode='off')", name)
         try:
             return _isolated_coacd(name, vertices, faces, {**options, "preprocess_mode": "off"})
         except ObjectError:
-            raise error from None
+            raise error from None  # the crash that started it says what to fix
 
 
 def _run_coacd(vertices: np.ndarray, faces: np.ndarray, options: dict) -> list:
@@ -329,7 +333,7 @@ def _isolated_coacd(name: str, vertices: np.ndarray, faces: np.ndarray, options:
         said = [line.strip() for line in errors.read().decode(errors="replace").splitlines() if line.strip()]
     if os.WIFSIGNALED(status):
         detail = f"; it said: {said[-1][-160:]}" if said else ""
-        raise ObjectError(
+        raise _CoacdCrash(
             f"COACD crashed on part {name!r} (signal {os.WTERMSIG(status)}: an internal assertion, usually on "
             "near-degenerate or self-intersecting triangles); clean the mesh (remesh it, or merge near-duplicate "
             f"vertices and drop degenerate faces) and import it again{detail}")
