@@ -151,6 +151,13 @@ class InstructionTarget:
         """Every part asked for, ``part`` first; () when none is."""
         return (self.part, *self.other_parts) if self.part else ()
 
+    def on_hand(self, fingers: Iterable[str]) -> "InstructionTarget":
+        """The target as it applies to a hand with these ``fingers``: contacts and idle fingers of
+        other fingers left out (an instruction parsed before the hand was chosen may name some)."""
+        own = set(fingers)
+        return replace(self, contacts={f: p for f, p in self.contacts.items() if f in own},
+                       idle_fingers=tuple(f for f in self.idle_fingers if f in own))
+
     def to_json(self) -> dict[str, Any]:
         data = {"part": self.part, "contacts": dict(self.contacts), "excluded_parts": list(self.excluded_parts)}
         if self.other_parts:  # written only when there are some: older records read back unchanged

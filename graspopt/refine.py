@@ -280,8 +280,8 @@ def instructed_targets(record, spec) -> tuple[dict[str, str] | None, tuple[str, 
     already near the surface."""
     target = record.instruction_target or legacy_instruction_target(record.provenance or {}, dict(record.contacts or {}))
     if target is not None:
-        contacts = {f: p for f, p in target.contacts.items() if f in spec.fingers}
-        return (contacts, ()) if contacts else (None, target.parts)
+        contacts = target.on_hand(spec.fingers).contacts
+        return (dict(contacts), ()) if contacts else (None, target.parts)
     if record.contacts:
         return {f: p for f, p in record.contacts.items() if f in spec.fingers} or None, ()
     return None, ()
@@ -290,7 +290,7 @@ def instructed_targets(record, spec) -> tuple[dict[str, str] | None, tuple[str, 
 def instructed_idle(record, spec) -> frozenset[str]:
     """The fingers of ``spec`` the record's instruction keeps off the object (`InstructionTarget.idle_fingers`)."""
     target = record.instruction_target
-    return frozenset(f for f in (target.idle_fingers if target else ()) if f in spec.fingers)
+    return frozenset(target.on_hand(spec.fingers).idle_fingers) if target else frozenset()
 
 
 def instructed_contacts(record, spec) -> dict[str, str] | None:

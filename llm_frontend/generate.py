@@ -133,13 +133,11 @@ def propose(bundle, cloud, request: GenerateRequest, object_ref, parsed=None) ->
         hand, bins = tok.parse_answer(generated, bundle.ids, bundle.codec,
                                       allowed_hands[0] if len(allowed_hands) == 1 else None)
         spec = hands.load_hand_spec(hand)
-        contacts = {f: p for f, p in (parsed.contacts if parsed else {}).items() if f in spec.fingers}
+        target = (InstructionTarget(parsed.part, parsed.contacts, parsed.excluded_parts, parsed.parts_mentioned,
+                                    parsed.idle_fingers).on_hand(spec.fingers) if parsed else None)
         record = bundle.codec.decode(  # the wrist position comes back in the cloud's source frame
-            hand, bins, spec, object_ref, cloud.frame, contacts=placed_contacts(contacts), source="llm_frontend",
-            instruction=request.instruction,
-            instruction_target=(InstructionTarget(parsed.part, contacts, parsed.excluded_parts, parsed.parts_mentioned,
-                                                  tuple(f for f in parsed.idle_fingers if f in spec.fingers))
-                                if parsed else None),
+            hand, bins, spec, object_ref, cloud.frame, contacts=placed_contacts(target.contacts) if target else {},
+            source="llm_frontend", instruction=request.instruction, instruction_target=target,
             record_id=f"llm-{hand}-{request.seed}-{index:02d}",
             provenance={"seed": request.seed, "sample": index,
                         "temperature": request.temperature, "bins": bins.tolist(),

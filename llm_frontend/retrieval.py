@@ -415,9 +415,8 @@ def retrieve(index: RetrievalIndex, cloud, hand: str, part: str | None = None,
             tier, share = match(grasp.fingers, part, contacts)
             ranked.append(((MATCH_TIERS.index(tier), -share, rank, int(tie)), tier, distance, obj, grasp))
     ranked.sort(key=lambda item: item[0])
-    instructed = {f: p for f, p in (contacts or {}).items() if f in spec.fingers}
-    target = InstructionTarget(part, instructed, tuple(excluded_parts), tuple(other_parts),
-                               tuple(f for f in idle_fingers if f in spec.fingers))
+    target = InstructionTarget(part, contacts or {}, tuple(excluded_parts), tuple(other_parts),
+                               tuple(idle_fingers)).on_hand(spec.fingers)
     origin_S = np.asarray(getattr(cloud, "origin_S", np.zeros(3)), float)
     alignments: dict[str, Alignment] = {}
     out = []
@@ -429,7 +428,7 @@ def retrieve(index: RetrievalIndex, cloud, hand: str, part: str | None = None,
         out.append(GraspRecord(
             hand=hand, object=object_ref or ObjectRef(), position_m=position + origin_S,
             quaternion_wxyz=quaternion, joints=dict(grasp.record.joints),
-            contacts=placed_contacts(instructed), source="retrieval", record_id=f"retrieval-{hand}-{seed}-{k:02d}",
+            contacts=placed_contacts(target.contacts), source="retrieval", record_id=f"retrieval-{hand}-{seed}-{k:02d}",
             instruction_target=target,
             provenance={"retrieved_object": obj.object_id,
                         "retrieved_grasp": grasp.record.record_id, "retrieved_contacts": dict(grasp.fingers),

@@ -97,6 +97,12 @@ def test_idle_fingers_are_kept_read_back_checked_and_never_a_contact(panda):
         record_from_dict({**data, "instruction_target": {"idle_fingers": "right"}})
 
 
+def test_a_target_on_a_hand_keeps_only_that_hands_fingers(panda):
+    parsed_before_the_hand = InstructionTarget("body", {"thumb": ANY_PART, "left": "body"}, idle_fingers=("right", "index"))
+    assert parsed_before_the_hand.on_hand(panda.fingers) == InstructionTarget("body", {"left": "body"},
+                                                                              idle_fingers=("right",))
+
+
 def test_the_further_parts_of_a_mid_level_instruction_are_kept_and_read_back(panda):
     several = InstructionTarget(part="body", other_parts=("body", "rim", "rim"))  # repeats and the part dropped
     assert several.other_parts == ("rim",) and several.parts == ("body", "rim")
