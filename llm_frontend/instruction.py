@@ -463,11 +463,13 @@ _ONLY_AFTER = re.compile(r"^\s+(?:fingers?\s+)?(?:only|alone)(?![a-z0-9])")
 
 
 def _idle_fingers(text: str, fingers: Sequence[Mention], parts: Sequence[Mention], negated: set[int],
-                  resolved: Mapping[int, str | None], hand_fingers: Sequence[str]) -> tuple[str, ...]:
+                  resolved: Mapping[int, str | None], hand_fingers: Sequence[str],
+                  contacts: Mapping[str, str]) -> tuple[str, ...]:
     """The fingers that must not touch (`ParsedInstruction.idle_fingers`): each finger ruled out
     with no part after it in its clause (a finger kept off a part excludes the part instead), and,
     when a list of named fingers is marked as the only ones ("only the thumb and index", "thumb
-    and index alone"), every other finger of ``hand_fingers``."""
+    and index alone"), every other finger of ``hand_fingers``; never a finger named or placed
+    (``contacts``)."""
     named = [m for m in fingers if resolved.get(m.start) not in (None, _REST)]
     idle = set()
     for mention in named:
@@ -483,7 +485,7 @@ def _idle_fingers(text: str, fingers: Sequence[Mention], parts: Sequence[Mention
                if m.start not in negated)
     if only and hand_fingers:
         idle.update(finger for finger in hand_fingers if finger not in used)
-    return tuple(sorted(idle - used, key=finger_sort_key))
+    return tuple(sorted(idle - used - set(contacts), key=finger_sort_key))
 
 
 def _object_noun(category: str | None) -> str:
@@ -573,8 +575,9 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     if explicit_hand is None:
         _check_hand_spelling(text, hand, tables.words)
     unknown_hand = None if hand or explicit_hand else _unknown_hand_note(text, tables.words, list(hands))
-    resolved = {m.start: _resolve_finger(m, hand or explicit_hand, hands) for m in fingers}  # raises first
-    hand_fingers = tuple(hands[hand or explicit_hand].fingers) if (hand or explicit_hand) in hands else ()
+    acting_hand = hand or explicit_hand
+    resolved = {m.start: _resolve_finger(m, acting_hand, hands) for m in fingers}  # raises first
+    hand_fingers = tuple(hands[acting_hand].fingers) if acting_hand in hands else ()
     if hand_fingers:  # "the other fingers" mean something only on a known hand
         rest = _rest_mentions(text, fingers)
         fingers = sorted([*fingers, *rest], key=lambda m: m.start)
@@ -602,8 +605,7 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     placeable = [m for m in fingers if m.start not in negated]  # "not the index finger" places no finger
     mentions = sorted([*placeable, *own], key=lambda m: m.start)
     contacts = _contacts(_placements(text, mentions, negated), resolved, hand_fingers)
-    idle = _idle_fingers(text, fingers, part_like, negated, resolved, hand_fingers)
+    idle = _idle_fingers(text, fingers, part_like, negated, resolved, hand_fingers, contacts)
     part = asked[0] if asked else None
     level = "high" if contacts else "mid" if part else "low"
-    return ParsedInstruction(hand, part, contacts, tuple(asked), level, excluded_parts, tuple(notes),
-                             tuple(f for f in idle if f not in contacts))
+    return ParsedInstruction(hand, part, contacts, tuple(asked), level, excluded_parts, tuple(notes), idle)
