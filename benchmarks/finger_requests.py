@@ -23,6 +23,7 @@ appended when it finishes and a rerun skips the requests already there.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 import time
@@ -94,21 +95,28 @@ def _score(best, fingers: list[str]) -> dict:
     return {"delivered": True, "fingers": touched, "intent": touched and pen <= MAX_PENETRATION_CM, "pen_cm": pen}
 
 
-def run_one(request: dict) -> dict:
-    """Both readings of one request on the same decoded proposals."""
+@functools.lru_cache(maxsize=1)
+def _bundle():
+    """The shipped model, loaded once per worker process."""
     import torch
 
+    from llm_frontend.bundle import load_bundle
+
+    torch.set_num_threads(1)
+    return load_bundle(MODEL)
+
+
+def run_one(request: dict) -> dict:
+    """Both readings of one request on the same decoded proposals."""
     from graspopt import hands
     from graspopt.record import ObjectRef
     from graspopt.workbench import get_workbench
     from llm_frontend import pointcloud
     from llm_frontend.best_of_n import BestOfNConfig, best_of_rounds
-    from llm_frontend.bundle import load_bundle
     from llm_frontend.generate import GenerateRequest, propose
     from llm_frontend.instruction import parse_instruction
 
-    torch.set_num_threads(1)
-    bundle = load_bundle(MODEL)
+    bundle = _bundle()
     obj = get_workbench(request["hand"], request["object"]).object
     specs = {h: hands.load_hand_spec(h) for h in bundle.hands}
     parsed = parse_instruction(request["instruction"], hands=specs, part_names=obj.part_names, category=obj.category)
