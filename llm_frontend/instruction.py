@@ -604,7 +604,9 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     asked, excluded_parts = _asked_and_excluded(own, negated)
     placeable = [m for m in fingers if m.start not in negated]  # "not the index finger" places no finger
     mentions = sorted([*placeable, *own], key=lambda m: m.start)
-    contacts = _contacts(_placements(text, mentions, negated), resolved, hand_fingers)
+    ruled_out = {resolved[m.start] for m in fingers if m.start in negated}
+    contacts = _contacts(_placements(text, mentions, negated), resolved,  # "the others" are never ruled out
+                         [finger for finger in hand_fingers if finger not in ruled_out])
     idle = _idle_fingers(text, fingers, part_like, negated, resolved, hand_fingers, contacts)
     part = asked[0] if asked else None
     level = "high" if contacts else "mid" if part else "low"

@@ -277,6 +277,12 @@ def test_the_other_fingers_go_where_the_instruction_puts_them(text, contacts):
     assert parse(text).contacts == contacts
 
 
+def test_the_other_fingers_leave_out_a_finger_ruled_out():
+    parsed = parse("Shadow: thumb on the handle, the other fingers on the body, but not the little finger")
+    assert parsed.contacts == {"thumb": "handle", "index": "body", "middle": "body", "ring": "body"}
+    assert parsed.idle_fingers == ("little",)
+
+
 def test_the_other_fingers_need_a_hand_and_a_finger_named_first():
     # No hand named: which fingers are "the others" is unknown, so only the thumb is placed.
     assert parse("Grasp it with the thumb on the handle and the other fingers on the body.").contacts == {"thumb": "handle"}
