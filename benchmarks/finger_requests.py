@@ -23,8 +23,6 @@ appended when it finishes and a rerun skips the requests already there.
 from __future__ import annotations
 
 import argparse
-import functools
-import json
 import sys
 import time
 import zlib
@@ -32,12 +30,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import git_commit, median, wilson_interval  # noqa: E402
+from common import git_commit  # noqa: E402
+from request_runs import MODEL, answer_both_ways, run_requests, table  # noqa: E402
 
 from graspopt.cli import UserError, positive_int, run_main  # noqa: E402
 
 DATASET = Path(__file__).resolve().parents[1] / "data" / "multigraspset_mini"
-MODEL = Path(__file__).resolve().parents[1] / "models" / "graspllm" / "tiny-centre-mini"
 READINGS = ("fingers ignored", "fingers on any part")
 
 
@@ -95,60 +93,10 @@ def _score(best, fingers: list[str]) -> dict:
     return {"delivered": True, "fingers": touched, "intent": touched and pen <= MAX_PENETRATION_CM, "pen_cm": pen}
 
 
-@functools.lru_cache(maxsize=1)
-def _bundle():
-    """The shipped model, loaded once per worker process."""
-    import torch
-
-    from llm_frontend.bundle import load_bundle
-
-    torch.set_num_threads(1)
-    return load_bundle(MODEL)
-
-
 def run_one(request: dict) -> dict:
     """Both readings of one request on the same decoded proposals."""
-    from graspopt import hands
-    from graspopt.record import ObjectRef
-    from graspopt.workbench import get_workbench
-    from llm_frontend import pointcloud
-    from llm_frontend.best_of_n import BestOfNConfig, best_of_rounds
-    from llm_frontend.generate import GenerateRequest, propose
-    from llm_frontend.instruction import parse_instruction
-
-    bundle = _bundle()
-    obj = get_workbench(request["hand"], request["object"]).object
-    specs = {h: hands.load_hand_spec(h) for h in bundle.hands}
-    parsed = parse_instruction(request["instruction"], hands=specs, part_names=obj.part_names, category=obj.category)
-    cloud = pointcloud.cloud_from_object(obj, bundle.num_points, request["seed"])
-    lm_request = GenerateRequest(request["instruction"], hand=request["hand"], num=8, temperature=0.8,
-                                 seed=request["seed"])
-    records = propose(bundle, cloud, lm_request, ObjectRef(id=request["object"]), parsed)
-    result = {**request, "read_as": parsed.summary(), "readings": {}}
-    for reading in READINGS:
-        proposals = [_without_fingers(r) for r in records] if reading == READINGS[0] else records
-        started = time.perf_counter()
-        best = best_of_rounds(proposals, None, BestOfNConfig())
-        result["readings"][reading] = {**_score(best, request["fingers"]), "s": time.perf_counter() - started}
-    return result
-
-
-def _rate(results: list[dict], reading: str, key: str) -> str:
-    hits = sum(r["readings"][reading][key] for r in results)
-    low, high = wilson_interval(hits, len(results))
-    return f"{hits}/{len(results)} = {100 * hits / len(results):.0f} % [{100 * low:.0f}, {100 * high:.0f}]"
-
-
-def table(results: list[dict]) -> str:
-    lines = ["| hand | reading | requests | delivered (lift) | both fingers touch | intent | median s |",
-             "|---|---|---|---|---|---|---|"]
-    groups = [(hand, [r for r in results if r["hand"] == hand]) for hand in sorted({r["hand"] for r in results})]
-    for hand, group in [*groups, ("all", results)]:
-        for reading in READINGS:
-            seconds = median([r["readings"][reading]["s"] for r in group])
-            lines.append(f"| {hand} | {reading} | {len(group)} | {_rate(group, reading, 'delivered')} | "
-                         f"{_rate(group, reading, 'fingers')} | {_rate(group, reading, 'intent')} | {seconds:.1f} |")
-    return "\n".join(lines)
+    readings = {READINGS[0]: lambda records: [_without_fingers(r) for r in records], READINGS[1]: list}
+    return answer_both_ways(request, readings, lambda best, req: _score(best, req["fingers"]))
 
 
 @run_main
@@ -162,30 +110,13 @@ def main(argv: list[str] | None = None) -> int:
     todo = requests(DATASET, args.split, args.seed)
     if not todo:
         raise UserError(f"the {args.split} split has no objects")
-    done: dict[str, dict] = {}
-    if args.out and Path(args.out).is_file():
-        for line in Path(args.out).read_text().splitlines():
-            if line.strip():
-                row = json.loads(line)
-                done[row["key"]] = row
-    pending = [r for r in todo if r["key"] not in done]
     started = time.perf_counter()
-    if pending:
-        from multiprocessing import get_context
-
-        from tqdm import tqdm
-
-        with get_context("spawn").Pool(args.workers) as pool:
-            for row in tqdm(pool.imap_unordered(run_one, pending), total=len(pending), desc="requests"):
-                done[row["key"]] = row
-                if args.out:
-                    with open(args.out, "a") as handle:  # one whole line per request: a resume reads it back
-                        handle.write(json.dumps(row) + "\n")
-    results = [done[r["key"]] for r in todo]
+    results, ran = run_requests(todo, run_one, args.workers, args.out)
     print(f"# finger_requests: commit {git_commit()}, model {MODEL.name}, {DATASET.name} split {args.split}, "
           f"{len(results)} requests (one per object x hand), seed {args.seed}, best-of-8 at T 0.8 (lazy, search), "
-          f"no fallback; {time.perf_counter() - started:.0f} s for {len(pending)} new on {args.workers} workers")
-    print(table(results))
+          f"no fallback; {time.perf_counter() - started:.0f} s for {ran} new on {args.workers} workers")
+    print(table(results, READINGS, {"delivered": "delivered (lift)", "fingers": "both fingers touch",
+                                    "intent": "intent"}))
     return 0
 
 

@@ -60,7 +60,8 @@ class Rejection:
 
 def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: int, *,
           part: str | None = None, contacts: Mapping[str, str] | None = None,
-          other_parts: Sequence[str] = (), idle_fingers: Sequence[str] = ()) -> Rejection | None:
+          other_parts: Sequence[str] = (), idle_fingers: Sequence[str] = (),
+          excluded_parts: Sequence[str] = ()) -> Rejection | None:
     """The first acceptance test ``measured`` fails, or None if it passes them all.
 
     Args:
@@ -76,6 +77,9 @@ def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: in
         contacts: if set, finger -> part contacts the grasp must make (`graspopt.record.ANY_PART`:
             the finger touches the object, on any part).
         idle_fingers: fingers that must not touch the object ("without the little finger").
+        excluded_parts: parts no link of the hand (palm included) may touch at all ("not by the
+            blade"): one contact on one of them rejects the grasp, even where the link touches
+            another part more.
     """
     if measured["penetration_cm"] > config.max_penetration_cm:
         return Rejection("penetrating", f"penetration {measured['penetration_cm']:.3f} cm > "
@@ -104,6 +108,10 @@ def check(measured: Mapping[str, Any], config: AcceptanceConfig, num_fingers: in
         if wrong:
             return Rejection("wrong_contacts", "missing contacts " + ", ".join(
                 f"{f}:{'any part' if p == ANY_PART else p}" for f, p in sorted(wrong.items())))
+    on_excluded = sorted({detail["part"] for detail in measured["contact_details"]} & set(excluded_parts)) \
+        if excluded_parts else []
+    if on_excluded:
+        return Rejection("off_part", f"touches the {', '.join(on_excluded)}, asked to keep off")
     touching = [finger for finger in idle_fingers if finger in measured["contacts"]]
     if touching:
         return Rejection("wrong_contacts", f"{', '.join(touching)} touching, asked not to")

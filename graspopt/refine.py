@@ -28,7 +28,8 @@ from graspopt.cli import check_output_path, existing_dir, positive_int, run_main
 from graspopt.configfile import load_config
 from graspopt.record import (ANY_PART, RecordError, legacy_instruction_target, record_from_dict, record_to_dict,
                              stored_pose, validate_record)
-from graspopt.refine_starts import instructed_part_starts, palm_point_O, release_fingers, release_off_part
+from graspopt.refine_starts import (instructed_part_starts, palm_point_O, release_fingers, release_from_parts,
+                                    release_off_part)
 from graspopt.synthesis import GraspProgram, HandPose, ProgramConfig, ProgramFailure
 
 LOG = logging.getLogger("graspopt.refine")
@@ -184,6 +185,7 @@ def refine_pose(
     prepare=None,
     target_parts: tuple[str, ...] = (),
     idle: frozenset[str] = frozenset(),
+    keep_off: tuple[str, ...] = (),
 ) -> RefineOutcome:
     """Refine one proposal: the first start (see `_starts`) whose projection is accepted.
 
@@ -202,12 +204,18 @@ def refine_pose(
             (instead of on its part in ``contacts``, which still places the starts), and a start
             none of whose targets is on the first part is skipped.
         idle: fingers the instruction keeps off the object: never contact targets.
+        keep_off: parts the instruction keeps the hand off ("not by the blade"): never contact
+            targets nor where the on-part starts go, and the projection keeps every hand geometry
+            clear of them (`GraspProgram.project`). With no ``contacts``, ``on_part``'s starts go
+            to every other part.
     """
     began = time.perf_counter()
     steps: list[str] = []
     needed = config.acceptance.needed_fingers(len(program.spec.fingers))
     reason = "no start reached the object"
-    parts = start_parts(contacts, program.object.part_names) if contacts and on_part is not None else ()
+    names = program.object.part_names
+    allowed = tuple(part for part in names if part not in keep_off) if keep_off else None
+    parts = start_parts(contacts, names, keep_off) if on_part is not None else ()
     for label, pose in _starts(program, start, config, parts, on_part):  # finite: see `_starts`
         if prepare is not None:
             pose = prepare(pose)
@@ -215,7 +223,7 @@ def refine_pose(
             targets = program.contact_targets(pose, None, max_distance_m=config.target_radius_m, parts=target_parts)
         else:
             radius = config.placed_target_radius_m if contacts else config.target_radius_m
-            targets = program.contact_targets(pose, contacts, max_distance_m=radius)
+            targets = program.contact_targets(pose, contacts, max_distance_m=radius, parts=allowed)
         targets = [target for target in targets if target.finger not in idle]
         if len(targets) < needed:
             reason = f"{label}: too few contact targets ({len(targets)} < {needed})"
@@ -225,7 +233,7 @@ def refine_pose(
             reason = f"{label}: no contact target on the {target_parts[0]}"
             steps.append(_timed(reason, began))
             continue
-        projected = program.project(pose, targets)
+        projected = program.project(pose, targets, keep_off=keep_off)
         if isinstance(projected, ProgramFailure):
             reason = f"{label}: {projected}"
             steps.append(_timed(reason, began))
@@ -240,12 +248,15 @@ def refine_pose(
     return RefineOutcome(start, False, reason, steps, time.perf_counter() - began)
 
 
-def start_parts(contacts: dict[str, str], part_names) -> tuple[str, ...]:
+def start_parts(contacts: dict[str, str] | None, part_names, keep_off: tuple[str, ...] = ()) -> tuple[str, ...]:
     """The parts the on-part starts go to for ``contacts``: the parts they name, sorted, then (when
-    some finger may touch any part, `ANY_PART`) the object's other parts in their order."""
+    some finger may touch any part, `ANY_PART`) the object's other parts in their order; never
+    one of ``keep_off``. Without contacts: every part not kept off when some are, else none."""
+    if not contacts:
+        return tuple(part for part in part_names if part not in keep_off) if keep_off else ()
     named = sorted({part for part in contacts.values() if part != ANY_PART})
     anywhere = [part for part in part_names if part not in named] if ANY_PART in contacts.values() else []
-    return (*named, *anywhere)
+    return tuple(part for part in (*named, *anywhere) if part not in keep_off)
 
 
 def _timed(step: str, began: float) -> str:
@@ -255,16 +266,17 @@ def _timed(step: str, began: float) -> str:
 
 # --- command line -----------------------------------------------------------------------------
 def _acceptance(bench, config: RefineConfig, parts: tuple[str, ...] = (), contacts: dict[str, str] | None = None,
-                idle: frozenset[str] = frozenset()):
+                idle: frozenset[str] = frozenset(), keep_off: tuple[str, ...] = ()):
     """``accept(pose) -> str``: "" when the projected grasp passes the shared acceptance rule
     (`graspopt.acceptance.check`: penetration both ways, force closure, the instructed parts (every
-    finger on one of them, the first held) or contacts, no ``idle`` finger touching), else why not."""
+    finger on one of them, the first held) or contacts, no ``idle`` finger touching, nothing on a
+    ``keep_off`` part), else why not."""
 
     def accept(pose: HandPose) -> str:
         measured = bench.analyzer.measure(pose.X_OH, pose.q)
         verdict = acceptance.check(measured, config.acceptance, len(bench.spec.fingers),
                                    part=parts[0] if parts else None, other_parts=parts[1:], contacts=contacts,
-                                   idle_fingers=sorted(idle))
+                                   idle_fingers=sorted(idle), excluded_parts=keep_off)
         return str(verdict) if verdict else ""
 
     return accept
@@ -291,6 +303,12 @@ def instructed_idle(record, spec) -> frozenset[str]:
     """The fingers of ``spec`` the record's instruction keeps off the object (`InstructionTarget.idle_fingers`)."""
     target = record.instruction_target
     return frozenset(target.on_hand(spec.fingers).idle_fingers) if target else frozenset()
+
+
+def instructed_keep_off(record, part_names) -> tuple[str, ...]:
+    """The object's parts the record's instruction keeps the hand off (`InstructionTarget.excluded_parts`)."""
+    target = record.instruction_target
+    return tuple(part for part in target.excluded_parts if part in part_names) if target else ()
 
 
 def instructed_contacts(record, spec) -> dict[str, str] | None:
@@ -345,16 +363,21 @@ def refine_record(record, bench, config: RefineConfig = RefineConfig(), protocol
     validate_record(record, spec, bench.object.part_names)
     contacts, parts = instructed_targets(record, spec)
     idle = instructed_idle(record, spec)
-    accept = _acceptance(bench, config, parts=parts, contacts=contacts, idle=idle)
+    keep_off = instructed_keep_off(record, bench.object.part_names)
+    accept = _acceptance(bench, config, parts=parts, contacts=contacts, idle=idle, keep_off=keep_off)
     before = bench.analyzer.measure(record.X_OH(), q)
     wanted = instructed_contacts(record, spec)
     program = bench.program_for(config.program)
-    on_part = instructed_part_starts(bench, program, config, wanted) if wanted else None
+    # A low-level instruction that keeps the hand off parts starts, too, on every other part.
+    starts_for = wanted or ({finger: ANY_PART for finger in spec.fingers} if keep_off else None)
+    on_part = instructed_part_starts(bench, program, config, starts_for) if starts_for else None
     prepare = release_off_part(bench, program, parts[0], parts[1:]) if parts and config.release_off_part else None
+    if keep_off:
+        prepare = release_from_parts(bench, program, set(keep_off), then=prepare)
     if idle:
         prepare = release_fingers(bench, program, idle, then=prepare)
     outcome = refine_pose(program, HandPose(record.X_OH(), q), wanted, config, accept=accept, on_part=on_part,
-                          prepare=prepare, target_parts=parts, idle=idle)
+                          prepare=prepare, target_parts=parts, idle=idle, keep_off=keep_off)
     reason = outcome.reason
     if outcome.success:
         X_read, position, quaternion = stored_pose(outcome.pose.X_OH)  # judged as it will read back

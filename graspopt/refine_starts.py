@@ -135,10 +135,23 @@ def release_fingers(bench, program: GraspProgram, idle: set[str], then=None):
     """``prepare(pose)`` for `graspopt.refine.refine_pose` when the instruction keeps fingers off
     the object ("without the little finger"): those of ``idle`` that touch are opened (unless the
     opened pose would penetrate), then ``then(pose)`` if given (e.g. `release_off_part`)."""
+    return _releasing(bench, program, lambda contacts: {a.finger for a in contacts} & set(idle), then)
+
+
+def release_from_parts(bench, program: GraspProgram, parts: set[str], then=None):
+    """``prepare(pose)`` for `graspopt.refine.refine_pose` when the instruction keeps the hand off
+    some ``parts`` ("not by the blade"): the fingers with any contact on one of them are opened
+    (unless the opened pose would penetrate), then ``then(pose)`` if given."""
+    return _releasing(bench, program, lambda contacts: {a.finger for a in contacts if a.part in parts}, then)
+
+
+def _releasing(bench, program: GraspProgram, chosen, then=None):
+    """``prepare(pose)``: the fingers ``chosen(contacts)`` picks from the pose's contact annotations
+    opened if clear (`_opened_if_clear`), then ``then(pose)`` if given."""
 
     def prepare(pose: HandPose) -> HandPose:
-        touching = {a.finger for a in bench.analyzer.contacts(pose.X_OH, pose.q)} & idle
-        pose = _opened_if_clear(program, pose, touching)
+        fingers = chosen(bench.analyzer.contacts(pose.X_OH, pose.q)) & set(program.spec.fingers)
+        pose = _opened_if_clear(program, pose, fingers)
         return then(pose) if then is not None else pose
 
     return prepare

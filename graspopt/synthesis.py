@@ -82,6 +82,10 @@ class ProgramConfig:
         press / press_cosine / press_weight / press_normal: keep the target contacts' closing
             motion pointed into the surface (`graspopt.press.check_config` has their meaning);
             press "none" (default) adds nothing.
+        keep_off_clearance_m / keep_off_radius_m: with parts to keep off (``project(keep_off=)``,
+            "not by the blade"), every hand geometry within ``keep_off_radius_m`` of one of their
+            pieces at the NLP's start ends at least ``keep_off_clearance_m`` from it (above the
+            2 mm at which `graspopt.evaluate` counts a contact).
     """
 
     standoff_m: float = 0.12
@@ -108,6 +112,8 @@ class ProgramConfig:
     press_cosine: float = 0.5
     press_weight: float = 10.0
     press_normal: str = "mesh"
+    keep_off_clearance_m: float = 0.003
+    keep_off_radius_m: float = 0.05
 
     def __post_init__(self) -> None:
         from graspopt import press
@@ -421,8 +427,11 @@ class GraspProgram:
                 best[finger] = (distance, ContactTarget(link, finger, pair.hand_geometry, pair.object_geometry, part))
         return [target for _, target in best.values()]
 
-    def project(self, start: HandPose, targets: list[ContactTarget], judge=None, again=None) -> HandPose | ProgramFailure:
-        """Nearest (weighted) pose to ``start`` with no penetration and the targets in contact.
+    def project(self, start: HandPose, targets: list[ContactTarget], judge=None, again=None,
+                keep_off: tuple[str, ...] = ()) -> HandPose | ProgramFailure:
+        """Nearest (weighted) pose to ``start`` with no penetration and the targets in contact
+        (and, with ``keep_off`` parts, every hand geometry near them clear of them:
+        ``config.keep_off_clearance_m``).
 
         With ``config.quality`` set, a second NLP starts from that pose and also minimises the
         quality energy (`graspopt.quality`), the change still measured from ``start``; if SNOPT
@@ -433,32 +442,34 @@ class GraspProgram:
         (ties keep the quality pose). With ``config.press`` set, a last NLP of the same kind
         starts from the pose so far and adds the press terms (`graspopt.press`).
         """
-        projected = self._solve(start, targets, None)
+        projected = self._solve(start, targets, None, keep_off=keep_off)
         if isinstance(projected, ProgramFailure) or not targets:
             return projected
         if self.config.quality != "none":
-            improved = self._solve(start, targets, projected)
+            improved = self._solve(start, targets, projected, keep_off=keep_off)
             for _ in range(self.config.quality_rounds - 1):
                 if isinstance(improved, ProgramFailure) or again is None or not again(improved):
                     break
-                further = self._solve(start, targets, improved)
+                further = self._solve(start, targets, improved, keep_off=keep_off)
                 if isinstance(further, ProgramFailure):
                     break
                 improved = further
             if not isinstance(improved, ProgramFailure):
                 projected = projected if judge is not None and judge(projected) > judge(improved) else improved
         if self.config.press != "none":
-            pressed = self._solve(start, targets, projected, stage="press")
+            pressed = self._solve(start, targets, projected, stage="press", keep_off=keep_off)
             if not isinstance(pressed, ProgramFailure):
                 projected = pressed
         return projected
 
     def _solve(self, start: HandPose, targets: list[ContactTarget], guess: HandPose | None,
-               stage: str = "quality") -> HandPose | ProgramFailure:
+               stage: str = "quality", keep_off: tuple[str, ...] = ()) -> HandPose | ProgramFailure:
         """One SNOPT solve: without ``guess`` the plain projection from ``start``; with it, the
         ``stage`` NLP ("quality": plus the quality cost, or "press": plus
         `graspopt.press.add_press_terms`) from ``guess`` (a point SNOPT
-        stops at without proving optimality is kept when it satisfies every constraint)."""
+        stops at without proving optimality is kept when it satisfies every constraint).
+        ``keep_off``: parts no hand geometry may end within ``config.keep_off_clearance_m`` of
+        (the pairs within ``config.keep_off_radius_m`` at the NLP's first pose)."""
         plant, config, spec = self.scene.plant, self.config, self.spec
         ik = InverseKinematics(plant, self.plant_context, with_joint_limits=True)
         prog = ik.get_mutable_prog()
@@ -473,6 +484,13 @@ class GraspProgram:
                 (target.hand_geometry, target.object_geometry), 0.0, config.contact_upper_m
             )
             binding.evaluator().set_description(f"contact {target.finger}/{target.link} on {target.part}")
+        if keep_off:
+            first = guess if guess is not None else start
+            for pair in self.hand_object_distances(first, config.keep_off_radius_m):
+                if pair.part in keep_off:
+                    binding = ik.AddDistanceConstraint((pair.hand_geometry, pair.object_geometry),
+                                                       config.keep_off_clearance_m, np.inf)
+                    binding.evaluator().set_description(f"{pair.link} clear of the {pair.part}")
         indices = self.scene.hand_q_indices
         for coupling in spec.couplings:
             follower = indices[spec.joint_names.index(coupling.follower)]

@@ -214,7 +214,8 @@ def proposal_gap_m(record, bench, radius_m: float = 0.2) -> float:
     The mean, over the fingers refinement will try to place (`graspopt.refine.instructed_contacts`:
     the instructed finger -> part contacts, every finger on the instructed part, else every
     finger on any part), of the signed distance from the finger's nearest contact-candidate link
-    to its target part, clipped to [0, ``radius_m``]: one batched signed-distance query on the
+    to its target part (for a finger on any part: any part the instruction does not exclude),
+    clipped to [0, ``radius_m``]: one batched signed-distance query on the
     workbench's scene at the proposal's pose (joints clipped to their limits, as refinement
     clips them). Penetration counts as touching (distance 0): on the validation split,
     penetrating proposals refine no less often than ones just off the surface.
@@ -229,24 +230,27 @@ def proposal_gap_m(record, bench, radius_m: float = 0.2) -> float:
     spec = bench.spec
     q = np.clip(spec.joint_vector(record.joints), spec.lower, spec.upper)
     wanted = instructed_contacts(record, spec)  # finger -> part, or None: every finger, any part
+    excluded = set(_asked(record)[2])
     nearest = dict.fromkeys(wanted or spec.fingers, radius_m)
     candidates = {candidate.link for candidate in spec.contact_candidates}
     for link, part, distance_m in bench.query.link_part_distances(record.X_OH(), q, radius_m):
         finger = spec.finger_of_link(link)
-        if link not in candidates or finger not in nearest or (wanted and not part_matches(wanted[finger], part)):
+        if link not in candidates or finger not in nearest or part in excluded \
+                or (wanted and not part_matches(wanted[finger], part)):
             continue
         nearest[finger] = min(nearest[finger], max(distance_m, 0.0))
     return float(np.mean(list(nearest.values())))
 
 
-def rank_key(data: dict, part: str | None, contacts: dict[str, str]) -> tuple:
+def rank_key(data: dict, part: str | None, contacts: dict[str, str], excluded: Sequence[str] = ()) -> tuple:
     """Cheap ranking of a refined proposal (no simulation), for ``refine_all``: refinement
-    accepted, then the instruction met (touches the instructed ``part`` and makes the instructed
-    finger -> part ``contacts``, `evaluate.meets_instruction`), then least penetration."""
+    accepted, then the instruction met (touches the instructed ``part``, makes the instructed
+    finger -> part ``contacts`` and touches no ``excluded`` part, `evaluate.meets_instruction`),
+    then least penetration."""
     from llm_frontend.evaluate import meets_instruction
 
     metrics = data.get("metrics", {})
-    return (not metrics.get("refine", {}).get("success", False), not meets_instruction(data, part, contacts),
+    return (not metrics.get("refine", {}).get("success", False), not meets_instruction(data, part, contacts, excluded),
             metrics.get("penetration_cm", float("inf")))
 
 
@@ -406,14 +410,14 @@ def warm_up(hand: str, object_ref, refine_configs: Sequence, protocol: str, hand
     _ = bench.analyzer, bench.surface, bench.verifier(protocol)
 
 
-def _asked(record) -> tuple[str | None, dict[str, str]]:
-    """(part, finger -> part contacts) a proposal was asked for: its instruction target's (fingers
-    on `graspopt.record.ANY_PART` included), else its own contacts (refinement may fill a
-    record's contacts with its own, so the refined record cannot say)."""
+def _asked(record) -> tuple[str | None, dict[str, str], tuple[str, ...]]:
+    """(part, finger -> part contacts, excluded parts) a proposal was asked for: its instruction
+    target's (fingers on `graspopt.record.ANY_PART` included), else its own contacts (refinement
+    may fill a record's contacts with its own, so the refined record cannot say) and none excluded."""
     target = record.instruction_target
     if target is None:
-        return None, dict(record.contacts or {})
-    return target.part, dict(target.contacts)
+        return None, dict(record.contacts or {}), ()
+    return target.part, dict(target.contacts), tuple(target.excluded_parts)
 
 
 def _instruction_key(data: dict, record) -> tuple:

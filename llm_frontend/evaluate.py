@@ -118,9 +118,11 @@ def contacts_made(data: dict) -> tuple[dict[str, set[str]], set[str]]:
     return made, {d["part"] for d in details}
 
 
-def instruction_scores(data: dict, instructed_part: str | None, instructed: dict[str, str]) -> dict[str, Any]:
+def instruction_scores(data: dict, instructed_part: str | None, instructed: dict[str, str],
+                       excluded: Sequence[str] = ()) -> dict[str, Any]:
     """``part``: does the grasp touch the instructed part (only when one is instructed);
-    ``fingers``: the share of instructed finger -> part contacts it makes (only when some are)."""
+    ``fingers``: the share of instructed finger -> part contacts it makes (only when some are);
+    ``kept_off``: does it touch none of the ``excluded`` parts, with any link (only when some are)."""
     made, parts = contacts_made(data)
     score: dict[str, Any] = {}
     if instructed_part:
@@ -128,21 +130,27 @@ def instruction_scores(data: dict, instructed_part: str | None, instructed: dict
     if instructed:
         score["fingers"] = float(np.mean([any(part_matches(p, touched) for touched in made.get(f, ()))
                                           for f, p in instructed.items()]))
+    if excluded:
+        score["kept_off"] = not parts & set(excluded)
     return score
 
 
-def meets_instruction(data: dict, instructed_part: str | None, instructed: dict[str, str]) -> bool:
-    """The static half of intent-success: touches the instructed part and makes every instructed
-    contact (no simulation)."""
-    score = instruction_scores(data, instructed_part, instructed)
-    return bool(score.get("part", True) and score.get("fingers", 1.0) == 1.0)
+def _meets(score: dict[str, Any]) -> bool:
+    return bool(score.get("part", True) and score.get("fingers", 1.0) == 1.0 and score.get("kept_off", True))
+
+
+def meets_instruction(data: dict, instructed_part: str | None, instructed: dict[str, str],
+                      excluded: Sequence[str] = ()) -> bool:
+    """The static half of intent-success: touches the instructed part, makes every instructed
+    contact and touches no excluded part (no simulation)."""
+    return _meets(instruction_scores(data, instructed_part, instructed, excluded))
 
 
 def intent_success(score: dict[str, Any], max_penetration_cm: float = MAX_PENETRATION_CM) -> bool:
-    """Passed the lift, touches the instructed part and every instructed finger's part, and
-    penetrates at most ``max_penetration_cm``."""
-    return bool(score["suc"] and score.get("part", True) and score.get("fingers", 1.0) == 1.0
-                and score["pen_cm"] is not None and score["pen_cm"] <= max_penetration_cm)
+    """Passed the lift, touches the instructed part and every instructed finger's part, keeps off
+    the excluded parts, and penetrates at most ``max_penetration_cm``."""
+    return bool(score["suc"] and _meets(score) and score["pen_cm"] is not None
+                and score["pen_cm"] <= max_penetration_cm)
 
 
 def failed_refinement_score(instructed_part: str | None, instructed: dict[str, str]) -> dict[str, Any]:

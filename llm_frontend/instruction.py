@@ -173,8 +173,9 @@ def _group_part(text: str, mentions: Sequence[Mention], first: int, stop: int, p
     """The part a finger group is placed on: the next part if a forward cue links them, else the
     previous part if a backward cue does, else the only part asked for, else `ANY_PART` when no
     part is asked for ("grasp the mug with thumb and index finger": they touch it, anywhere), else
-    None (several parts asked for and none linked; None too when the linked part is excluded:
-    "never let the thumb touch the rim")."""
+    None (several parts asked for and none linked). A linked part the instruction excludes ("thumb
+    and index, not on the handle") is passed over: the fingers are still the ones to use. (A finger
+    kept off a part itself, "never let the thumb touch the rim", is negated and never reaches here.)"""
     after = mentions[stop] if stop < len(mentions) else None
     before = mentions[first - 1] if first > 0 else None
     if after is not None and _linked(text, mentions[stop - 1].end, after.start, _FORWARD_CUES):
@@ -182,8 +183,10 @@ def _group_part(text: str, mentions: Sequence[Mention], first: int, stop: int, p
     elif before is not None and _linked(text, before.end, mentions[first].start, _BACKWARD_CUES):
         linked = before
     else:
+        linked = None
+    if linked is None or linked.start in excluded:  # "thumb and index, not on the handle": still used
         return next(iter(parts)) if len(parts) == 1 else None if parts else ANY_PART
-    return None if linked.start in excluded else linked.value
+    return linked.value
 
 
 def _placements(text: str, mentions: Sequence[Mention], excluded: set[int]) -> list[tuple[Mention, str]]:

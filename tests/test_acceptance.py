@@ -41,6 +41,18 @@ def test_a_finger_the_instruction_keeps_off_must_not_touch():
     assert rejection.key == "wrong_contacts" and str(rejection) == "index touching, asked not to"
 
 
+def test_an_excluded_part_may_not_be_touched_by_any_link_even_in_passing():
+    # The thumb holds the handle most but grazes the body; the palm rests on the rim.
+    grazing = {**HELD, "contact_details": [{"finger": "thumb", "part": "handle"}, {"finger": "thumb", "part": "body"},
+                                           {"finger": "palm", "part": "rim"}]}
+    assert acceptance.check(grazing, AcceptanceConfig(), num_fingers=4, excluded_parts=("lid",)) is None
+    rejection = acceptance.check(grazing, AcceptanceConfig(), num_fingers=4, excluded_parts=("body",))
+    assert rejection.key == "off_part" and str(rejection) == "touches the body, asked to keep off"
+    rejection = acceptance.check(grazing, AcceptanceConfig(), num_fingers=4, contacts={"thumb": ANY_PART},
+                                 excluded_parts=("rim", "body"))
+    assert str(rejection) == "touches the body, rim, asked to keep off"
+
+
 def test_a_mid_level_instruction_naming_several_parts_lets_each_finger_hold_one_of_them():
     # HELD: thumb and index on the handle. Asked "by the body and the handle": accepted.
     assert acceptance.check(HELD, AcceptanceConfig(), num_fingers=4, part="handle", other_parts=("body",)) is None

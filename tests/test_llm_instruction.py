@@ -449,8 +449,17 @@ def test_excluded_parts_are_never_the_target_nor_a_contact():
     assert parsed.excluded_parts == ("rim",) and parsed.part == "handle"  # a finger kept off a part keeps all off
     parsed = parse("Allegro: never put the thumb on the rim; use the body.")
     assert "thumb" not in parsed.contacts and parsed.part == "body"
-    parsed = parse("Not by the handle: Shadow hand, thumb and index finger.")
-    assert (parsed.part, parsed.contacts, parsed.excluded_parts) == (None, {}, ("handle",))
+    parsed = parse("Not by the handle: Shadow hand, thumb and index finger.")  # the fingers still touch, elsewhere
+    assert (parsed.part, parsed.contacts, parsed.excluded_parts) == (None, {"thumb": ANY_PART, "index": ANY_PART},
+                                                                     ("handle",))
+
+
+def test_fingers_tied_to_an_excluded_part_are_still_the_fingers_to_use():
+    parsed = parse("Grasp the mug with thumb and middle finger, not on the handle.")
+    assert parsed.contacts == {"thumb": ANY_PART, "middle": ANY_PART} and parsed.excluded_parts == ("handle",)
+    assert parsed.level == "high" and parsed.part is None
+    parsed = parse("Shadow hand: thumb and index, not on the handle but on the body.")
+    assert parsed.contacts == {"thumb": "body", "index": "body"} and parsed.excluded_parts == ("handle",)
 
 
 # ----------------------------------------------------------------------------- round trip on training data

@@ -125,6 +125,29 @@ def test_the_starts_for_a_finger_on_any_part_cover_every_part_after_the_named_on
     assert start_parts({"finger_1": "base", "finger_2": "body"}, parts) == ("base", "body")
     assert start_parts({"finger_1": "base", "finger_2": ANY_PART}, parts) == ("base", "lid", "body")
     assert start_parts({"finger_1": ANY_PART}, parts) == parts
+    # Parts the instruction keeps the hand off are never where a start goes.
+    assert start_parts({"finger_1": ANY_PART}, parts, keep_off=("lid",)) == ("body", "base")
+    assert start_parts({}, parts) == () and start_parts({}, parts, keep_off=("base",)) == ("lid", "body")
+
+
+@pytest.mark.parametrize("keep_off", [("lid",), ("lid", "base")])
+def test_a_part_kept_off_is_touched_by_no_link_of_the_refined_grasp(keep_off):
+    """"Pick up the can without touching the lid": the fixture grasp holds lid, body and base;
+    refined, no link touches a part kept off, and the grasp is still accepted (in force closure)."""
+    from graspopt.record import InstructionTarget
+    from graspopt.refine import refine_record
+
+    record = [r for _, r in read_records(FIXTURES / "grasps" / "barrett_can.jsonl")[0]][0]
+    bench = get_workbench(record.hand, record.object.ref)
+    touched = {c["part"] for c in bench.analyzer.measure(record.X_OH(), bench.spec.joint_vector(record.joints))
+               ["contact_details"]}
+    assert set(keep_off) <= touched
+    proposal = record.with_updates(contacts={}, instruction_target=InstructionTarget(excluded_parts=keep_off))
+    refined = refine_record(proposal, bench, RefineConfig())
+    assert refined.metrics["refine"]["success"], refined.metrics["refine"]["reason"]
+    measured = bench.analyzer.measure(refined.X_OH(), bench.spec.joint_vector(refined.joints))
+    assert measured["contact_details"] and not {c["part"] for c in measured["contact_details"]} & set(keep_off)
+    assert {c["part"] for c in refined.contact_details}.isdisjoint(keep_off)
 
 
 def test_a_hopeless_proposal_fails_with_a_reason_not_an_exception(grasp):
