@@ -330,20 +330,25 @@ def cached_index(dataset_dir, split: str = "train", num_points: int = 1024, seed
 # ----------------------------------------------------------------------------- retrieval
 
 
-def match(fingers: Mapping[str, str], part: str | None, contacts: Mapping[str, str] | None) -> tuple[str, float]:
+def match(fingers: Mapping[str, str], part: str | None, contacts: Mapping[str, str] | None,
+          excluded: Sequence[str] = ()) -> tuple[str, float]:
     """(tier, share) of how a grasp annotated ``fingers`` answers a request.
 
     High level (``contacts``): "full" when every instructed finger touches its part, "partial"
     with the share that do. Mid level (``part``): "full" when every contact (palm included, as
     refinement's acceptance counts them) is on the part, "partial" with the share that are.
-    "any" otherwise (and for a request without part or contacts).
+    "any" otherwise (and for a request without part, contacts or ``excluded`` parts). A grasp
+    with a contact on an ``excluded`` part is "any" (refinement would have to move it off);
+    without part or contacts, one with none on them is "full".
     """
+    if set(fingers.values()) & set(excluded):
+        return "any", 0.0
     if contacts:
         share = float(np.mean([part_matches(p, fingers.get(f)) for f, p in contacts.items()]))
     elif part:
         share = float(np.mean([p == part for p in fingers.values()])) if fingers else 0.0
     else:
-        return "any", 0.0
+        return ("full", 1.0) if excluded and fingers else ("any", 0.0)
     return ("full" if share == 1.0 else "partial" if share > 0 else "any"), share
 
 
@@ -381,7 +386,8 @@ def retrieve(index: RetrievalIndex, cloud, hand: str, part: str | None = None,
 
     Candidates are the grasps for ``hand`` of the ``config.neighbours`` training objects nearest
     by descriptor; they are ordered by how well their annotation matches the request (`match`:
-    full, then partial by share, then any grasp of the hand), then by neighbour rank, then by a
+    full, then partial by share, then any grasp of the hand; one touching an excluded part
+    last), then by neighbour rank, then by a
     permutation drawn with ``seed``. The provenance states the match reached.
 
     Args:
@@ -412,7 +418,7 @@ def retrieve(index: RetrievalIndex, cloud, hand: str, part: str | None = None,
     ranked = []
     for rank, (distance, _, obj) in enumerate(candidates):
         for grasp, tie in zip(obj.grasps[hand], rng.permutation(len(obj.grasps[hand]))):
-            tier, share = match(grasp.fingers, part, contacts)
+            tier, share = match(grasp.fingers, part, contacts, excluded_parts)
             ranked.append(((MATCH_TIERS.index(tier), -share, rank, int(tie)), tier, distance, obj, grasp))
     ranked.sort(key=lambda item: item[0])
     target = InstructionTarget(part, contacts or {}, tuple(excluded_parts), tuple(other_parts),

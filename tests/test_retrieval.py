@@ -153,6 +153,20 @@ def test_a_high_level_request_keeps_its_contacts_and_reports_partial_matches():
     assert match(fingers, "rim", None) == ("any", 0.0)
     assert match(fingers, None, {"thumb": ANY_PART, "index": ANY_PART}) == ("full", 1.0)
     assert match(fingers, None, {"thumb": ANY_PART, "middle": ANY_PART}) == ("partial", 0.5)
+    # A grasp touching a part the request keeps off ranks with any grasp; without it, it is a full match.
+    assert match(fingers, None, None, excluded=("rim",)) == ("full", 1.0)
+    assert match(fingers, None, {"thumb": "handle", "index": "body"}, excluded=("body",)) == ("any", 0.0)
+    assert match(fingers, "body", None, excluded=("handle",)) == ("any", 0.0)
+
+
+def test_a_request_keeping_off_a_part_retrieves_grasps_that_do_not_touch_it(index):
+    mug = "mug-s2-5543091c"
+    query = cloud_from_object(load_object(mug), 1024, seed=5)
+    plain = retrieve(index, query, "shadow", num=4, seed=1)
+    touched = {part for record in plain for part in record.provenance["retrieved_contacts"].values()}
+    kept_off = retrieve(index, query, "shadow", num=4, seed=1, excluded_parts=sorted(touched)[:1])
+    assert all(sorted(touched)[0] not in r.provenance["retrieved_contacts"].values() for r in kept_off)
+    assert [r.provenance["match"] for r in kept_off] == ["full"] * 4
 
 
 def test_retrieval_is_deterministic_for_a_seed(index, clouds):
