@@ -423,6 +423,12 @@ def test_parts_with_a_gap_are_refused_naming_the_gap_unless_allowed(tmp_path, ca
     # Touching parts are one body: no refusal.
     flush = _write(tmp_path / "flush.obj", _box(0.02, (0.03, 0.0, 0.0)))
     assert import_mesh(body, part_files={"handle": flush}, cache_dir=tmp_path, coacd_options=FAST_COACD).mass_kg > 0
+    # A seam a twentieth of a millimetre wide is touching too; a fifth of a millimetre is a gap.
+    seam = _write(tmp_path / "seam.obj", _box(0.02, (0.03005, 0.0, 0.0)))
+    assert import_mesh(body, part_files={"handle": seam}, cache_dir=tmp_path, coacd_options=FAST_COACD).mass_kg > 0
+    apart = _write(tmp_path / "apart_0.2mm.obj", _box(0.02, (0.0302, 0.0, 0.0)))
+    with pytest.raises(ObjectError, match=r"are 0\.20 mm apart"):
+        import_mesh(body, part_files={"handle": apart}, cache_dir=tmp_path)
 
 
 def test_an_object_loaded_from_a_mesh_file_is_named_by_path_options_and_hash_and_loads_back(tmp_path):
