@@ -490,7 +490,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.out:
         write_records(args.out, results)
-    for data in results:  # refinement keeps contact targets but cannot avoid a part: say when a grasp touches one
+    for data in results:  # refinement keeps off excluded parts; an unrefined proposal may not: say so
         touched = sorted({c.get("part") for c in data.get("contact_details", [])} & set(parsed.excluded_parts))
         if touched:
             print(f"warning: {data['id']} touches the excluded {', '.join(touched)}", file=sys.stderr)

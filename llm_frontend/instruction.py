@@ -220,11 +220,44 @@ _REST_PHRASE = re.compile(r"(?<![a-z0-9])(?:(?:(?:the|its|your)\s+)?(?:(?:other|
                           r"(?:\s+fingers?)?|fingers?)|others)|the\s+rest(?:\s+of\s+the\s+fingers)?)(?![a-z0-9])")
 
 
+# "all fingers", "every finger", "all four fingers", "each of its fingers", "the whole hand": every
+# finger of the hand, with or without fingers named besides (`_ALL` as the mention's value).
+_ALL = "<all the fingers>"
+_ALL_PHRASE = re.compile(r"(?<![a-z0-9])(?:(?:all|every|each)\s+(?:of\s+)?(?:(?:the|its|your|their|his|her)\s+)?"
+                         r"(?:(?:two|three|four|five|2|3|4|5)\s+)?(?:(?!other\s|remaining\s)[a-z]+\s+)?fingers?|(?:the|its|your)\s+whole\s+hand)"
+                         r"(?![a-z0-9])")  # one free word before "fingers": "all three Barrett fingers"
+
+
+# "with two fingers", "a three-finger grasp": a count of fingers, which names none of them.
+_COUNT_PHRASE = re.compile(r"(?<![a-z0-9])(?:one|two|three|four|five|[1-5])[\s-]+fingers?(?![a-z0-9])")
+
+
+def _count_note(text: str, fingers: Sequence[Mention], resolved: Mapping[int, str | None]) -> str | None:
+    """A note for a count of fingers when the instruction names none ("grasp it with two
+    fingers"): which ones is not read, so the request is answered without finger contacts."""
+    if any(resolved.get(m.start) not in (_REST, _ALL) for m in fingers):
+        return None
+    spans = [(m.start, m.end) for m in fingers]
+    for match in _COUNT_PHRASE.finditer(text):
+        if not any(start < match.end() and match.start() < end for start, end in spans):
+            return (f"{match[0]!r} does not say which fingers, so no finger is asked for; name them "
+                    f"(e.g. 'with thumb and index finger')")
+    return None
+
+
+# "all fingers except the thumb", "all fingers but the little finger": the fingers after are ruled out.
+_ALL_BEFORE = re.compile(_ALL_PHRASE.pattern + r"\s*$")
+_ALL_EXCEPT = re.compile(_ALL_PHRASE.pattern + r"\s+(?:but|except|excepting|save|other\s+than|apart\s+from|besides)"
+                         r"(?:\s+for)?\s+")
+
+
 def _rest_mentions(text: str, taken: Sequence[Mention]) -> list[Mention]:
-    """The phrases naming the hand's other fingers, outside the mentions already ``taken``."""
+    """The phrases naming the hand's other fingers (value `_REST`) or all of them (`_ALL`),
+    outside the mentions already ``taken``."""
     spans = [(m.start, m.end) for m in taken]
-    return [Mention(match.start(), match.end(), match[0], _REST, "finger") for match in _REST_PHRASE.finditer(text)
-            if not any(start < match.end() and match.start() < end for start, end in spans)]
+    found = [Mention(match.start(), match.end(), match[0], value, "finger")
+             for value, phrase in ((_REST, _REST_PHRASE), (_ALL, _ALL_PHRASE)) for match in phrase.finditer(text)]
+    return [m for m in found if not any(start < m.end and m.start < end for start, end in spans)]
 
 
 def _contacts(placed, resolved: Mapping[int, str | None], hand_fingers: Sequence[str] = ()) -> dict[str, str]:
@@ -232,17 +265,21 @@ def _contacts(placed, resolved: Mapping[int, str | None], hand_fingers: Sequence
     when unresolved; {} if any placed mention is). A mention of the other fingers (`_REST`) places
     each of ``hand_fingers`` that no other mention places."""
     contacts: dict[str, str] = {}
-    rest: str | None = None
+    rest = every = None
     for mention, part in placed:
         finger = resolved[mention.start]
         if finger is None:
             return {}  # Assumes: with no hand named, one ambiguous finger makes the whole plan unreliable.
         if finger == _REST:
             rest = part
+        elif finger == _ALL:
+            every = part
         elif contacts.setdefault(finger, part) != part:
             raise InstructionError(f"the instruction puts the {finger} on both the {contacts[finger]} and the {part}")
     if rest is not None and contacts:  # "the other fingers" of fingers named: never the whole hand alone
         contacts.update({finger: rest for finger in hand_fingers if finger not in contacts})
+    if every is not None:  # "all fingers on the body": each finger not placed elsewhere
+        contacts.update({finger: every for finger in hand_fingers if finger not in contacts})
     return {f: contacts[f] for f in sorted(contacts, key=finger_sort_key)}
 
 
@@ -446,11 +483,17 @@ def _negated(text: str, mentions: Sequence[Mention]) -> set[int]:
             continue
         chain = _listed(text, mentions, index)
         after = chain[-1] + 1
-        if mentions[index].kind == "finger" and after < len(mentions):
+        excepted = _ALL_BEFORE.search(text[: cue.start()])  # "all fingers except the thumb on the body"
+        if mentions[index].kind == "finger" and not excepted and after < len(mentions):
             gap = text[mentions[chain[-1]].end: mentions[after].start].split()
             if not _CUE_STOPS.intersection(gap) and _FORWARD_CUES.intersection(gap):
                 chain += _listed(text, mentions, after)
         excluded.update(mentions[i].start for i in chain)
+    for match in _ALL_EXCEPT.finditer(text):  # "all fingers but the little finger": those fingers only
+        index = next((i for i, m in enumerate(mentions) if m.start >= match.end()), None)
+        if index is not None and mentions[index].kind == "finger" and re.fullmatch(
+                r"(?:(?:the|its|your)\s+)?", text[match.end(): mentions[index].start]):
+            excluded.update(mentions[i].start for i in _listed(text, mentions, index) if mentions[i].kind == "finger")
     # "keep the thumb off the rim": a finger kept off the next part of its clause (both excluded).
     for index, mention in enumerate(mentions[:-1]):
         if mention.kind == "finger" and re.match(r"\s+off(?![a-z0-9])", text[mention.end:]):
@@ -473,7 +516,7 @@ def _idle_fingers(text: str, fingers: Sequence[Mention], parts: Sequence[Mention
     when a list of named fingers is marked as the only ones ("only the thumb and index", "thumb
     and index alone"), every other finger of ``hand_fingers``; never a finger named or placed
     (``contacts``)."""
-    named = [m for m in fingers if resolved.get(m.start) not in (None, _REST)]
+    named = [m for m in fingers if resolved.get(m.start) not in (None, _REST, _ALL)]
     idle = set()
     for mention in named:
         if mention.start not in negated:
@@ -584,7 +627,7 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     if hand_fingers:  # "the other fingers" mean something only on a known hand
         rest = _rest_mentions(text, fingers)
         fingers = sorted([*fingers, *rest], key=lambda m: m.start)
-        resolved.update({m.start: _REST for m in rest})
+        resolved.update({m.start: m.value for m in rest})
     category_lexicon, part_lexicon = object_lexicons(part_names, category)
     categories = list(category_lexicon.find(text))
     parts = list(part_lexicon.find(mask(text, [*fingers, *categories])))
@@ -592,7 +635,8 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     positions = _positions(text, mask(text, taken), taken, part_names)
     rest = mask(text, [*taken, *positions])  # what no lexicon of this hand set and object read
     foreign, notes = _stand_ins(_foreign_parts(rest), [*parts, *positions], part_names, category)
-    notes += [note for note in (unknown_hand, _other_object_note(rest, category)) if note]
+    notes += [note for note in (unknown_hand, _other_object_note(rest, category), _count_note(text, fingers, resolved))
+              if note]
     part_like = sorted([*parts, *positions, *foreign], key=lambda m: m.start)
     # Cues inside category nouns ("cup without a handle") negate nothing.
     negated = _negated(mask(text, [*categories, *spent_cues]), sorted([*fingers, *part_like], key=lambda m: m.start))

@@ -1,5 +1,6 @@
 """Reading grasp instructions back: hand, part, per-finger contacts and level, from the shared lexicon."""
 
+import json
 import random
 from pathlib import Path
 from types import SimpleNamespace
@@ -454,6 +455,25 @@ def test_excluded_parts_are_never_the_target_nor_a_contact():
                                                                      ("handle",))
 
 
+def test_all_the_fingers_places_every_finger_of_the_named_hand_but_those_excepted():
+    assert parse("Allegro: all fingers on the body.").contacts == dict.fromkeys(("thumb", "index", "middle", "ring"), "body")
+    assert parse("Grab the mug with every finger of the Barrett hand.").contacts == dict.fromkeys(
+        ("finger_1", "finger_2", "finger_3"), ANY_PART)
+    parsed = parse("Shadow: all fingers but the little finger on the handle.")
+    assert set(parsed.contacts) == {"thumb", "index", "middle", "ring"} and parsed.idle_fingers == ("little",)
+    assert parsed.excluded_parts == () and parsed.part == "handle"  # the exception rules out a finger, not the part
+    assert parse("Grab the mug with all fingers.").contacts == {}  # no hand named: which fingers is unknown
+    assert parse("Allegro: thumb on the handle, all the other fingers on the body.").contacts == {
+        "thumb": "handle", "index": "body", "middle": "body", "ring": "body"}
+
+
+def test_a_count_of_fingers_names_none_and_says_so():
+    parsed = parse("Grasp the mug with two fingers.")
+    assert parsed.contacts == {} and any("does not say which fingers" in note for note in parsed.notes)
+    parsed = parse("Barrett: three fingers on the body (finger 1, finger 2 and finger 3).")
+    assert len(parsed.contacts) == 3 and parsed.notes == ()
+
+
 def test_fingers_tied_to_an_excluded_part_are_still_the_fingers_to_use():
     parsed = parse("Grasp the mug with thumb and middle finger, not on the handle.")
     assert parsed.contacts == {"thumb": ANY_PART, "middle": ANY_PART} and parsed.excluded_parts == ("handle",)
@@ -580,6 +600,22 @@ def test_generate_refine_keeps_a_finger_the_instruction_rules_out_off_the_object
     best = records[0]
     assert best.metrics["best_of_n"]["outcome"] == "verified", printed
     assert "little" not in best.contacts and best.contacts
+
+
+@pytest.mark.slow  # the shipped model, eight refinements and their lifts (about 20 s)
+def test_generate_refine_keeps_every_link_off_a_part_the_instruction_excludes(tmp_path, capsys):
+    """Before 630c88e three of these eight refined proposals touched the blade, and the grasp
+    delivered first was one of them."""
+    from llm_frontend import generate
+
+    out = tmp_path / "g.jsonl"
+    assert generate.main(["--object", "knife", "--refine", "--fallback", "none", "--out", str(out), "--instruction",
+                          "Use the Allegro hand to pick up the knife without touching the blade"]) == 0
+    assert "instruction read as: low level: allegro hand; keep off the blade" in capsys.readouterr().out
+    rows = [json.loads(line) for line in out.read_text().splitlines()]
+    refined = [row for row in rows if row["metrics"]["refine"]["success"]]
+    assert len(refined) >= 4 and all(row["instruction_target"]["excluded_parts"] == ["blade"] for row in rows)
+    assert all(detail["part"] != "blade" for row in refined for detail in row["contact_details"])
 
 
 # ----------------------------------------------------------------------------- what is named but not acted on
