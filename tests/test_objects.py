@@ -256,25 +256,47 @@ def test_coacd_cache_makes_the_second_load_skip_the_decomposition_and_match(tmp_
     assert len(list(tmp_path.glob("*.npz"))) == 2, "a different threshold is a different entry"
 
 
-def test_a_mesh_coacd_crashes_on_while_preprocessing_is_decomposed_again_without_it(tmp_path, monkeypatch, caplog):
+@pytest.mark.parametrize("crashes_with", ["off", "auto"])
+def test_a_mesh_coacd_crashes_on_is_decomposed_again_with_the_other_preprocessing(tmp_path, monkeypatch, caplog,
+                                                                                   crashes_with):
     """COACD's manifold check asserts on some real meshes (pybullet's random_urdfs 456 and 797,
-    once closed and unioned): the part is decomposed again with preprocess_mode 'off', with a warning."""
+    once closed and unioned), and it may crash without it on others: the part is decomposed
+    again with the other preprocess_mode, with a warning."""
     import os
 
     from graspopt.objects import importer
 
     real = importer.coacd.run_coacd
+    modes = []
 
-    def asserting_while_preprocessing(mesh, **kwargs):  # runs in COACD's child process
-        if kwargs.get("preprocess_mode", "auto") != "off":
+    def crashing(mesh, **kwargs):  # runs in COACD's child process
+        if kwargs["preprocess_mode"] == crashes_with:
             os.abort()
         return real(mesh, **kwargs)
 
-    monkeypatch.setattr(importer.coacd, "run_coacd", asserting_while_preprocessing)
+    monkeypatch.setattr(importer.coacd, "run_coacd", crashing)
+    options = {**FAST_COACD, "preprocess_mode": crashes_with}
     with caplog.at_level("WARNING", logger=importer.log.name):
-        obj = import_mesh(FIXTURES / "peg.obj", cache_dir=tmp_path, coacd_options=FAST_COACD)
-    assert obj.convex_pieces  # only the retry without preprocessing can have made them
-    assert "decomposing it again without its preprocessing" in caplog.text
+        obj = import_mesh(FIXTURES / "peg.obj", cache_dir=tmp_path, coacd_options=options)
+    assert obj.convex_pieces  # only the retry can have made them
+    other = "auto" if crashes_with == "off" else "off"
+    assert f"crashed on part 'body' with preprocess_mode='{crashes_with}'; decomposing it again with " \
+           f"preprocess_mode='{other}'" in caplog.text
+
+
+def test_the_importers_closed_volume_is_decomposed_without_coacd_preprocessing(tmp_path, monkeypatch):
+    """COACD's voxel remesh would leave the pieces proud of the surface (0.7 mm on pybullet's
+    random_urdfs, docs/benchmarks.md); the importer has closed and unioned the mesh already."""
+    from graspopt.objects import importer
+
+    real = importer.coacd.run_coacd
+
+    def spy(mesh, **kwargs):  # runs in COACD's child process: it answers through the pieces
+        return real(mesh, **kwargs) if kwargs.get("preprocess_mode") == "off" else []
+
+    monkeypatch.setattr(importer.coacd, "run_coacd", spy)
+    obj = import_mesh(FIXTURES / "peg.obj", cache_dir=tmp_path, coacd_options=FAST_COACD)
+    assert obj.convex_pieces, "COACD was run with its preprocessing on"
 
 
 @pytest.mark.parametrize("failure", ["abort", "raise"])

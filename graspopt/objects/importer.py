@@ -244,9 +244,10 @@ def convex_decomposition(part_inputs, *, threshold: float, seed: int = 0, option
         part_inputs: [(part name, vertices (V, 3) in O, faces (F, 3))], each a closed surface.
         threshold: COACD concavity threshold (0.01 = the seed paper's fine setting, slow;
             0.05 = default, a few times faster and fewer pieces).
-        options: extra `coacd.run_coacd` keyword arguments (e.g. max_convex_hull).
+        options: extra `coacd.run_coacd` keyword arguments (e.g. max_convex_hull); its
+            ``preprocess_mode`` defaults to `DEFAULT_PREPROCESS_MODE`.
     """
-    options = dict(options or {})
+    options = {"preprocess_mode": DEFAULT_PREPROCESS_MODE, **(options or {})}
     cache_path = Path(cache_dir or default_cache_dir()) / (
         _cache_key(part_inputs, threshold, options, seed, scale) + ".npz")
     if cache_path.is_file():
@@ -276,21 +277,29 @@ class _CoacdCrash(ObjectError):
     """COACD aborted its (child) process, e.g. on an assertion in its C++."""
 
 
+# COACD's preprocessing ("auto": its manifold check, then a voxel remesh of anything it does not
+# accept) remeshes even the closed, unioned volumes `_closed_mesh` gives it: on pybullet's
+# random_urdfs it left the pieces 0.7 mm proud of the surface (median; up to 2.9 mm) and 10-13 %
+# over the volume, and took 4-8x the time. The importer's own closing and union is what it is
+# for, so it is off; a part COACD crashes on is decomposed once more with it on.
+DEFAULT_PREPROCESS_MODE = "off"
+
+
 def _coacd_with_retry(name: str, vertices: np.ndarray, faces: np.ndarray, options: dict) -> list:
-    """`_isolated_coacd`; when COACD crashes with its preprocessing on ("auto" or "on": its manifold
-    check and remeshing, where its triangle-intersection assertion fires), once more with
-    ``preprocess_mode="off"``, with a warning. The meshes given here are already closed volumes
-    with their shells unioned (`_closed_mesh`), which is what the preprocessing would make of them.
-    If that fails too, the first error is raised."""
+    """`_isolated_coacd`; when COACD crashes, once more with the other preprocessing (off <->
+    "auto"), with a warning: its manifold check and remeshing assert on some real meshes
+    (pybullet's random_urdfs 456 and 797), and it may crash on others without them. The meshes
+    given here are already closed volumes with their shells unioned (`_closed_mesh`). If the
+    retry fails too, the first error is raised."""
     try:
         return _isolated_coacd(name, vertices, faces, options)
     except _CoacdCrash as error:
-        if options.get("preprocess_mode", "auto") == "off":
-            raise
-        log.warning("COACD crashed on part %r; decomposing it again without its preprocessing "
-                    "(preprocess_mode='off')", name)
+        mode = options.get("preprocess_mode", "auto")
+        other = "auto" if mode == "off" else "off"
+        log.warning("COACD crashed on part %r with preprocess_mode=%r; decomposing it again with "
+                    "preprocess_mode=%r", name, mode, other)
         try:
-            return _isolated_coacd(name, vertices, faces, {**options, "preprocess_mode": "off"})
+            return _isolated_coacd(name, vertices, faces, {**options, "preprocess_mode": other})
         except ObjectError:
             raise error from None  # the crash that started it says what to fix
 
