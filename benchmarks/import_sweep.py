@@ -43,7 +43,7 @@ def sample(data_dir: Path, count: int, seed: int) -> list[str]:
     return [ids[i] for i in sorted(picks.tolist())]
 
 
-def import_one(data_dir: Path, name: str, work: Path) -> dict:
+def import_one(data_dir: Path, name: str, work: Path, preprocess: str | None = None) -> dict:
     """Import one mesh; its result: ``imported`` with pieces, parts, mass, or ``refused`` with the message."""
     import trimesh
 
@@ -55,7 +55,8 @@ def import_one(data_dir: Path, name: str, work: Path) -> dict:
     path.write_text(trimesh.exchange.obj.export_obj(mesh, include_normals=False, include_texture=False))
     started = time.perf_counter()
     try:
-        obj = import_mesh(path, cache_dir=work / "coacd")
+        obj = import_mesh(path, cache_dir=work / "coacd",
+                          coacd_options={"preprocess_mode": preprocess} if preprocess else None)
     except ObjectError as error:
         return {"id": name, "imported": False, "s": time.perf_counter() - started,
                 "reason": str(error).replace(f"{path}: ", "").replace(str(path), "MESH")}
@@ -88,6 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--pybullet-data", type=Path, required=True, help="folder with random_urdfs/ in it")
     parser.add_argument("--count", type=positive_int, default=100)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--coacd-preprocess", choices=("off", "auto", "on"),
+                        help="COACD's preprocess_mode instead of the importer's default (off since b64fb9d)")
     parser.add_argument("--out", help="per-mesh results (JSONL), appended as they finish; a rerun resumes")
     args = parser.parse_args(argv)
     if not (args.pybullet_data / "random_urdfs").is_dir():
@@ -105,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     pending = [n for n in names if n not in done]
     with tempfile.TemporaryDirectory() as work:
         for name in tqdm(pending, desc="meshes"):
-            row = import_one(args.pybullet_data, name, Path(work))
+            row = import_one(args.pybullet_data, name, Path(work), args.coacd_preprocess)
             done[name] = row
             if args.out:
                 with open(args.out, "a") as handle:
@@ -114,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     imported = [r for r in rows if r["imported"]]
     seconds = sorted(r["s"] for r in imported)
     print(f"# import_sweep: commit {git_commit()}, {len(rows)} random_urdfs meshes (numpy seed {args.seed}), "
-          f"scale 0.015, default import options, fresh COACD cache; {time.perf_counter() - started:.0f} s for "
+          f"scale 0.015, COACD preprocess_mode {args.coacd_preprocess or 'default'}, fresh COACD cache; {time.perf_counter() - started:.0f} s for "
           f"{len(pending)} new, one process")
     print(f"imported: {rate_with_interval(len(imported), len(rows))}")
     if seconds:
