@@ -21,8 +21,9 @@ from scipy.sparse.csgraph import connected_components
 from graspopt.objects.instance import ObjectError
 
 # Solids closer than this (metres) touch: they are one rigid body as far as grasping goes. A gap
-# this thin is a modelling seam (33 of pybullet's 1,000 random_urdfs meshes have one of 0.01-0.1 mm
-# between primitives modelled as touching), below the grasp program's 0.3 mm penetration tolerance.
+# this thin is a modelling seam between primitives modelled as touching (at 0.01 mm, 49 of
+# pybullet's 1,000 random_urdfs meshes were refused as separate solids, at 0.1 mm 19, whose
+# gaps are 0.14-59 mm), below the grasp program's 0.3 mm penetration tolerance.
 GAP_TOLERANCE_M = 1e-4
 
 
