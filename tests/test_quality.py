@@ -173,8 +173,8 @@ def test_further_quality_rounds_run_only_while_again_says_so_each_from_the_last_
     guesses, asked = [], []
     original = type(program)._solve
 
-    def counting(self, start, targets, guess, stage="quality"):
-        solved = original(self, start, targets, guess, stage)
+    def counting(self, start, targets, guess, stage="quality", **kwargs):
+        solved = original(self, start, targets, guess, stage, **kwargs)
         guesses.append((guess, solved))
         return solved
 
