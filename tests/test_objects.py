@@ -267,7 +267,6 @@ def test_a_mesh_coacd_crashes_on_is_decomposed_again_with_the_other_preprocessin
     from graspopt.objects import importer
 
     real = importer.coacd.run_coacd
-    modes = []
 
     def crashing(mesh, **kwargs):  # runs in COACD's child process
         if kwargs["preprocess_mode"] == crashes_with:
