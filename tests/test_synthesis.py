@@ -150,6 +150,27 @@ def test_projection_failure_is_typed_and_names_the_infeasible_constraints(can):
     assert any(name.startswith("contact ") for name in result.infeasible_constraints)
 
 
+def test_a_part_kept_off_ends_clear_of_every_hand_geometry_in_the_projection():
+    """The fixture grasp rests a finger 1 mm from the can's lid. Projected onto body and base
+    contacts, it stays there; with the lid kept off, every hand geometry ends 3 mm clear of it
+    (`ProgramConfig.keep_off_clearance_m`, beyond the 2 mm at which a contact is counted)."""
+    from graspopt.workbench import get_workbench
+    from tests.conftest import FIXTURES
+
+    record = [r for _, r in read_records(FIXTURES / "grasps" / "barrett_can.jsonl")[0]][0]
+    program = get_workbench(record.hand, record.object.ref).program
+    start = HandPose(record.X_OH(), program.spec.joint_vector(record.joints))
+
+    def lid_gap_m(pose):
+        return min(pair.distance_m for pair in program.hand_object_distances(pose, 0.05) if pair.part == "lid")
+
+    targets = program.contact_targets(start, None, max_distance_m=0.03, parts=("body", "base"))
+    assert targets and lid_gap_m(program.project(start, targets)) < 0.002
+    kept = program.project(start, targets, keep_off=("lid",))
+    assert not isinstance(kept, ProgramFailure)
+    assert lid_gap_m(kept) >= program.config.keep_off_clearance_m - program.config.feasibility_tolerance
+
+
 def test_collect_rewrites_the_grasps_from_the_shards_without_synthesizing(barrett_run, can):
     out, _ = barrett_run
     before = grasps(out / "grasps.jsonl")
