@@ -174,10 +174,5 @@ def release_off_part(bench, program: GraspProgram, part: str, other_parts: tuple
     from graspopt.metrics import finger_part_map
 
     asked = {part, *other_parts}
-
-    def prepare(pose: HandPose) -> HandPose:
-        touched = finger_part_map(bench.analyzer.contacts(pose.X_OH, pose.q))
-        off = {finger for finger, where in touched.items() if where not in asked and finger in program.spec.fingers}
-        return _opened_if_clear(program, pose, off)
-
-    return prepare
+    return _releasing(bench, program, lambda contacts: {
+        finger for finger, where in finger_part_map(contacts).items() if where not in asked})
