@@ -22,20 +22,15 @@ appended when it finishes and a rerun skips the requests already there.
 
 from __future__ import annotations
 
-import argparse
 import sys
-import time
 import zlib
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import git_commit  # noqa: E402
-from request_runs import MODEL, answer_both_ways, run_requests, table  # noqa: E402
+from request_runs import answer_both_ways, benchmark_main  # noqa: E402
 
-from graspopt.cli import UserError, positive_int, run_main  # noqa: E402
-
-DATASET = Path(__file__).resolve().parents[1] / "data" / "multigraspset_mini"
+from graspopt.cli import run_main  # noqa: E402
 READINGS = ("fingers ignored", "fingers on any part")
 
 
@@ -101,23 +96,9 @@ def run_one(request: dict) -> dict:
 
 @run_main
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--split", default="test", choices=("train", "val", "test"))
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--workers", type=positive_int, default=2, help="processes, one request each at a time")
-    parser.add_argument("--out", help="per-request results (JSONL), appended as they finish; a rerun resumes")
-    args = parser.parse_args(argv)
-    todo = requests(DATASET, args.split, args.seed)
-    if not todo:
-        raise UserError(f"the {args.split} split has no objects")
-    started = time.perf_counter()
-    results, ran = run_requests(todo, run_one, args.workers, args.out)
-    print(f"# finger_requests: commit {git_commit()}, model {MODEL.name}, {DATASET.name} split {args.split}, "
-          f"{len(results)} requests (one per object x hand), seed {args.seed}, best-of-8 at T 0.8 (lazy, search), "
-          f"no fallback; {time.perf_counter() - started:.0f} s for {ran} new on {args.workers} workers")
-    print(table(results, READINGS, {"delivered": "delivered (lift)", "fingers": "both fingers touch",
-                                    "intent": "intent"}))
-    return 0
+    return benchmark_main(argv, name="finger_requests", description=__doc__, requests=requests, run_one=run_one,
+                          readings=READINGS, empty="objects",
+                          columns={"delivered": "delivered (lift)", "fingers": "both fingers touch", "intent": "intent"})
 
 
 if __name__ == "__main__":

@@ -24,20 +24,15 @@ already there.
 
 from __future__ import annotations
 
-import argparse
 import sys
-import time
 import zlib
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import git_commit  # noqa: E402
-from request_runs import MODEL, answer_both_ways, paired, run_requests, table  # noqa: E402
+from request_runs import answer_both_ways, benchmark_main  # noqa: E402
 
-from graspopt.cli import UserError, positive_int, run_main  # noqa: E402
-
-DATASET = Path(__file__).resolve().parents[1] / "data" / "multigraspset_mini"
+from graspopt.cli import run_main  # noqa: E402
 READINGS = ("exclusion ignored", "kept off")
 # Ways a user keeps the hand off a part, none of them a conversation template of the dataset.
 PHRASINGS = (
@@ -102,28 +97,17 @@ def run_one(request: dict) -> dict:
     return answer_both_ways(request, readings, _score)
 
 
+def _misread(results: list[dict]) -> str:
+    misread = [r["key"] for r in results if r["excluded"] != [r["part"]]]
+    return f"; {len(misread)} read with another exclusion than asked{': ' + ', '.join(misread) if misread else ''}"
+
+
 @run_main
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--split", default="test", choices=("train", "val", "test"))
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--workers", type=positive_int, default=2, help="processes, one request each at a time")
-    parser.add_argument("--out", help="per-request results (JSONL), appended as they finish; a rerun resumes")
-    args = parser.parse_args(argv)
-    todo = requests(DATASET, args.split, args.seed)
-    if not todo:
-        raise UserError(f"the {args.split} split has no objects with two parts or more")
-    started = time.perf_counter()
-    results, ran = run_requests(todo, run_one, args.workers, args.out)
-    misread = [r["key"] for r in results if r["excluded"] != [r["part"]]]
-    print(f"# keep_off_requests: commit {git_commit()}, model {MODEL.name}, {DATASET.name} split {args.split}, "
-          f"{len(results)} requests (one per object x hand), seed {args.seed}, best-of-8 at T 0.8 (lazy, search), "
-          f"no fallback; {time.perf_counter() - started:.0f} s for {ran} new on {args.workers} workers; "
-          f"{len(misread)} read with another exclusion than asked{': ' + ', '.join(misread) if misread else ''}")
-    print(table(results, READINGS, {"delivered": "delivered (lift)", "kept_off": "kept off the part",
-                                    "intent": "intent"}))
-    print("\npaired: " + "; ".join(paired(results, READINGS, key) for key in ("delivered", "intent")))
-    return 0
+    return benchmark_main(argv, name="keep_off_requests", description=__doc__, requests=requests, run_one=run_one,
+                          readings=READINGS, empty="objects with two parts or more", note=_misread,
+                          columns={"delivered": "delivered (lift)", "kept_off": "kept off the part", "intent": "intent"},
+                          paired_keys=("delivered", "intent"))
 
 
 if __name__ == "__main__":

@@ -10,15 +10,19 @@ booleans (and ``pen_cm``).
 
 from __future__ import annotations
 
+import argparse
 import functools
 import json
 import time
 from pathlib import Path
 from typing import Callable, Sequence
 
-from common import median, wilson_interval
+from common import git_commit, median, wilson_interval
+
+from graspopt.cli import UserError, positive_int
 
 MODEL = Path(__file__).resolve().parents[1] / "models" / "graspllm" / "tiny-centre-mini"
+DATASET = Path(__file__).resolve().parents[1] / "data" / "multigraspset_mini"
 
 
 @functools.lru_cache(maxsize=1)
@@ -112,3 +116,30 @@ def paired(results: Sequence[dict], readings: Sequence[str], key: str) -> str:
     first = sum(bool(r["readings"][readings[0]][key]) and not r["readings"][readings[1]][key] for r in results)
     second = sum(bool(r["readings"][readings[1]][key]) and not r["readings"][readings[0]][key] for r in results)
     return f"{key}: {first} only under '{readings[0]}', {second} only under '{readings[1]}'"
+
+
+def benchmark_main(argv: list[str] | None, *, name: str, description: str, requests: Callable, run_one: Callable,
+                   readings: Sequence[str], columns: dict[str, str], empty: str,
+                   note: Callable[[list[dict]], str] = lambda results: "", paired_keys: Sequence[str] = ()) -> int:
+    """The command line of a request benchmark: --split, --seed, --workers, --out; then
+    ``requests(DATASET, split, seed)`` run by `run_requests`, a header line naming the commit,
+    model, split and run (plus ``note(results)``), the `table` of ``columns`` and, for each of
+    ``paired_keys``, the `paired` counts."""
+    parser = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--split", default="test", choices=("train", "val", "test"))
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=positive_int, default=2, help="processes, one request each at a time")
+    parser.add_argument("--out", help="per-request results (JSONL), appended as they finish; a rerun resumes")
+    args = parser.parse_args(argv)
+    todo = requests(DATASET, args.split, args.seed)
+    if not todo:
+        raise UserError(f"the {args.split} split has no {empty}")
+    started = time.perf_counter()
+    results, ran = run_requests(todo, run_one, args.workers, args.out)
+    print(f"# {name}: commit {git_commit()}, model {MODEL.name}, {DATASET.name} split {args.split}, "
+          f"{len(results)} requests (one per object x hand), seed {args.seed}, best-of-8 at T 0.8 (lazy, search), "
+          f"no fallback; {time.perf_counter() - started:.0f} s for {ran} new on {args.workers} workers{note(results)}")
+    print(table(results, readings, columns))
+    if paired_keys:
+        print("\npaired: " + "; ".join(paired(results, readings, key) for key in paired_keys))
+    return 0
