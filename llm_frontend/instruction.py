@@ -224,8 +224,9 @@ _REST_PHRASE = re.compile(r"(?<![a-z0-9])(?:(?:(?:the|its|your)\s+)?(?:(?:other|
 # finger of the hand, with or without fingers named besides (`_ALL` as the mention's value).
 _ALL = "<all the fingers>"
 _ALL_PHRASE = re.compile(r"(?<![a-z0-9])(?:(?:all|every|each)\s+(?:of\s+)?(?:(?:the|its|your|their|his|her)\s+)?"
-                         r"(?:(?:two|three|four|five|2|3|4|5)\s+)?(?:(?!other\s|remaining\s)[a-z]+\s+)?fingers?|(?:the|its|your)\s+whole\s+hand)"
-                         r"(?![a-z0-9])")  # one free word before "fingers": "all three Barrett fingers"
+                         r"(?:(?:two|three|four|five|2|3|4|5)\s+)?"
+                         r"(?:(?!other\s|remaining\s)[a-z]+\s+)?"  # one free word: "all three Barrett fingers"
+                         r"fingers?|(?:the|its|your)\s+whole\s+hand)(?![a-z0-9])")
 
 
 # "with two fingers", "a three-finger grasp": a count of fingers, which names none of them.
@@ -237,12 +238,9 @@ def _count_note(text: str, fingers: Sequence[Mention], resolved: Mapping[int, st
     fingers"): which ones is not read, so the request is answered without finger contacts."""
     if any(resolved.get(m.start) not in (_REST, _ALL) for m in fingers):
         return None
-    spans = [(m.start, m.end) for m in fingers]
-    for match in _COUNT_PHRASE.finditer(text):
-        if not any(start < match.end() and match.start() < end for start, end in spans):
-            return (f"{match[0]!r} does not say which fingers, so no finger is asked for; name them "
-                    f"(e.g. 'with thumb and index finger')")
-    return None
+    match = _COUNT_PHRASE.search(mask(text, fingers))  # "the other two fingers" is a mention, not a count
+    return None if match is None else (f"{match[0]!r} does not say which fingers, so no finger is asked for; "
+                                       f"name them (e.g. 'with thumb and index finger')")
 
 
 # "all fingers except the thumb", "all fingers but the little finger": the fingers after are ruled out.
@@ -625,9 +623,9 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     resolved = {m.start: _resolve_finger(m, acting_hand, hands) for m in fingers}  # raises first
     hand_fingers = tuple(hands[acting_hand].fingers) if acting_hand in hands else ()
     if hand_fingers:  # "the other fingers" mean something only on a known hand
-        rest = _rest_mentions(text, fingers)
-        fingers = sorted([*fingers, *rest], key=lambda m: m.start)
-        resolved.update({m.start: m.value for m in rest})
+        groups = _rest_mentions(text, fingers)
+        fingers = sorted([*fingers, *groups], key=lambda m: m.start)
+        resolved.update({m.start: m.value for m in groups})
     category_lexicon, part_lexicon = object_lexicons(part_names, category)
     categories = list(category_lexicon.find(text))
     parts = list(part_lexicon.find(mask(text, [*fingers, *categories])))
