@@ -573,9 +573,12 @@ def test_an_object_too_heavy_for_the_allegro_gets_a_measured_payload_reason_reus
     from graspopt.scenecache import get_scene_cache
     from graspopt.synthesize import PROBE_GRASPS
 
-    folder = tmp_path / "heavy_can"
-    export_object(with_mass_scaled(can, 10.0), folder)
-    config = dataclasses.replace(SMALL, attempts_per_batch=2, max_batches=1)
+    # Synthesis seeds each batch by the object reference's text: a path relative to a fixed working
+    # directory keeps the attempts the same whatever the temporary folder is called.
+    monkeypatch.chdir(tmp_path)
+    folder = "./heavy_can"
+    export_object(with_mass_scaled(can, 10.0), tmp_path / "heavy_can")
+    config = dataclasses.replace(SMALL, attempts_per_batch=4, max_batches=1)
     out = tmp_path / "run"
     row = synthesize(["allegro"], [str(folder)], 1, 0, out, config, progress=False)["rows"][0]
     assert row["kept"] == 0 and row["failed_verification"] >= 1
