@@ -52,9 +52,16 @@ def _tools(task: BatchTask):
     return bench.spec, bench.object, bench.surface, bench
 
 
-def batch_seed(task: BatchTask) -> np.random.Generator:
-    """A generator that depends only on (seed, hand, object, batch): identical on any backend."""
-    words = [task.seed, zlib.crc32(task.hand.encode()), zlib.crc32(task.object_ref.encode()), task.batch]
+def batch_seed(task: BatchTask, obj=None) -> np.random.Generator:
+    """A generator that depends only on (seed, hand, object, batch): identical on any backend.
+
+    The object is named by ``task.object_ref`` for a library object (or when ``obj`` is not
+    given), and by its content id (``mesh-<hash8>``, `graspopt.objects.ObjectInstance.object_id`)
+    for a mesh loaded from a file or folder, so the same mesh gets the same attempts wherever it
+    lies and however its path is written.
+    """
+    name = task.object_ref if obj is None or obj.source == "library" else obj.object_id
+    words = [task.seed, zlib.crc32(task.hand.encode()), zlib.crc32(name.encode()), task.batch]
     return np.random.default_rng(words)
 
 
@@ -381,7 +388,7 @@ def run_batch(task: BatchTask) -> dict:
     """Run one batch; returns {"grasps": [...], "stats": {...}, "slipped": [...]} (``slipped``: the
     `SLIPS_KEPT` candidates that held longest of those that slipped, `slip_entry`). Pure given the task."""
     tools = _tools(task)
-    rng = batch_seed(task)
+    rng = batch_seed(task, tools[1])
     stats = {key: 0 for key in ("attempts", "verified", "approach_failed", "too_few_contacts", "projection_failed",
                                 "penetrating", "not_force_closure", "off_part", "wrong_contacts",
                                 "failed_verification", "no_surface_on_part")}

@@ -369,6 +369,34 @@ def test_grasps_on_an_imported_mesh_pass_verify_refine_and_viz(tmp_path, capsys)
     assert imported.object_id in err and "no longer exists" in err and len(err.strip().splitlines()) == 1
 
 
+def test_the_same_object_gets_the_same_attempts_from_any_folder_and_by_its_id(can, tmp_path):
+    """Batches are seeded by the object's id, not by how its path is written: copies of one
+    object in two folders give the same grasps and statistics, and the same seeded stream as the
+    library object named by its id (whose unrounded vertices then differ in the last digits)."""
+    from graspopt.attempt import BatchTask, _tools, batch_seed, run_batch
+    from graspopt.objects import export_object
+
+    config = dataclasses.replace(SMALL, attempts_per_batch=2, max_batches=1)
+    refs = [str(tmp_path / "a" / "can"), str(tmp_path / "b" / "deeper" / "my object")]
+    for ref in refs:
+        export_object(can, ref)
+
+    def outcome(ref):
+        batch = run_batch(BatchTask("barrett", ref, 0, 0, config))
+        return ([(g["X_OH"], g["joints"], g["contacts"]) for g in batch["grasps"]],
+                {key: value for key, value in batch["stats"].items() if key not in ("cpu_s", "wall_s")})
+
+    first = outcome(refs[0])
+    assert first[1]["attempts"] == 2 and first[0]
+    assert outcome(refs[1]) == first
+
+    def stream(ref):
+        task = BatchTask("barrett", ref, 0, 0, config)
+        return batch_seed(task, _tools(task)[1]).random(4).tolist()
+
+    assert stream(refs[0]) == stream(refs[1]) == stream(can.object_id) != stream(objects.make_object("can", 1).object_id)
+
+
 def test_an_object_file_whose_content_changed_is_a_config_change(tmp_path):
     from graspopt.runstate import RunIdentity, RunStateError, claim_folder
 
@@ -573,10 +601,7 @@ def test_an_object_too_heavy_for_the_allegro_gets_a_measured_payload_reason_reus
     from graspopt.scenecache import get_scene_cache
     from graspopt.synthesize import PROBE_GRASPS
 
-    # Synthesis seeds each batch by the object reference's text: a path relative to a fixed working
-    # directory keeps the attempts the same whatever the temporary folder is called.
-    monkeypatch.chdir(tmp_path)
-    folder = "./heavy_can"
+    folder = tmp_path / "heavy_can"
     export_object(with_mass_scaled(can, 10.0), tmp_path / "heavy_can")
     config = dataclasses.replace(SMALL, attempts_per_batch=4, max_batches=1)
     out = tmp_path / "run"
