@@ -17,18 +17,20 @@ import re
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
-from graspopt.annotate import finger_sort_key
+from graspopt.annotate import PAD_WORDS, finger_sort_key, part_phrases
 from graspopt.record import ANY_PART
 from llm_frontend import vocabulary as vocab
 from llm_frontend.lexicon import (
     BARE_FINGERS, HandTables, Lexicon, Mention, foreign_lexicons, hand_tables, mask, normalize, object_lexicons,
-    other_category_lexicon)
+    other_category_lexicon, phrase_pattern)
 
 # Words between a finger group and the next part that tie the group to that part ("thumb on the
 # handle", "the thumb touches the rim") ...
 _FORWARD_CUES = frozenset({"on", "onto", "upon", "at", "against", "touch", "touches", "touching", "rest",
                            "rests", "resting", "contact", "contacts", "contacting", "hold", "holds",
-                           "holding", "grasp", "grasps", "grasping", "press", "presses", "pressing", "around"})
+                           "holding", "grasp", "grasps", "grasping", "press", "presses", "pressing", "around",
+                           "wrap", "wraps", "wrapping", "wrapped", "under", "underneath", "beneath", "below", "over",
+                           "across", "along", "behind", "pinch", "pinches", "pinching", "grip", "grips", "gripping"})
 # ... and words between a part and the next finger group that tie them ("the handle held by the
 # thumb", "by its handle with thumb and index finger", "on the handle (thumb, index finger)").
 _BACKWARD_CUES = frozenset({"by", "with", "using", "(", ":"})
@@ -189,15 +191,34 @@ def _group_part(text: str, mentions: Sequence[Mention], first: int, stop: int, p
     return linked.value
 
 
+def _clause_split(text: str, mentions: Sequence[Mention], first: int, stop: int) -> list[tuple[int, int]]:
+    """A finger run cut where a comma or semicolon ends one clause and starts the next: "hold the
+    body with index and middle, thumb on the handle" is (index, middle) tied back to the body and
+    (thumb) tied forward to the handle. Cut only when both sides have their own part, and not inside
+    a list that an "and"/"or" closes after the comma; else the run."""
+    before = mentions[first - 1] if first > 0 else None
+    after = mentions[stop] if stop < len(mentions) else None
+    if (before is None or after is None or before.kind != "part" or after.kind != "part"
+            or not _linked(text, before.end, mentions[first].start, _BACKWARD_CUES)
+            or not _linked(text, mentions[stop - 1].end, after.start, _FORWARD_CUES)):
+        return [(first, stop)]
+    gaps = [set(text[mentions[i - 1].end: mentions[i].start].split()) for i in range(first + 1, stop)]
+    for cut, gap in enumerate(gaps, first + 1):  # not inside a list an "and" closes later ("thumb, index and middle")
+        if {",", ";"} & gap and not any(vocab.LIST_JOINERS & later for later in gaps[cut - first:]):
+            return [(first, cut), (cut, stop)]
+    return [(first, stop)]
+
+
 def _placements(text: str, mentions: Sequence[Mention], excluded: set[int]) -> list[tuple[Mention, str]]:
     """(finger mention, part) for every finger mention that can be tied to a part the instruction
     asks for (`excluded`: starts of the part mentions it excludes; a finger tied to one is not placed)."""
     parts = {m.value for m in mentions if m.kind == "part" and m.start not in excluded}
     placed = []
-    for first, stop in _finger_groups(mentions):
-        part = _group_part(text, mentions, first, stop, parts, excluded)
-        if part is not None:
-            placed += [(mention, part) for mention in mentions[first:stop]]
+    for run in _finger_groups(mentions):
+        for first, stop in _clause_split(text, mentions, *run):
+            part = _group_part(text, mentions, first, stop, parts, excluded)
+            if part is not None:
+                placed += [(mention, part) for mention in mentions[first:stop]]
     return placed
 
 
@@ -233,6 +254,11 @@ _ALL_PHRASE = re.compile(r"(?<![a-z0-9])(?:(?:all|every|each)\s+(?:of\s+)?(?:(?:
 _COUNT_PHRASE = re.compile(r"(?<![a-z0-9])(?:one|two|three|four|five|[1-5])[\s-]+fingers?(?![a-z0-9])")
 
 
+def _count(phrase: str) -> int:
+    word = phrase.replace("-", " ").split()[0]
+    return int(word) if word.isdigit() else _NUMBER_WORDS[word]
+
+
 def _count_note(text: str, fingers: Sequence[Mention], resolved: Mapping[int, str | None]) -> str | None:
     """A note for a count of fingers when the instruction names none ("grasp it with two
     fingers"): which ones is not read, so the request is answered without finger contacts."""
@@ -243,18 +269,32 @@ def _count_note(text: str, fingers: Sequence[Mention], resolved: Mapping[int, st
                                        f"name them (e.g. 'with thumb and index finger')")
 
 
-# "all fingers except the thumb", "all fingers but the little finger": the fingers after are ruled out.
+# "all fingers except the thumb", "all fingers but the little finger", "the fingers except the
+# thumb": the fingers after are ruled out ("fingers" alone is all of them only before such a word).
+_EXCEPT = r"(?:but|except|excepting|save|other\s+than|apart\s+from|besides)"
+_FINGERS_EXCEPT = re.compile(rf"(?<![a-z0-9])(?:(?:the|its|your)\s+)?fingers(?=\s+{_EXCEPT}\s)")
+_ALL_OR_FINGERS = rf"(?:{_ALL_PHRASE.pattern}|(?<![a-z0-9])(?:(?:the|its|your)\s+)?fingers)"
 _ALL_BEFORE = re.compile(_ALL_PHRASE.pattern + r"\s*$")
-_ALL_EXCEPT = re.compile(_ALL_PHRASE.pattern + r"\s+(?:but|except|excepting|save|other\s+than|apart\s+from|besides)"
-                         r"(?:\s+for)?\s+")
+_FINGERS_BEFORE_EXCEPT = re.compile(_ALL_OR_FINGERS + rf"\s+{_EXCEPT}\s*$")
+_ALL_EXCEPT = re.compile(_ALL_OR_FINGERS + rf"\s+{_EXCEPT}(?:\s+for)?\s+")
 
 
-def _rest_mentions(text: str, taken: Sequence[Mention]) -> list[Mention]:
-    """The phrases naming the hand's other fingers (value `_REST`) or all of them (`_ALL`),
-    outside the mentions already ``taken``."""
+# "both pads", "both fingers", "both jaws": every finger of a two-finger hand.
+_BOTH_PHRASE = re.compile(rf"(?<![a-z0-9])both\s+(?:of\s+)?(?:(?:the|its|your)\s+)?(?:{'|'.join(PAD_WORDS)})s?(?![a-z0-9])")
+
+
+def _rest_mentions(text: str, taken: Sequence[Mention], hand_fingers: Sequence[str]) -> list[Mention]:
+    """The phrases naming the hand's other fingers (value `_REST`) or all of them (`_ALL`: "all
+    fingers", "the fingers except ...", a count equal to the hand's ("five fingers" on the Shadow),
+    and "both pads" on a two-finger hand), outside the mentions already ``taken``."""
     spans = [(m.start, m.end) for m in taken]
+    phrases = [(_REST, _REST_PHRASE), (_ALL, _ALL_PHRASE), (_ALL, _FINGERS_EXCEPT)]
+    if len(hand_fingers) == 2:
+        phrases.append((_ALL, _BOTH_PHRASE))
     found = [Mention(match.start(), match.end(), match[0], value, "finger")
-             for value, phrase in ((_REST, _REST_PHRASE), (_ALL, _ALL_PHRASE)) for match in phrase.finditer(text)]
+             for value, phrase in phrases for match in phrase.finditer(text)]
+    found += [Mention(match.start(), match.end(), match[0], _ALL, "finger") for match in _COUNT_PHRASE.finditer(text)
+              if _count(match[0]) == len(hand_fingers)]  # "the Jaco's three fingers": all of them
     return [m for m in found if not any(start < m.end and m.start < end for start, end in spans)]
 
 
@@ -282,6 +322,17 @@ def _contacts(placed, resolved: Mapping[int, str | None], hand_fingers: Sequence
 
 
 _PART_CONTEXT = re.compile(r"(?<![a-z0-9])(?:by|at|on)\s+(?:the|its|their)\s+$")
+
+
+def _not_a_grip(text: str, mention: Mention) -> bool:
+    """Is this part mention the word "grip" used for a grasp ("a firm grip on the body", "a pinch
+    grip", "use a power grip") rather than for a part (the handle's grip, "index finger on grip")?
+    The word before it is a kind of grasp (`vocabulary.GRIP_KIND_WORDS`), or one of the two words
+    before it is "a" or "an"."""
+    if mention.phrase.split()[-1] not in ("grip", "grips"):
+        return False
+    before = text[: mention.start].split()
+    return bool(before[-1:] and before[-1] in vocab.GRIP_KIND_WORDS) or bool({"a", "an"} & set(before[-2:]))
 
 
 def _foreign_parts(masked: str) -> list[Mention]:
@@ -347,6 +398,38 @@ def _check_hand_spelling(text: str, hand: str | None, words: Mapping[str, str]) 
             meant = name if known == name else f"{known} (the {name} hand)"
             raise InstructionError(f"unknown hand '{word}' in the instruction: did you mean {meant}? "
                                    f"(fix the spelling or pass --hand)")
+
+
+def _inflection(word: str, noun: str) -> bool:
+    return any(word == noun + ending or noun == word + ending for ending in ("s", "es", "ed", "ing", "er"))
+
+
+def _misspelt(word: str, nouns: Sequence[str]) -> str | None:
+    """The part or finger noun ``word`` looks like a misspelling of ("handel" -> handle, "tumb" ->
+    thumb), or None: one edit away for nouns of up to five letters, two for longer ones, the same
+    first letter or the same letters, and neither an inflection nor `vocabulary.NOT_MISSPELT`."""
+    if len(word) < 4 or not word.isalpha() or word in vocab.NOT_MISSPELT:
+        return None
+    for noun in nouns:
+        if len(noun) < 4 or word == noun or _inflection(word, noun):
+            continue
+        close = vocab.edit_distance(word, noun) <= (1 if len(noun) <= 5 else 2)
+        if close and (word[0] == noun[0] or sorted(word) == sorted(noun)):
+            return noun
+    return None
+
+
+def _spelling_notes(unread: str, part_names: Sequence[str], category: str | None) -> list[str]:
+    """Notes for words no lexicon read that look like a misspelt part or finger noun: the
+    instruction is answered without them, so the user should know."""
+    nouns = [*dict.fromkeys(w for p in part_names for phrase in part_phrases(p, part_names, category or "")
+                            for w in [normalize(phrase)] if " " not in w), *vocab.FINGER_WORDS]
+    notes = []
+    for word in dict.fromkeys(unread.split()):
+        noun = _misspelt(word, nouns)
+        if noun is not None:
+            notes.append(f"'{word}' was not understood and is ignored; if you meant '{noun}', fix the spelling")
+    return notes
 
 
 _LIST_SEPARATORS = frozenset({",", "and", "or", "the", "your", "its"})
@@ -481,7 +564,8 @@ def _negated(text: str, mentions: Sequence[Mention]) -> set[int]:
             continue
         chain = _listed(text, mentions, index)
         after = chain[-1] + 1
-        excepted = _ALL_BEFORE.search(text[: cue.start()])  # "all fingers except the thumb on the body"
+        excepted = (_ALL_BEFORE.search(text[: cue.start()])  # "all fingers except the thumb on the body"
+                    or _FINGERS_BEFORE_EXCEPT.search(text[: cue.end()]))
         if mentions[index].kind == "finger" and not excepted and after < len(mentions):
             gap = text[mentions[chain[-1]].end: mentions[after].start].split()
             if not _CUE_STOPS.intersection(gap) and _FORWARD_CUES.intersection(gap):
@@ -499,6 +583,39 @@ def _negated(text: str, mentions: Sequence[Mention]) -> set[int]:
             gap = text[mention.end: after.start].split()
             if after.kind == "part" and len(gap) <= _CUE_REACH and not _CUE_STOPS.intersection(gap):
                 excluded.update({mention.start, after.start})
+    return excluded | _negated_after(text, mentions)
+
+
+_MODAL = r"(?:(?:should|must|may|will|shall|can|could|would|does|do|is|are|has\s+to|have\s+to|needs?\s+to|to)\s+)?"
+_NEGATED_AFTER = re.compile(r"\s+" + _MODAL + "(?:" + "|".join(
+    phrase_pattern(p, False) for p in sorted(vocab.NEGATION_AFTER, key=lambda p: (-len(p), p))) + r")(?![a-z0-9])")
+
+
+_SINGULAR = re.compile(r"\s+(?:is|isn\s+t|does|doesn\s+t|has|needs|stays)(?![a-z0-9])")
+
+
+def _negated_after(text: str, mentions: Sequence[Mention]) -> set[int]:
+    """Starts of the mentions ruled out by what follows them ("the ring finger should not touch the
+    mug", "index and middle excluded", "the blade must not be touched", "keep the index finger off"):
+    a list of fingers or parts followed by `vocabulary.NEGATION_AFTER` (after an optional modal), when
+    no finger or part follows in the rest of the clause ("the index, not the thumb" and "the thumb
+    must not touch the rim" are read by the cues before a mention)."""
+    excluded: set[int] = set()
+    for index in range(len(mentions)):
+        chain = _listed(text, mentions, index)
+        end = mentions[chain[-1]].end
+        match = _NEGATED_AFTER.match(text[end:])
+        if match is None:
+            continue
+        clause = re.split(r"(?:^|\s)(?:[,;:.!?()]|and|or|but|then|so)(?=\s|$)", text[end + match.end():], maxsplit=1)[0]
+        later = end + match.end() + len(clause)
+        if not any(end + match.end() <= m.start < later for m in mentions):
+            # A singular verb after "and" takes the last mention alone ("by the handle and the
+            # blade isn't to be touched"); otherwise the whole list ("index and middle excluded").
+            joined = len(chain) > 1 and "and" in text[mentions[chain[-2]].end: mentions[chain[-1]].start].split()
+            if joined and _SINGULAR.match(text[end:]):
+                chain = chain[-1:]
+            excluded.update(mentions[i].start for i in chain)
     return excluded
 
 
@@ -525,6 +642,9 @@ def _idle_fingers(text: str, fingers: Sequence[Mention], parts: Sequence[Mention
         if not paired:
             idle.add(resolved[mention.start])
     used = {resolved[m.start] for m in named if m.start not in negated}
+    others_out = any(m.start in negated and resolved.get(m.start) == _REST for m in fingers)
+    if others_out and used and hand_fingers:  # "thumb on the handle, the others don't touch"
+        idle.update(hand_fingers)
     only = any(_ONLY_BEFORE.search(text[: m.start]) or _ONLY_AFTER.match(text[m.end:]) for m in named
                if m.start not in negated)
     if only and hand_fingers:
@@ -623,18 +743,19 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     resolved = {m.start: _resolve_finger(m, acting_hand, hands) for m in fingers}  # raises first
     hand_fingers = tuple(hands[acting_hand].fingers) if acting_hand in hands else ()
     if hand_fingers:  # "the other fingers" mean something only on a known hand
-        groups = _rest_mentions(text, fingers)
+        groups = _rest_mentions(text, fingers, hand_fingers)
         fingers = sorted([*fingers, *groups], key=lambda m: m.start)
         resolved.update({m.start: m.value for m in groups})
     category_lexicon, part_lexicon = object_lexicons(part_names, category)
     categories = list(category_lexicon.find(text))
-    parts = list(part_lexicon.find(mask(text, [*fingers, *categories])))
+    parts = [m for m in part_lexicon.find(mask(text, [*fingers, *categories])) if not _not_a_grip(text, m)]
     taken = [*fingers, *categories, *parts, *tables.hands.find(text)]
     positions = _positions(text, mask(text, taken), taken, part_names)
     rest = mask(text, [*taken, *positions])  # what no lexicon of this hand set and object read
     foreign, notes = _stand_ins(_foreign_parts(rest), [*parts, *positions], part_names, category)
     notes += [note for note in (unknown_hand, _other_object_note(rest, category), _count_note(text, fingers, resolved))
               if note]
+    notes += _spelling_notes(mask(rest, foreign), part_names, category)
     part_like = sorted([*parts, *positions, *foreign], key=lambda m: m.start)
     # Cues inside category nouns ("cup without a handle") negate nothing.
     negated = _negated(mask(text, [*categories, *spent_cues]), sorted([*fingers, *part_like], key=lambda m: m.start))

@@ -154,13 +154,20 @@ def hand_lexicon(hand_names: Sequence[str]) -> Lexicon:
 
 def finger_table(fingers_by_hand: Mapping[str, Sequence[str]]) -> dict[str, dict[str, str]]:
     """Finger phrase -> {hand: finger}. The anthropomorphic names are known even for hands that lack
-    them (so "little finger" on an Allegro is an error, not an unknown word); every hand has a palm."""
+    them (so "little finger" on an Allegro is an error, not an unknown word); every hand has a palm.
+    Reader-only names (`vocabulary.READER_FINGER_SYNONYMS`: "pinkie", "first finger") come last."""
     table: dict[str, dict[str, str]] = {normalize(p): {} for phrases in FINGER_SYNONYMS.values() for p in phrases}
     for name, fingers in fingers_by_hand.items():
         two_pad = len(fingers) == 2
         for finger in (*fingers, PALM):
             for phrase in finger_phrases(finger, two_pad=two_pad):
                 table.setdefault(normalize(phrase), {})[name] = finger
+        for finger, phrases in vocab.READER_FINGER_SYNONYMS.items():
+            for phrase in phrases:  # "first finger" is a numbered hand's finger_1, so only where free
+                if finger in fingers:
+                    table.setdefault(normalize(phrase), {}).setdefault(name, finger)
+                else:
+                    table.setdefault(normalize(phrase), {})
     return table
 
 

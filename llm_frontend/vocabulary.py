@@ -94,11 +94,39 @@ LOOSE_CATEGORY_NAMES: dict[str, frozenset[str]] = {
 
 # Words that start an exclusion ("not the blade", "avoid the spout", "don't touch the handle"); text
 # normalised ("don't" -> "don t"). Multi-word cues are matched as phrases.
-NEGATION_CUES = ("any hand but", "any gripper but", "anything but",
+NEGATION_CUES = ("any hand but", "any gripper but", "anything but", "anywhere but", "any part but", "w o",
                  "not", "never", "avoid", "avoids", "avoiding", "without", "except", "excluding", "nor", "no",
                  "dont", "doesnt", "cannot", "don t", "doesn t", "didn t", "shouldn t", "mustn t", "can t", "won t",
+                 "isn t", "aren t",
                  "away from", "instead of", "rather than", "other than", "apart from", "keep off", "stay off",
-                 "clear of", "fingers off", "finger off", "hands off", "hand off")
+                 "clear of", "fingers off", "finger off", "hands off", "hand off", "nothing on", "nothing touches",
+                 "nothing touching", "nothing should touch")
+# What, right after a finger or part (or a list of them), rules it out when no part follows in the
+# clause, after an optional modal or "is"/"are" ("should", "must", "does", ...): "the ring finger
+# should not touch the mug", "thumb excluded", "the blade must not be touched", "the handle is off
+# limits", "keep the index finger off", "leaving the middle free"; text normalised
+# (`_NEGATED_AFTER` in llm_frontend.instruction).
+NEGATION_AFTER = ("not", "never", "shouldn t", "mustn t", "doesn t", "don t", "isn t", "aren t", "won t", "can t",
+                  "cannot", "excluded", "unused", "not used", "idle", "off limits", "out of bounds", "off", "out",
+                  "out of it", "out of the way", "free", "away", "tucked away", "tucked in", "untouched", "no",
+                  ": do not touch", ": don t touch",
+                  *(f"{verb} {where}" for verb in ("stay", "stays", "remain", "remains", "left", "be left")
+                    for where in ("off", "out", "clear", "free", "away", "idle", "untouched")))
+# Finger names only the parser reads (conversations never write them): finger -> phrases.
+READER_FINGER_SYNONYMS: dict[str, tuple[str, ...]] = {
+    "index": ("first finger", "fore finger"),
+    "little": ("pinkie", "pinkie finger", "pinkey", "baby finger"),
+}
+# Finger words a misspelling is checked against (with the object's own part nouns), and words
+# one letter from a part or finger noun that are ordinary English, never flagged as misspelt.
+FINGER_WORDS = ("thumb", "index", "middle", "little", "pinky", "pointer", "forefinger")
+NOT_MISSPELT = frozenset("""held heat heal heap hear heed heady handled handler handily bode bony bold bods bass
+    bash baste based basis bare bake nick rung rang rink rind thump spot sprout step stew seem know knot knit grid
+    grin gripe shift shalt spin spiny spite cove coven covet fact fade fake fame fare blame blaze bows bowel nuzzle
+    swatch muddle meddle riddle tilt lithe thumbs indexes""".split())
+# Words that make "grip" a grasp ("a firm grip", "a pinch grip") rather than a part (a handle's grip).
+GRIP_KIND_WORDS = frozenset("""pinch power precision firm tight strong secure good gentle light loose solid
+    tripod lateral hook cylindrical spherical fingertip overhand underhand finger fingered""".split())
 # Words that may sit between the parts of one excluded list ("not the handle or the rim").
 LIST_GAP_WORDS = frozenset({"the", "its", "a", "an", "it", "their", "this", "that", "of", "by", "on", "at", "to",
                             "from", "near", "around", "or", "and", "nor", "either", "neither", "any", ","})

@@ -326,6 +326,47 @@ def test_fingers_ruled_out_or_left_out_by_only_must_not_touch(text, idle, contac
     assert (parsed.idle_fingers, parsed.contacts) == (idle, contacts)
 
 
+@pytest.mark.parametrize("text, idle, excluded, contacts", [
+    # Ruled out by what follows the finger or part, when nothing else follows in the clause ...
+    ("Allegro: thumb on the handle, the index finger should not touch", ("index",), (), {"thumb": "handle"}),
+    ("Allegro: thumb on the handle; index and middle excluded", ("index", "middle"), (), {"thumb": "handle"}),
+    ("Allegro: thumb on the handle, the others stay away", ("index", "middle", "ring"), (), {"thumb": "handle"}),
+    ("Hold the mug by the body; the handle must not be touched", (), ("handle",), {}),
+    # ... a singular verb after "and" takes the last part only ...
+    ("Hold the mug by the body and the handle is off limits", (), ("handle",), {}),
+    # ... and a finger or part after the cue leaves it to the cues before a mention.
+    ("Allegro: the index finger, not the thumb, on the body", ("thumb",), (), {"index": "body"}),
+    ("Allegro: the thumb must not touch the rim, hold the body", (), ("rim",), {"thumb": "body"}),
+])
+def test_a_finger_or_part_ruled_out_after_it_is_not_used(text, idle, excluded, contacts):
+    parsed = parse(text)
+    assert (parsed.idle_fingers, parsed.excluded_parts, parsed.contacts) == (idle, excluded, contacts)
+
+
+@pytest.mark.parametrize("text, noted", [
+    ("Grasp the mug by the hanlde", "'hanlde' was not understood and is ignored; if you meant 'handle'"),
+    ("Allegro: thunb and index on the rim", "if you meant 'thumb'"),
+    # Ordinary words one letter from a part or finger noun, and inflections, are not misspellings.
+    ("Bring the mug, held by the handle, with the thumbs", None),
+    ("The handled mug: grip the handles", None),
+])
+def test_a_misspelt_part_or_finger_noun_is_noted_not_silently_dropped(text, noted):
+    notes = parse(text).notes
+    assert (any(noted in note for note in notes) if noted else notes == ()), notes
+
+
+def test_a_count_of_fingers_is_all_of_them_only_when_it_is_the_hands_count():
+    assert parse("Jaco: three fingers on the body").contacts == {f"finger_{i}": "body" for i in (1, 2, 3)}
+    short = parse("Shadow: three fingers on the body")
+    assert short.contacts == {} and any("does not say which fingers" in note for note in short.notes)
+
+
+def test_grip_is_a_grasp_after_an_article_or_a_kind_of_grasp_and_a_part_otherwise():
+    assert parse("Use a power grip on the body").parts_mentioned == ("body",)
+    assert parse("Grasp the mug by its grip").part == "handle"
+    assert parse("Hold the hammer by the rubber grip", "hammer").part == "grip"
+
+
 def test_the_summary_says_what_was_read():
     assert parse("use the Allegro hand to grasp the mug with thumb and middle finger, not the handle").summary() == (
         "high level: allegro hand; thumb on any part, middle on any part; keep off the handle")
@@ -357,6 +398,7 @@ def test_hand_written_paraphrases_are_read_as_meant(case):
     parsed = run()
     assert (parsed.hand, parsed.part, parsed.contacts, list(parsed.excluded_parts)) == (
         case.get("hand"), case.get("part"), case.get("contacts", {}), case.get("excluded", []))
+    assert list(parsed.idle_fingers) == case.get("idle", [])
     if "note" in case:
         assert any(case["note"] in note for note in parsed.notes), parsed.notes
 
