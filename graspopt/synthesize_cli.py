@@ -41,8 +41,9 @@ def _mesh_file_hint(error: Exception, spec) -> str:
     files = [] if isinstance(spec, dict) else [ref for ref in _listed_refs(spec) if Path(ref).is_file()]
     if not isinstance(error, ObjectError) or not files:
         return ""
-    return (f" (synthesize reads a mesh file in metres, as it is; to scale or repair it, import it first: "
-            f"python -m graspopt.objects --import {files[0]} [--scale S] [--repair] --out DIR, then --object DIR)")
+    from graspopt.objects import import_first_hint
+
+    return " " + import_first_hint(files[0], "synthesize reads a mesh file in metres, as it is")
 
 
 def object_refs(spec, seed: int) -> list[str]:

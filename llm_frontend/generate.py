@@ -84,6 +84,10 @@ def _check_request(request: GenerateRequest) -> None:
 def choose_hand(bundle, request: GenerateRequest, named: str | None) -> list[str]:
     """The hands the answer may use: the requested one, the instruction's, or any the model knows."""
     hand = request.hand or named
+    if request.hand and request.hand not in bundle.hands:
+        meant = next((h for h in bundle.hands if h == request.hand.strip().lower()), None)
+        raise GenerateError(f"--hand {request.hand}: " + (f"did you mean {meant}? " if meant else "")
+                            + f"the model was not trained for hand '{request.hand}'; it knows {', '.join(bundle.hands)}")
     if request.hand and named and request.hand != named:
         raise GenerateError(f"--hand {request.hand} contradicts the instruction, which names the {named} hand")
     if hand is None:
@@ -219,7 +223,8 @@ def retrieval_fallback(index, cloud, hand: str, parsed, object_ref, num: int = D
 
 def describe_result(data: dict, protocol: str = "lift") -> str:
     """One printed line per returned grasp: its id, hand, wrist position and what best-of-N did
-    with it (`llm_frontend.best_of_n` outcomes), or its refinement and verification."""
+    with it (`llm_frontend.best_of_n` outcomes), or its refinement and verification (with the
+    reason a verification failed: "lift: fail (slipped during lift (1.6 cm, 33 deg))")."""
     metrics = data.get("metrics", {})
     passed = metrics.get("verification", {}).get("passed")
     refine = metrics.get("refine", {})
@@ -229,8 +234,9 @@ def describe_result(data: dict, protocol: str = "lift") -> str:
     outcome = metrics.get("best_of_n", {}).get("outcome")
     if outcome is not None and passed is None:
         return head + f", {outcome}"
-    return head + (", refined" if refine else "") + (f", {protocol}: {'pass' if passed else 'fail'}"
-                                                      if passed is not None else "")
+    reason = metrics.get("verification", {}).get("reason")
+    verdict = "pass" if passed else f"fail ({reason})" if reason else "fail"
+    return head + (", refined" if refine else "") + (f", {protocol}: {verdict}" if passed is not None else "")
 
 
 def best_first(results: Sequence[dict]) -> list[dict]:
@@ -260,11 +266,24 @@ def load_bundle_quietly(model):
             transformers_logging.enable_progress_bar()
 
 
+def _error_hint(error: Exception, args) -> str:
+    """What generate's own flags can do about an error raised below it: import a mesh file first to
+    repair it (generate reads a mesh with --scale only), or answer an unread instruction anyway."""
+    from graspopt.objects import ObjectError, import_first_hint
+    from llm_frontend.instruction import InstructionError
+
+    if isinstance(error, ObjectError) and args.object and Path(args.object).is_file():
+        return " " + import_first_hint(args.object, "generate reads a mesh file as it is, scaled by --scale")
+    if isinstance(error, InstructionError) and "was understood in this instruction" in str(error):
+        return " (or pass --allow-unrecognised to answer it anyway)"
+    return ""
+
+
 def load_target(object_arg: str | None, points_arg: str | None, scale: float | None):
     """(ObjectInstance or None, the cloud's points in its own frame (metres) or None, ObjectRef, part
     names, category) of the CLI's object; read and checked before the model loads, so a wrong
     path or a bad cloud is reported at once."""
-    from graspopt.objects import load_object
+    from graspopt.objects import load_object, reference_json
     from graspopt.record import ObjectRef
     from llm_frontend.pointcloud import check_points, read_points
 
@@ -273,9 +292,14 @@ def load_target(object_arg: str | None, points_arg: str | None, scale: float | N
     if points_arg is not None:
         points = read_points(points_arg)
         check_points(points, what=points_arg, scale=scale)
-        return None, points, ObjectRef(path=str(points_arg), scale=scale or 1.0), (), None
+        return None, points, ObjectRef(path=str(Path(points_arg).resolve()), scale=scale or 1.0), (), None
+    if scale is not None and not Path(object_arg).is_file():
+        what = "an exported object folder" if Path(object_arg).is_dir() else "a library object"
+        raise GenerateError(f"--scale applies to a mesh file or a point cloud; {object_arg} is {what}, already in "
+                            "metres: drop --scale (or re-import the mesh with python -m graspopt.objects --import "
+                            "FILE --scale S --out DIR)")
     obj = load_object(object_arg, scale=scale)
-    ref = ObjectRef(id=obj.object_id) if obj.source.startswith("library") else ObjectRef(path=str(object_arg), scale=scale or 1.0)
+    ref = ObjectRef.from_json(reference_json(obj, object_arg))  # absolute path, content hash, import options
     return obj, None, ref, tuple(obj.part_names), obj.category
 
 
@@ -486,7 +510,7 @@ def main(argv: list[str] | None = None) -> int:
         results = best.results if best else best_first(post_process(records, False, args.verify, args.protocol,
                                                                     not args.quiet))
     except (GenerateError, BestOfNError, BundleError, CloudError, ObjectError, InstructionError, TokenizerError) as error:
-        print(f"error: {error}", file=sys.stderr)
+        print(f"error: {error}{_error_hint(error, args)}", file=sys.stderr)
         return 2
     if args.out:
         write_records(args.out, results)

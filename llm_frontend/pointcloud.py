@@ -58,6 +58,9 @@ def check_points(points: np.ndarray, what: str = "point cloud", scale: float | N
         raise CloudError(f"{what} is empty")
     if points.ndim != 2 or points.shape[1] < 3:
         raise CloudError(f"{what}: expected an (N, 3) array of x, y, z, got shape {points.shape}")
+    if points.shape[0] in (3, 6) and points.shape[1] > max(points.shape[0], MIN_POINTS - 1):
+        raise CloudError(f"{what}: got shape {points.shape}, which looks transposed (one row per coordinate); "
+                         "a cloud is one row per point, (N, 3): transpose it (points.T)")
     points = points[:, :3]
     if points.shape[0] == 0:
         raise CloudError(f"{what} is empty")

@@ -45,6 +45,7 @@ def test_an_empty_array_is_empty_whatever_its_shape():
     (np.zeros((10, 2)), r"expected an \(N, 3\) array"),
     (np.vstack([_cloud(), [[np.nan, 0, 0]]]), "1 of 201 points contain NaN"),
     (_cloud() * 1000.0, "millimetres"),
+    (_cloud().T, r"shape \(3, 200\), which looks transposed"),
 ])
 def test_wrong_shape_nan_and_millimetres_are_named(points, message):
     with pytest.raises(CloudError, match=message):

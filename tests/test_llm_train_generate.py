@@ -13,7 +13,7 @@ import pytest
 import torch
 
 import graspopt  # noqa: F401
-from graspopt import hands
+from graspopt import hands, objects
 from graspopt.record import read_records, validate_record
 from llm_frontend import generate, train
 from llm_frontend.bundle import BundleError, load_bundle
@@ -309,6 +309,74 @@ def test_each_printed_line_says_what_best_of_n_did_with_the_grasp():
                                                              "verification": {"passed": True}}}, "lift")]
     assert lines[0].endswith("not tried (an earlier one verified)")
     assert lines[1].endswith("refinement failed (far); not verified") and lines[2].endswith("refined, lift: pass")
+
+
+def test_a_failed_verification_prints_its_reason():
+    from llm_frontend.generate import describe_result
+
+    data = {"id": "d", "X_OH": {"position_m": [0.1, 0.0, 0.2]}, "hand": "panda",
+            "metrics": {"refine": {"success": True},
+                        "verification": {"passed": False, "reason": "slipped during lift (1.6 cm, 33 deg)"}}}
+    assert describe_result(data, "lift").endswith("refined, lift: fail (slipped during lift (1.6 cm, 33 deg))")
+
+
+def test_an_unknown_hand_flag_is_named_unknown_before_any_contradiction():
+    from types import SimpleNamespace
+
+    from llm_frontend.generate import GenerateError, GenerateRequest, choose_hand
+
+    bundle = SimpleNamespace(hands=["allegro", "panda"], ids=SimpleNamespace(uses_hand=True))
+    with pytest.raises(GenerateError, match="did you mean panda\\? the model was not trained for hand 'Panda'"):
+        choose_hand(bundle, GenerateRequest("x", hand="Panda"), "panda")
+    with pytest.raises(GenerateError, match="not trained for hand 'robotiq'; it knows allegro, panda"):
+        choose_hand(bundle, GenerateRequest("x", hand="robotiq"), "allegro")
+    with pytest.raises(GenerateError, match="contradicts the instruction"):
+        choose_hand(bundle, GenerateRequest("x", hand="panda"), "allegro")
+
+
+def test_a_relative_mesh_path_is_recorded_absolute_with_its_content_hash(tmp_path, monkeypatch):
+    from graspopt.objects import export_object
+    from llm_frontend.generate import load_target
+
+    export_object(objects.make_object("can", 0), tmp_path / "here" / "my_can")
+    monkeypatch.chdir(tmp_path / "here")
+    _, _, ref, _, _ = load_target("can", None, None)  # a library category, by name
+    assert ref.path is None and ref.id == objects.make_object("can", 0).object_id
+    _, _, ref, _, _ = load_target("./my_can", None, None)  # the exported folder, by a relative path
+    assert ref.path == str(tmp_path / "here" / "my_can") and ref.sha256
+    monkeypatch.chdir(tmp_path)
+    assert ref.load().object_id == objects.make_object("can", 0).object_id  # from another folder too
+
+
+@pytest.mark.parametrize("target", ["can", "folder"])
+def test_scale_on_a_library_object_or_an_exported_folder_is_refused_not_ignored(target, tmp_path):
+    from graspopt.objects import export_object
+    from llm_frontend.generate import GenerateError, load_target
+
+    if target == "folder":
+        export_object(objects.make_object("can", 0), tmp_path / "can")
+        target = str(tmp_path / "can")
+    with pytest.raises(GenerateError, match="--scale applies to a mesh file or a point cloud"):
+        load_target(target, None, 0.001)
+
+
+def test_a_mesh_generate_cannot_read_as_it_is_says_how_to_import_and_repair_it(tmp_path, capsys):
+    from llm_frontend import generate
+
+    (tmp_path / "open.obj").write_text((Path(__file__).parent / "fixtures" / "meshes" / "open_box.obj").read_text())
+    code = generate.main(["--instruction", "grasp the object with the Barrett hand", "--object",
+                          str(tmp_path / "open.obj"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "import it first: python -m graspopt.objects --import" in err and "--repair" in err
+
+
+def test_an_instruction_not_read_at_all_points_to_the_flag_that_answers_it_anyway(capsys):
+    from llm_frontend import generate
+
+    code = generate.main(["--instruction", "Saisis la tasse par l'anse avec la main Allegro", "--object", "mug",
+                          "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "only the hand was understood" in err and "pass --allow-unrecognised" in err
 
 
 def test_results_come_best_first():

@@ -235,6 +235,50 @@ def test_import_repair_closes_a_simple_hole(tmp_path):
     assert obj.mesh.is_volume and np.isclose(obj.mesh.volume, 0.05 ** 3)
 
 
+def test_a_closed_mesh_wound_inside_out_is_named_so_and_repair_flips_it(tmp_path):
+    path = tmp_path / "inverted.obj"
+    box = trimesh.creation.box((0.06, 0.05, 0.04))
+    box.invert()
+    box.export(path)
+    with pytest.raises(ObjectError, match="closed but inside out .* pass --repair to flip it") as excinfo:
+        import_mesh(path, cache_dir=tmp_path)
+    assert "cannot help" not in str(excinfo.value)
+    obj = import_mesh(path, repair=True, cache_dir=tmp_path, coacd_options=FAST_COACD)
+    assert obj.mesh.is_volume and np.isclose(obj.mesh.volume, 0.06 * 0.05 * 0.04)
+
+
+def test_faces_with_a_repeated_vertex_are_dropped_so_a_closed_mesh_imports(tmp_path):
+    box = trimesh.creation.box((0.06, 0.05, 0.04))
+    faces = np.vstack([box.faces, [[0, 0, 1], [2, 2, 2], [3, 4, 3]]])
+    path = tmp_path / "degenerate.obj"
+    trimesh.Trimesh(box.vertices, faces, process=False).export(path)
+    obj = import_mesh(path, cache_dir=tmp_path, coacd_options=FAST_COACD)
+    assert len(obj.faces) == len(box.faces) and np.isclose(obj.mesh.volume, 0.06 * 0.05 * 0.04)
+
+
+def test_the_shift_to_the_bounding_box_centre_is_kept_to_map_back_to_the_file(tmp_path):
+    path = tmp_path / "far.obj"
+    trimesh.creation.box((0.06, 0.05, 0.04)).apply_translation([2.0, 0.0, 0.5]).export(path)
+    obj = import_mesh(path, cache_dir=tmp_path, coacd_options=FAST_COACD)
+    np.testing.assert_allclose(obj.params["source_offset_m"], [2.0, 0.0, 0.5], atol=1e-12)
+    file_vertices = trimesh.load(path, force="mesh", process=False).vertices
+    np.testing.assert_allclose(np.sort(obj.vertices_O + obj.params["source_offset_m"], axis=0)[[0, -1]],
+                               np.sort(file_vertices, axis=0)[[0, -1]], atol=1e-12)
+
+
+def test_a_folder_given_as_a_mesh_file_is_called_a_folder(tmp_path):
+    with pytest.raises(ObjectError, match="is a folder, not a mesh file"):
+        import_mesh(tmp_path, cache_dir=tmp_path)
+
+
+def test_exporting_into_a_used_folder_leaves_no_stale_piece_files(tmp_path):
+    export_object(make_object("mug", 0), tmp_path / "out")
+    export_object(make_object("can", 0), tmp_path / "out")
+    reloaded = load_object(str(tmp_path / "out"))
+    assert len(list((tmp_path / "out" / "pieces").glob("*.obj"))) == len(reloaded.convex_pieces)
+    assert reloaded.object_id == make_object("can", 0).object_id
+
+
 def test_coacd_cache_makes_the_second_load_skip_the_decomposition_and_match(tmp_path, monkeypatch):
     from graspopt.objects import importer
 

@@ -55,6 +55,9 @@ def default_cache_dir() -> Path:
 def _read_mesh(path) -> tuple[np.ndarray, np.ndarray]:
     """Read a mesh file as raw (vertices (V, 3) float64, faces (F, 3) int64); no cleanup yet."""
     path = Path(path)
+    if path.is_dir():
+        raise ObjectError(f"{str(path)!r} is a folder, not a mesh file: import a mesh file (.obj/.stl/.ply/.glb), "
+                          "or pass an exported object folder as --object to synthesize or generate")
     if not path.is_file():
         raise ObjectError(f"mesh file {str(path)!r} does not exist")
     try:
@@ -80,7 +83,8 @@ def _edge_report(mesh: trimesh.Trimesh) -> str:
 
 
 def _closed_mesh(vertices, faces, labels, what: str, repair: bool):
-    """Merge duplicate vertices and require a watertight volume; optionally fill holes first.
+    """Merge duplicate vertices, drop faces left with a repeated vertex, and require a watertight
+    volume; optionally fill holes and flip inside-out faces first.
 
     A mesh without holes made of several closed shells (overlapping, touching, or sharing edges,
     which makes those edges non-manifold) is replaced by their manifold3d union
@@ -92,6 +96,12 @@ def _closed_mesh(vertices, faces, labels, what: str, repair: bool):
     """
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     mesh.merge_vertices(merge_tex=True, merge_norm=True)
+    corners = np.asarray(mesh.faces)
+    proper = (corners[:, 0] != corners[:, 1]) & (corners[:, 1] != corners[:, 2]) & (corners[:, 0] != corners[:, 2])
+    if not proper.all():  # a face on fewer than three distinct vertices has no area and no place in a volume
+        log.info("%s: dropped %d faces with a repeated vertex", what, int((~proper).sum()))
+        mesh.update_faces(proper)
+        labels = np.asarray(labels)[proper]
     open_edges, nonmanifold = edge_counts(mesh.faces)
     if open_edges == 0:
         united = union_shells(np.asarray(mesh.vertices), np.asarray(mesh.faces, np.int64), labels, what)
@@ -112,6 +122,14 @@ def _closed_mesh(vertices, faces, labels, what: str, repair: bool):
     return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, np.int64), labels
 
 
+def import_first_hint(path, how_read: str) -> str:
+    """The note a command that reads a mesh file as it is adds to an import error: ``how_read``
+    (e.g. "synthesize reads a mesh file in metres, as it is"), then how to import, scale or repair
+    the file first with `python -m graspopt.objects` and pass the folder instead."""
+    return (f"({how_read}; to scale or repair it, import it first: python -m graspopt.objects --import {path} "
+            "[--scale S] [--repair] --out DIR, then --object DIR)")
+
+
 def _closing_hint(mesh, open_edges: int, nonmanifold: int, repair: bool) -> str:
     """What to do about a mesh that is still not a volume, by what is wrong with it."""
     if open_edges and repair:
@@ -119,6 +137,10 @@ def _closing_hint(mesh, open_edges: int, nonmanifold: int, repair: bool) -> str:
     if open_edges:
         return ("repair it (MeshLab, Blender 3D Print toolbox) or pass repair=True / --repair to try automatic "
                 "hole filling")
+    if mesh.is_watertight and mesh.is_winding_consistent and mesh.volume < 0:
+        return ("it is closed but inside out (its faces wind so that the normals point inward); " + (
+            "--repair could not flip it" if repair else "pass --repair to flip it") +
+            ", or flip the normals in a mesh tool (Blender: Mesh > Normals > Flip)")
     if not mesh.is_winding_consistent:
         return ("it has no holes but its faces are not consistently oriented; " + (
             "--repair could not orient them" if repair else "pass --repair to orient them") +
@@ -433,7 +455,8 @@ def import_mesh(path=None, *, scale: float | None = None, part_files: dict | Non
     options = _import_options(factor, part_files, face_labels, part_names, coacd_threshold,
                               density_kg_m3, repair, seed, coacd_options, allow_disconnected)
     return instance_from_mesh(object_id=f"mesh-{digest}", category="imported", seed=None,
-                              params={"scale": factor, "import": options}, vertices_O=vertices, faces=faces,
+                              params={"scale": factor, "import": options, "source_offset_m": center.tolist()},
+                              vertices_O=vertices, faces=faces,
                               face_labels=labels, part_names=names, convex_pieces=pieces,
                               density_kg_m3=density_kg_m3, source=what)
 

@@ -264,6 +264,7 @@ def _obj_text(vertices: np.ndarray, faces: np.ndarray, header: str) -> str:
 
 def export_object(obj: ObjectInstance, out_dir) -> dict[str, Path]:
     """Write an object for other tools (Drake, viewers, datasets); every file written atomically.
+    Piece files an earlier export left in the folder are removed.
 
     Files: mesh.obj (O frame, metres), face_labels.json ({"part_names", "face_labels"}),
     pieces/piece_NNN.obj (one closed convex hull per piece, usable as a Drake `Convex`),
@@ -285,6 +286,9 @@ def export_object(obj: ObjectInstance, out_dir) -> dict[str, Path]:
             hull.vertices, hull.faces, f"{obj.object_id} convex piece {index} ({piece.part})"))
         piece_entries.append({"file": f"pieces/{name}.obj", "part": piece.part})
     written["pieces"] = write_atomic(out / "pieces.json", json.dumps(piece_entries, indent=1))
+    for stale in sorted((out / "pieces").glob("piece_*.obj")):  # left by an earlier export into this folder
+        if stale.stem not in written:
+            stale.unlink()
     meta = {
         "object_id": obj.object_id, "category": obj.category, "seed": obj.seed,
         "params": obj.params, "part_names": list(obj.part_names), "source": obj.source,
