@@ -37,6 +37,16 @@ _REJECTIONS = {
 }
 
 
+def _kg(mass_kg: float) -> str:
+    """A mass for a sentence: three decimals, or two significant digits below 10 g (0.00024)."""
+    return f"{mass_kg:.3f}" if mass_kg >= 0.01 else f"{mass_kg:.2g}"
+
+
+def _newtons(force_N: float) -> str:
+    """A force for a sentence: one decimal, or two significant digits below 0.1 N."""
+    return f"{force_N:.1f}" if force_N >= 0.1 else f"{force_N:.2g}"
+
+
 def opening_m(kinematics) -> float:
     """The hand's widest opening across its closing axis: the spread of the fingertips along
     `HandKinematics.closing_axis_H` at the open pose (the aperture `graspopt.starts` uses)."""
@@ -157,11 +167,11 @@ class PayloadProbe:
         longest = f"that held longest in the {protocol} protocol"
         if self.held_kg is None:
             return (f"{lighter}{grasps} {longest} {'slips' if one else 'slip'} even at {self.slipped_kg:.3f} kg "
-                    f"({self.slipped_kg / self.mass_kg:.0%} of its {self.mass_kg:.3f} kg): "
+                    f"({self.slipped_kg / self.mass_kg:.0%} of its {_kg(self.mass_kg)} kg): "
                     f"{'it does' if one else 'they do'} not hold whatever the weight, so the weight is not why")
         best = grasps if one else f"the best of {grasps}"
         return (f"{lighter}{best} {longest} holds it at {self.held_kg:.3f} kg and slips at {self.slipped_kg:.3f} kg, "
-                f"against its {self.mass_kg:.3f} kg: the grasps found are too weak for its weight")
+                f"against its {_kg(self.mass_kg)} kg: the grasps found are too weak for its weight")
 
 
 def with_mass_scaled(obj, fraction: float):
@@ -269,11 +279,11 @@ def zero_yield_reason(spec, kinematics, obj, stats: Mapping[str, float], protoco
     load, hold = peak_load_N(obj.mass_kg, protocol), fingertip_hold_N(kinematics)
     # Not a verdict of infeasibility: the estimate leaves out the palm and the inner links, and an
     # Allegro grasp has held a 1.5 kg block (29.7 N) against its 11.5 N (docs/benchmarks.md).
-    payload = (f"the {protocol} protocol's peak load ({load:.1f} N for {obj.mass_kg:.3f} kg) is {load / hold:.1f} "
+    payload = (f"the {protocol} protocol's peak load ({_newtons(load)} N for {_kg(obj.mass_kg)} kg) is {load / hold:.1f} "
                f"times what a fingertip grip at the {spec.name}'s effort limits holds at friction {FRICTION:g} "
                f"({hold:.1f} N, an estimate): only a grasp that also bears on the palm or the inner links can "
                "hold it" if load > hold else
-               f"the object weighs {obj.mass_kg:.3f} kg ({protocol} peak load {load:.1f} N; a best-case "
+               f"the object weighs {_kg(obj.mass_kg)} kg ({protocol} peak load {_newtons(load)} N; a best-case "
                f"fingertip grip at the effort limits holds about {hold:.1f} N)")
     breakdown = ", ".join(f"{count} {name}" for name, count in counts.items())
     notes = []

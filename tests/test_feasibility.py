@@ -150,3 +150,10 @@ def test_the_probe_finds_that_a_dataset_grasp_holds_its_object_at_its_own_mass_b
         fraction = round(kg / heavy.mass_kg * 16) / 16
         assert Verifier(spec, with_mass_scaled(heavy, fraction), "lift").verify(X_OH, q).passed is passes
     assert "the grasps found are too weak for its weight" in probe.sentence()
+
+
+def test_a_tiny_object_s_weight_and_load_are_not_printed_as_zero():
+    from graspopt.feasibility import _kg, _newtons
+
+    assert (_kg(0.00024), _newtons(0.0047)) == ("0.00024", "0.0047")
+    assert (_kg(0.202), _newtons(4.04)) == ("0.202", "4.0")  # ordinary sizes keep their fixed decimals

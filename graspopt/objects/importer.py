@@ -165,7 +165,8 @@ def _resolve_scale(extent_m: float, scale: float | None, what: str) -> float:
         raise ObjectError(f"scale must be a positive number, got {scale!r}")
     if not lo <= extent_m * scale <= hi:
         raise ObjectError(f"{what}: after --scale {scale:g} the extent is {extent_m * scale:.4g} m, "
-                          f"outside {lo}-{hi} m; check the --scale value")
+                          f"outside {lo}-{hi} m (a fixed limit: the sizes of objects these hands can grasp); "
+                          "check the --scale value")
     return float(scale)
 
 
