@@ -1,4 +1,5 @@
-"""What the request benchmarks share (`finger_requests.py`, `keep_off_requests.py`): a request
+"""What the request benchmarks share (`finger_requests.py`, `keep_off_requests.py`,
+`phrasing_requests.py`): a request
 answered under two readings on the very same decoded proposals, run on worker processes,
 resumable from a JSONL file, and tabulated with Wilson 95 % intervals.
 
@@ -60,7 +61,8 @@ def answer_both_ways(request: dict, readings: dict[str, Callable], score: Callab
     result = {**request, "read_as": parsed.summary(), "excluded": list(parsed.excluded_parts), "readings": {}}
     for name, reading in readings.items():
         started = time.perf_counter()
-        best = best_of_rounds(reading(records), None, BestOfNConfig())
+        proposals = reading(records)  # none: the reading refuses the request, and ``score`` gets None
+        best = best_of_rounds(proposals, None, BestOfNConfig()) if proposals else None
         result["readings"][name] = {**score(best, request), "s": time.perf_counter() - started}
     return result
 
@@ -120,11 +122,12 @@ def paired(results: Sequence[dict], readings: Sequence[str], key: str) -> str:
 
 def benchmark_main(argv: list[str] | None, *, name: str, description: str, requests: Callable, run_one: Callable,
                    readings: Sequence[str], columns: dict[str, str], empty: str,
-                   note: Callable[[list[dict]], str] = lambda results: "", paired_keys: Sequence[str] = ()) -> int:
+                   note: Callable[[list[dict]], str] = lambda results: "", paired_keys: Sequence[str] = (),
+                   unit: str = "one per object x hand") -> int:
     """The command line of a request benchmark: --split, --seed, --workers, --out; then
     ``requests(DATASET, split, seed)`` run by `run_requests`, a header line naming the commit,
     model, split and run (plus ``note(results)``), the `table` of ``columns`` and, for each of
-    ``paired_keys``, the `paired` counts."""
+    ``paired_keys``, the `paired` counts (``unit``: what one request is, for the header)."""
     parser = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--split", default="test", choices=("train", "val", "test"))
     parser.add_argument("--seed", type=int, default=0)
@@ -137,7 +140,7 @@ def benchmark_main(argv: list[str] | None, *, name: str, description: str, reque
     started = time.perf_counter()
     results, ran = run_requests(todo, run_one, args.workers, args.out)
     print(f"# {name}: commit {git_commit()}, model {MODEL.name}, {DATASET.name} split {args.split}, "
-          f"{len(results)} requests (one per object x hand), seed {args.seed}, best-of-8 at T 0.8 (lazy, search), "
+          f"{len(results)} requests ({unit}), seed {args.seed}, best-of-8 at T 0.8 (lazy, search), "
           f"no fallback; {time.perf_counter() - started:.0f} s for {ran} new on {args.workers} workers{note(results)}")
     print(table(results, readings, columns))
     if paired_keys:
