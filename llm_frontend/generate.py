@@ -81,13 +81,19 @@ def _check_request(request: GenerateRequest) -> None:
         raise GenerateError("several samples need --temperature > 0 (greedy decoding gives one answer)")
 
 
+def check_hand_flag(bundle, hand: str | None) -> None:
+    """Refuse a ``--hand`` the model was not trained for (with the right spelling when only the
+    case differs: "Panda"), before the instruction is read against it."""
+    if hand and hand not in bundle.hands:
+        meant = next((h for h in bundle.hands if h == hand.strip().lower()), None)
+        raise GenerateError(f"--hand {hand}: " + (f"did you mean {meant}? " if meant else "")
+                            + f"the model was not trained for hand '{hand}'; it knows {', '.join(bundle.hands)}")
+
+
 def choose_hand(bundle, request: GenerateRequest, named: str | None) -> list[str]:
     """The hands the answer may use: the requested one, the instruction's, or any the model knows."""
     hand = request.hand or named
-    if request.hand and request.hand not in bundle.hands:
-        meant = next((h for h in bundle.hands if h == request.hand.strip().lower()), None)
-        raise GenerateError(f"--hand {request.hand}: " + (f"did you mean {meant}? " if meant else "")
-                            + f"the model was not trained for hand '{request.hand}'; it knows {', '.join(bundle.hands)}")
+    check_hand_flag(bundle, request.hand)
     if request.hand and named and request.hand != named:
         raise GenerateError(f"--hand {request.hand} contradicts the instruction, which names the {named} hand")
     if hand is None:
@@ -484,6 +490,7 @@ def main(argv: list[str] | None = None) -> int:
         bundle = load_bundle_quietly(args.model) if args.quiet else load_bundle(args.model)
         bundle.info["path"] = str(args.model)
         cloud = target_cloud(obj, points, bundle.num_points, args.seed, args.scale, args.points)
+        check_hand_flag(bundle, args.hand)
         specs = {h: hands.load_hand_spec(h) for h in bundle.hands}
         parsed = parse_instruction(args.instruction, hands=specs, part_names=part_names, category=category,
                                    explicit_hand=args.hand, allow_unrecognised=args.allow_unrecognised)

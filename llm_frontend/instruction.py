@@ -714,9 +714,9 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
         part_names: the object's part names.
         category: the object's category (category-specific part synonyms, e.g. "loop" for a mug's
             handle), or None.
-        explicit_hand: the hand the user chose outside the text (``--hand``), if any: a word that
-            looks like a misspelt hand is then not an error, and fingers are checked against it
-            when the text names no hand.
+        explicit_hand: the hand the user chose outside the text (``--hand``), if any, one of
+            ``hands``: a word that looks like a misspelt hand is then not an error, and fingers are
+            checked against it when the text names no hand.
         allow_unrecognised: answer an instruction of which nothing but a hand is understood (e.g.
             in another language) with a note instead of an error.
 
@@ -724,12 +724,15 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
         The parsed instruction.
 
     Raises:
-        InstructionError: two different hands are named; a word looks like a misspelt hand (without
-            `explicit_hand`); a finger the hand does not have is named; one finger is placed on two
-            parts; a part (or position) the object does not have, and no near-synonym of, is asked
-            for (the message lists its parts); a part is both asked for and excluded; or nothing beyond a hand is
-            understood (without `allow_unrecognised`).
+        InstructionError: ``explicit_hand`` is not one of ``hands``; two different hands are named;
+            a word looks like a misspelt hand (without `explicit_hand`); a finger the hand does not
+            have is named; one finger is placed on two parts; a part (or position) the object does
+            not have, and no near-synonym of, is asked for (the message lists its parts); a part is
+            both asked for and excluded; or nothing beyond a hand is understood (without
+            `allow_unrecognised`).
     """
+    if explicit_hand is not None and explicit_hand not in hands:
+        raise InstructionError(f"unknown hand {explicit_hand!r}; the hands: {', '.join(sorted(hands))}")
     tables = hand_tables(hands)
     text = _split_fused_hands(normalize(text), tables.words)
     text = _spell_out_bare_fingers(_share_finger_nouns(_spell_out_numbered_fingers(text), tables),

@@ -411,6 +411,12 @@ def test_a_misspelt_hand_is_an_error_unless_the_hand_is_given_explicitly():
     assert (parsed.hand, parsed.part) == (None, "handle")
 
 
+def test_an_explicit_hand_that_is_not_one_of_the_hands_is_refused_not_looked_up():
+    with pytest.raises(InstructionError, match="unknown hand 'robotiq'"):
+        parse_instruction("grasp the mug with thumb and index finger", hands=HANDS, part_names=PARTS["mug"],
+                          category="mug", explicit_hand="robotiq")
+
+
 def test_a_misspelling_of_the_hand_that_is_also_named_correctly_is_harmless():
     assert parse("Allegro hand (the alegro): grasp the mug.").hand == "allegro"
 

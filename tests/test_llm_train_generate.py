@@ -334,6 +334,14 @@ def test_an_unknown_hand_flag_is_named_unknown_before_any_contradiction():
         choose_hand(bundle, GenerateRequest("x", hand="panda"), "allegro")
 
 
+@pytest.mark.parametrize("flag", ["Allegro", "robotiq"])
+def test_an_unknown_hand_flag_with_named_fingers_is_one_error_line(flag, capsys):
+    code = generate.main(["--instruction", "grasp the mug with thumb and index finger", "--hand", flag,
+                          "--object", "mug", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and f"the model was not trained for hand '{flag}'" in err and len(err.strip().splitlines()) == 1
+
+
 def test_a_relative_mesh_path_is_recorded_absolute_with_its_content_hash(tmp_path, monkeypatch):
     from graspopt.objects import export_object
     from llm_frontend.generate import load_target
