@@ -49,6 +49,14 @@ def run_main(main: Callable[..., int]) -> Callable[..., int]:
     return wrapper
 
 
+def configure_logging(quiet: bool = False) -> None:
+    """The commands' log lines on stderr ("INFO graspopt.objects.importer: ..."): INFO and up, or
+    with ``quiet`` (``--quiet``) warnings and errors only."""
+    import logging
+
+    logging.basicConfig(level=logging.WARNING if quiet else logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+
+
 def fail(error: BaseException | str) -> int:
     """Print ``error: <first line of the message>`` on stderr; returns 2 (the user-mistake code)."""
     text = str(error).strip()

@@ -24,7 +24,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from graspopt import acceptance, evaluate
 from graspopt.acceptance import AcceptanceConfig
 from graspopt.batch import map_records, write_results
-from graspopt.cli import check_output_path, existing_dir, positive_int, run_main
+from graspopt.cli import check_output_path, configure_logging, existing_dir, positive_int, run_main
 from graspopt.configfile import load_config
 from graspopt.record import (ANY_PART, RecordError, legacy_instruction_target, record_from_dict, record_to_dict,
                              stored_pose, validate_record)
@@ -485,11 +485,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="YAML file of RefineConfig keys (program: {...}, acceptance: {...}, restarts, ...)")
     parser.add_argument("--workers", type=positive_int, default=1, help="local worker processes")
     parser.add_argument("--hand-dir", action="append", default=[], type=existing_dir, help="extra folder of hand models")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar and no INFO log lines (warnings and errors still print)")
     args = parser.parse_args(argv)
     config = load_config(args.config, RefineConfig) if args.config is not None else RefineConfig()
     check_output_path(args.out, "file")
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    configure_logging(args.quiet)
     protocol = args.protocol if args.verify else None
     try:
         results, errors = map_records(args.grasps, refine_one,

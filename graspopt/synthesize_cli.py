@@ -9,14 +9,13 @@ on the command line override its keys.
 from __future__ import annotations
 
 import argparse
-import logging
 import sys
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Literal
 
-from graspopt.cli import (UserError, check_output_path, check_typed_values, existing_dir, margin_or_none,
-                          non_negative_float_or_none, positive_int, read_config, run_main)
+from graspopt.cli import (UserError, check_output_path, check_typed_values, configure_logging, existing_dir,
+                          margin_or_none, non_negative_float_or_none, positive_int, read_config, run_main)
 from graspopt.configfile import load_config
 from graspopt.runstate import RunStateError, has_shards
 from graspopt.synthesize import STARTS, SynthesisConfig, check_request, hand_limits, synthesize
@@ -171,7 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--hand-dir", action="append", type=existing_dir, help="extra folder of hand models")
     parser.add_argument("--collect", action="store_true",
                         help="synthesize nothing; write grasps.jsonl and summary.json from the shards already in --out")
-    parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar and no INFO log lines (warnings and errors still print)")
     return parser
 
 
@@ -215,7 +214,7 @@ def main(argv: list[str] | None = None) -> int:
         raise UserError(f"--collect: {args.out} holds no batch shards to collect; run without --collect first")
     if args.address and args.backend != "ray":
         raise UserError(f"--address {args.address} is a Ray cluster address: pass --backend ray with it")
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    configure_logging(args.quiet)
     from graspopt import hands
 
     hand_dir = list(args.hand_dir)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from graspopt import evaluate
 from graspopt.batch import map_records, write_results
-from graspopt.cli import check_output_path, existing_dir, positive_int, run_main
+from graspopt.cli import check_output_path, configure_logging, existing_dir, positive_int, run_main
 from graspopt.record import RecordError, record_from_dict, record_to_dict, validate_record
 from graspopt.protocols import PREGRASP_SUFFIX, protocol_names
 
@@ -78,10 +78,10 @@ def main(argv: list[str] | None = None) -> int:
                              "approach, move in, close (same as --protocol NAME+pregrasp)")
     parser.add_argument("--workers", type=positive_int, default=1, help="local worker processes")
     parser.add_argument("--hand-dir", action="append", default=[], type=existing_dir, help="extra folder of hand models")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar and no INFO log lines (warnings and errors still print)")
     args = parser.parse_args(argv)
     check_output_path(args.out, "file")
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    configure_logging(args.quiet)
     if args.from_pregrasp and not args.protocol.endswith(PREGRASP_SUFFIX):
         args.protocol += PREGRASP_SUFFIX
 

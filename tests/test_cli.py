@@ -112,3 +112,14 @@ def test_refine_accounts_for_failed_refinements_apart_from_verified_ones(tmp_pat
     assert f"verified success: {counts['refined_verified']}/2 proposals (1 + " in printed
     row = evaluate.summarize(results)[0]
     assert row["refined"] == 0.5 and row["suc"] <= 0.5  # the failed refinement counts as a failure
+
+
+@pytest.mark.parametrize("quiet, shown", [(False, ["INFO x: said", "WARNING x: warned"]), (True, ["WARNING x: warned"])])
+def test_quiet_keeps_warnings_and_drops_info_lines(quiet, shown):
+    import subprocess
+    import sys
+
+    code = ("import logging; from graspopt.cli import configure_logging; "
+            f"configure_logging({quiet}); logging.getLogger('x').info('said'); logging.getLogger('x').warning('warned')")
+    err = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stderr
+    assert err.strip().splitlines() == shown
