@@ -271,6 +271,12 @@ def test_a_folder_given_as_a_mesh_file_is_called_a_folder(tmp_path):
         import_mesh(tmp_path, cache_dir=tmp_path)
 
 
+def test_a_point_cloud_given_as_a_mesh_file_is_called_a_point_cloud(tmp_path):
+    np.save(tmp_path / "cloud.npy", np.random.default_rng(0).random((64, 3)))
+    with pytest.raises(ObjectError, match="is a point cloud, not a mesh"):
+        import_mesh(tmp_path / "cloud.npy", cache_dir=tmp_path)
+
+
 def test_exporting_into_a_used_folder_leaves_no_stale_piece_files(tmp_path):
     export_object(make_object("mug", 0), tmp_path / "out")
     export_object(make_object("can", 0), tmp_path / "out")

@@ -60,6 +60,9 @@ def _read_mesh(path) -> tuple[np.ndarray, np.ndarray]:
                           "or pass an exported object folder as --object to synthesize or generate")
     if not path.is_file():
         raise ObjectError(f"mesh file {str(path)!r} does not exist")
+    if path.suffix.lower() in (".npy", ".xyz", ".txt", ".pcd"):
+        raise ObjectError(f"{str(path)!r} is a point cloud, not a mesh: whatever needs the object's surface "
+                          "(import, verification, refinement, views) needs a mesh file (.obj/.stl/.ply/.glb)")
     try:
         mesh = trimesh.load(path, force="mesh", process=False)
     except Exception as error:  # trimesh raises many types for malformed files
