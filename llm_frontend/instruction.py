@@ -128,7 +128,8 @@ def _named_hand(text: str, lexicon: Lexicon, fingers: Sequence[Mention],
     return (named[0] if named else None), spent
 
 
-_BRAND_BEFORE_HAND = re.compile(r"(?<![a-z0-9])(?:the|a|an|with|using|use)\s+([a-z][a-z0-9]*)\s+"
+# "the Robotiq gripper", "the robo2f hand" (normalised "robo 2f": a name with digits, split again).
+_BRAND_BEFORE_HAND = re.compile(r"(?<![a-z0-9])(?:the|a|an|with|using|use)\s+([a-z][a-z0-9]*(?:\s+\d[a-z0-9]*)?)\s+"
                                 r"(?:robot\s+|robotic\s+)?(?:hand|gripper)s?(?![a-z0-9])")
 
 
@@ -136,7 +137,8 @@ def _unknown_hand_note(text: str, words: Mapping[str, str], hands: Sequence[str]
     """A note when the text names a hand or gripper by a word that is no hand's ("the Robotiq
     gripper"); None when there is no such phrase."""
     for match in _BRAND_BEFORE_HAND.finditer(text):
-        if match[1] not in words and match[1] not in vocab.NOT_HAND_NAMES:
+        names = match[1].split()
+        if names[0] not in vocab.NOT_HAND_NAMES and not set(names) & set(words):
             return (f"'{match[0].split(None, 1)[1]}' is not a hand this model knows (its hands: "
                     f"{', '.join(sorted(hands))}); the hand is the model's choice, or pass --hand")
     return None
@@ -406,14 +408,16 @@ def _inflection(word: str, noun: str) -> bool:
 
 def _misspelt(word: str, nouns: Sequence[str]) -> str | None:
     """The part or finger noun ``word`` looks like a misspelling of ("handel" -> handle, "tumb" ->
-    thumb), or None: one edit away for nouns of up to five letters, two for longer ones, the same
-    first letter or the same letters, and neither an inflection nor `vocabulary.NOT_MISSPELT`."""
+    thumb), or None: one edit away, or two for nouns over five letters when at most one letter is
+    missing ("hand" is not "handle"); the same first letter or the same letters; neither an
+    inflection nor `vocabulary.NOT_MISSPELT`."""
     if len(word) < 4 or not word.isalpha() or word in vocab.NOT_MISSPELT:
         return None
     for noun in nouns:
         if len(noun) < 4 or word == noun or _inflection(word, noun):
             continue
-        close = vocab.edit_distance(word, noun) <= (1 if len(noun) <= 5 else 2)
+        distance = vocab.edit_distance(word, noun)
+        close = distance <= 1 or (distance == 2 and len(noun) > 5 and len(word) >= len(noun) - 1)
         if close and (word[0] == noun[0] or sorted(word) == sorted(noun)):
             return noun
     return None

@@ -348,6 +348,7 @@ def test_a_finger_or_part_ruled_out_after_it_is_not_used(text, idle, excluded, c
     ("Allegro: thunb and index on the rim", "if you meant 'thumb'"),
     # Ordinary words one letter from a part or finger noun, and inflections, are not misspellings.
     ("Bring the mug, held by the handle, with the thumbs", None),
+    ("Use the new hand to hold the mug by the body", None),  # "hand" lacks two letters of "handle": a word
     ("The handled mug: grip the handles", None),
 ])
 def test_a_misspelt_part_or_finger_noun_is_noted_not_silently_dropped(text, noted):
@@ -697,6 +698,8 @@ def test_a_hand_no_model_knows_is_noted_and_ordinary_hand_words_are_not():
     parsed = parse("Use the Robotiq gripper to grasp the mug by its handle.")
     assert parsed.hand is None and parsed.part == "handle"
     assert any("'robotiq gripper' is not a hand this model knows" in note for note in parsed.notes)
+    # A name with digits is read whole although normalising splits it ("robo2f" -> "robo 2f").
+    assert any("'robo 2f hand' is not a hand" in note for note in parse("Use the robo2f hand to grasp the mug.").notes)
     for text in ("Use the robot hand to grasp the mug.", "With your left hand, grab the mug.",
                  "Grab the mug with a two finger gripper.", "Grasp the handle, then hand it over.",
                  "Grab the mug with both hands.", "Grasp the mug at hand."):
