@@ -151,10 +151,14 @@ class SynthesisConfig:
 LEGACY_PROGRAM = {"starts": "surface", "program": ProgramConfig(), "screen": LiftScreenConfig(), "min_epsilon": None}
 
 def check_request(hands: list[str], object_refs: list[str], config: SynthesisConfig, hand_dirs=()) -> None:
-    """Refuse a part or contact request that no hand or object can meet, naming what exists."""
+    """Refuse a hand that fails `graspopt.hands.check_hand` (its SDF and spec), and a part or
+    contact request that no hand or object can meet, naming what exists."""
     from graspopt.workbench import get_workbench
 
+    from graspopt.hands import check_hand, load_hand_spec
+
     for hand in hands:
+        check_hand(load_hand_spec(hand, extra_dirs=tuple(hand_dirs)))  # before any batch runs
         for ref in object_refs:
             bench = get_workbench(hand, ref, None, tuple(hand_dirs))
             parts = set(bench.object.part_names)

@@ -181,10 +181,13 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("give --hand and --object, or --grasp with records")
         spec = hands.load_hand_spec(hand, extra_dirs=[str(d) for d in args.hand_dir])
         obj = objects.load_object(ref, seed=args.seed) if args.object or not records else records[0].object.load()
-        chosen = [r for r in records if r.hand == spec.name]
+        chosen = [r for r in records if r.hand == spec.name and _on(r, obj)]
     except (ValueError, FileNotFoundError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    if records and len(chosen) < len(records):
+        print(f"note: showing the {len(chosen)} of {len(records)} records of {spec.name} on {obj.object_id}; a page "
+              "shows one hand on one object (pick others with --hand and --object)", file=sys.stderr)
     if chosen:
         page = records_html(spec, obj, chosen)
     else:
@@ -193,6 +196,13 @@ def main(argv: list[str] | None = None) -> int:
     atomic_write_text(args.out, page)
     print(f"wrote {args.out} ({count} pose{'s' if count > 1 else ''} of {spec.name} on {obj.object_id})")
     return 0
+
+
+def _on(record, obj) -> bool:
+    """Is the record's grasp on this object (its id, or the file or folder it was loaded from)?"""
+    if record.object.id is not None:
+        return record.object.id == obj.object_id
+    return record.object.path is not None and Path(record.object.path).resolve() == Path(obj.source).resolve()
 
 
 if __name__ == "__main__":

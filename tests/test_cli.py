@@ -123,3 +123,16 @@ def test_quiet_keeps_warnings_and_drops_info_lines(quiet, shown):
             f"configure_logging({quiet}); logging.getLogger('x').info('said'); logging.getLogger('x').warning('warned')")
     err = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stderr
     assert err.strip().splitlines() == shown
+
+
+def test_viz_shows_one_hand_on_one_object_and_says_what_it_left_out(tmp_path, capsys):
+    from graspopt import objects
+
+    lines = [line for line in EXAMPLE.read_text().splitlines() if '"hand": "panda"' in line and '"X_OH"' in line]
+    moved = json.loads(lines[0])
+    moved["object"] = {"id": objects.make_object("mug", 0).object_id}  # the same pose, said to be on the mug
+    (tmp_path / "mixed.jsonl").write_text("\n".join([*lines, json.dumps(moved)]) + "\n")
+    assert viz.main(["--grasp", str(tmp_path / "mixed.jsonl"), "--out", str(tmp_path / "v.html")]) == 0
+    captured = capsys.readouterr()
+    assert f"({len(lines)} poses of panda on can-" in captured.out
+    assert f"showing the {len(lines)} of {len(lines) + 1} records" in captured.err

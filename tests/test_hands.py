@@ -372,3 +372,80 @@ def test_two_copies_of_a_hand_coexist_under_different_model_names():
     plant.Finalize()
     assert plant.GetModelInstanceName(a) == "left_copy" and plant.GetModelInstanceName(b) == "right_copy"
     assert plant.num_positions() == 2 * (7 + 16)
+
+
+def _twofinger_variant(tmp_path, sdf=(), spec=(), files=()):
+    """The twofinger fixture copied to tmp_path/twofinger with text replacements (old, new) in its
+    SDF and spec, plus extra files {relative path: text}; returns its spec."""
+    folder = tmp_path / "twofinger"
+    folder.mkdir(parents=True)
+    for name, edits in (("twofinger.sdf", sdf), ("spec.yaml", spec)):
+        text = (FIXTURE_DIR / "twofinger" / name).read_text()
+        for old, new in edits:
+            assert old in text, old
+            text = text.replace(old, new)
+        (folder / name).write_text(text)
+    for relative, text in dict(files).items():
+        (folder / relative).parent.mkdir(parents=True, exist_ok=True)
+        (folder / relative).write_text(text)
+    return load_hand_spec("twofinger", extra_dirs=[str(tmp_path)])
+
+
+_BOX_OBJ = "v 0 0 0\nv 0.01 0 0\nv 0 0.01 0\nv 0 0 0.01\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"
+_VISUAL = '<visual name="base_visual"><geometry><box><size>0.04 0.08 0.02</size></box></geometry></visual>'
+
+
+def test_every_builtin_hand_and_the_fixture_pass_the_hand_check():
+    for name in [*hands.list_hands(), "twofinger"]:
+        hands.check_hand(load_hand_spec(name, extra_dirs=[str(FIXTURE_DIR)]))
+
+
+def test_a_visual_mesh_next_to_the_sdf_loads_in_both_plants(tmp_path):
+    mesh = '<visual name="base_visual"><geometry><mesh><uri>meshes/base.obj</uri></mesh></geometry></visual>'
+    spec = _twofinger_variant(tmp_path, sdf=[(_VISUAL, mesh)], files={"meshes/base.obj": _BOX_OBJ})
+    hands.check_hand(spec)
+
+
+@pytest.mark.parametrize("sdf, spec, files, message", [
+    ([('multiplier="-1"', 'multiplier="-0.5"')], [], {},
+     "coupling of right_joint: the spec says right_joint = -1 \\* left_joint \\+ 0, the SDF's drake:mimic says "
+     "right_joint = -0.5 \\* left_joint \\+ 0"),
+    ([(_VISUAL, '<visual name="base_visual"><geometry><mesh><uri>meshes/none.obj</uri></mesh></geometry></visual>')],
+     [], {}, "Drake could not parse the hand: .*none.obj"),
+    ([('<collision name="left_collision"><pose>0 0 0.03 0 0 0</pose><geometry><capsule><radius>0.008</radius>'
+       '<length>0.05</length></capsule></geometry></collision>',
+       '<collision name="left_collision"><geometry><mesh><uri>meshes/pad.obj</uri></mesh></geometry></collision>')],
+     [], {"meshes/pad.obj": _BOX_OBJ}, "link 'left_link': collision shape Mesh is not a primitive"),
+    ([('<collision name="left_collision"><pose>0 0 0.03 0 0 0</pose><geometry><capsule><radius>0.008</radius>'
+       '<length>0.05</length></capsule></geometry></collision>', '')],
+     [], {}, "contact link\\(s\\) left_link have no <collision> geometry"),
+    ([("<lower>-0.5</lower><upper>0.5</upper>", "<lower>-5</lower><upper>5</upper>")],
+     [("{name: left_joint, lower: -0.5, upper: 0.5}", "{name: left_joint, lower: -5, upper: 5}"),
+      ("{name: right_joint, lower: -0.5, upper: 0.5}", "{name: right_joint, lower: -5, upper: 5}")], {},
+     "revolute joint left_joint turns 10 rad; .* in radians"),
+    ([], [("open_pose: {left_joint: -0.3, right_joint: 0.3}", "open_pose: {left_joint: 0.5, right_joint: -0.5}")], {},
+     "links left_link and right_link overlap by .* mm at the open pose"),
+])
+def test_a_hand_the_programs_or_the_simulation_would_trip_on_is_refused_naming_the_fault(
+        tmp_path, sdf, spec, files, message):
+    with pytest.raises(HandError, match=message):
+        hands.check_hand(_twofinger_variant(tmp_path, sdf=sdf, spec=spec, files=files))
+
+
+def test_the_hands_command_checks_every_hand_and_names_each_fault(tmp_path, capsys):
+    _twofinger_variant(tmp_path, sdf=[('multiplier="-1"', 'multiplier="-0.5"')])
+    assert hands.main(["--check", "--hand-dir", str(FIXTURE_DIR)]) == 0
+    assert hands.main(["--check", "--hand-dir", str(tmp_path)]) == 2
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert any(line.startswith("twofinger") and "coupling of right_joint" in line for line in lines)
+    assert any(line.startswith("allegro") and line.endswith("ok") for line in lines)
+
+
+def test_synthesis_refuses_a_broken_hand_before_it_writes_anything(tmp_path, capsys):
+    from graspopt.synthesize_cli import main as synthesize_main
+
+    _twofinger_variant(tmp_path / "hands", sdf=[('multiplier="-1"', 'multiplier="-0.5"')])
+    code = synthesize_main(["--hand-dir", str(tmp_path / "hands"), "--hand", "twofinger", "--object", "mug",
+                            "--num", "1", "--out", str(tmp_path / "run"), "--quiet"])
+    assert code == 2 and "coupling of right_joint" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()

@@ -4,9 +4,11 @@
 - `registry`: which hands exist and loading their specs;
 - `plant`: a hand as a Drake MultibodyPlant (floating root = hand frame H, couplers);
 - `kinematics`: FK, surface sampling, posed collision primitives, the closing axis;
+- `check`: everything the programs and the simulation ask of a user's hand, checked up front;
 - `cli`: ``python -m graspopt.hands``.
 """
 
+from graspopt.hands.check import check_hand
 from graspopt.hands.kinematics import HandKinematics
 from graspopt.hands.plant import add_hand_to_plant, joint_position_indices
 from graspopt.hands.registry import (builtin_hand_dir, hand_search_dirs, list_hands, load_hand_spec,
@@ -15,7 +17,7 @@ from graspopt.hands.spec import (HAND_PATH_ENV, SPEC_FILE, ContactCandidate, Cou
                                  JointSpec, UnknownHandError)
 
 __all__ = ["HAND_PATH_ENV", "SPEC_FILE", "ContactCandidate", "Coupling", "HandError", "HandKinematics", "HandSpec",
-           "JointSpec", "UnknownHandError", "add_hand_to_plant", "builtin_hand_dir", "hand_search_dirs",
+           "JointSpec", "UnknownHandError", "add_hand_to_plant", "builtin_hand_dir", "check_hand", "hand_search_dirs",
            "joint_position_indices", "list_hands", "load_hand_spec", "main", "registry_json"]
 
 
