@@ -185,7 +185,9 @@ def summarize(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per-hand rows: grasps, success rate, mean/max penetration (cm), mean contacts, median epsilon.
 
     Suc counts a proposal whose refinement failed as a failure; ``refined`` is the share of
-    refinement attempts that succeeded (None when nothing was refined)."""
+    refinement attempts that succeeded (None when nothing was refined). Penetration, contacts and
+    epsilon describe the grasps delivered: a record whose refinement failed keeps its input pose,
+    so it is left out of them."""
     by_hand: dict[str, list[dict]] = {}
     for data in results:
         by_hand.setdefault(data["hand"], []).append(data.get("metrics", {}))
@@ -194,9 +196,10 @@ def summarize(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
         rows_metrics = by_hand[hand]
         verified = [p for p in map(passed, rows_metrics) if p is not None]
         refined = [m["refine"]["success"] for m in rows_metrics if "refine" in m]
-        penetration = [m["penetration_cm"] for m in rows_metrics if "penetration_cm" in m]
-        contacts = [m["num_contacts"] for m in rows_metrics if "num_contacts" in m]
-        epsilon = [m["epsilon"] for m in rows_metrics if "epsilon" in m]
+        delivered = [m for m in rows_metrics if m.get("refine", {}).get("success", True)]
+        penetration = [m["penetration_cm"] for m in delivered if "penetration_cm" in m]
+        contacts = [m["num_contacts"] for m in delivered if "num_contacts" in m]
+        epsilon = [m["epsilon"] for m in delivered if "epsilon" in m]
         rows.append(
             {
                 "hand": hand,

@@ -112,6 +112,10 @@ def test_refine_accounts_for_failed_refinements_apart_from_verified_ones(tmp_pat
     assert f"verified success: {counts['refined_verified']}/2 proposals (1 + " in printed
     row = evaluate.summarize(results)[0]
     assert row["refined"] == 0.5 and row["suc"] <= 0.5  # the failed refinement counts as a failure
+    # ... but its pose, the proposal's own, is no refined grasp: penetration describes the refined one
+    refined = next(r for r in results if r["metrics"]["refine"]["success"])
+    deeper = [dict(r, metrics={**r["metrics"], "penetration_cm": 5.0}) if r is failed[0] else r for r in results]
+    assert evaluate.summarize(deeper)[0]["pen_max_cm"] == refined["metrics"]["penetration_cm"]
 
 
 @pytest.mark.parametrize("quiet, shown", [(False, ["INFO x: said", "WARNING x: warned"]), (True, ["WARNING x: warned"])])
