@@ -21,12 +21,20 @@ Both are scored against the *expected* reading, not the parsed one: delivered (a
 "on any part" must touch), touches none of the expected parts to keep off, and no expected idle
 finger touches; intent = delivered, meant and penetration <= 0.1 cm. Intervals are Wilson 95 %.
 With ``--out`` each request's result is appended when it finishes and a rerun skips those there.
+
+    python benchmarks/phrasing_requests.py --synthesis-fallback RESULTS.jsonl [--workers 2]
+
+adds ``parser now + synthesis fallback`` to stored results: where the parser-now reading
+delivered nothing, the synthesis fallback of ``generate --fallback synthesis`` runs on the
+request's object and best-of-N refines and verifies what it offers (`with_synthesis_fallback`).
 """
 
 from __future__ import annotations
 
 import json
 import sys
+import time
+from dataclasses import replace
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -113,8 +121,69 @@ def run_one(request: dict) -> dict:
                 "readings": {name: {**failed, "s": 0.0} for name in READINGS}}
 
 
+def with_synthesis_fallback(row: dict) -> dict:
+    """``generate --refine --fallback synthesis`` on a stored result: when the parser-now reading
+    delivered nothing, the synthesis fallback's grasps (`llm_frontend.generate.synthesis_fallback`
+    on the request's object, with the request's reading) go through best-of-N and are scored the
+    same way; otherwise the stored score stands (a fallback runs only when nothing verified)."""
+    from graspopt import hands
+    from llm_frontend.best_of_n import BestOfNConfig, best_of_n
+    from llm_frontend.generate import synthesis_fallback
+    from llm_frontend.instruction import InstructionError, parse_instruction
+    from graspopt.workbench import get_workbench
+
+    now = row["readings"][READINGS[1]]
+    if now["delivered"]:
+        return {**row, "fallback": {**now, "ran": False}}
+    obj = get_workbench(row["hand"], row["object"]).object
+    specs = {h: hands.load_hand_spec(h) for h in hands.list_hands()}
+    try:
+        parsed = parse_instruction(row["instruction"], hands=specs, part_names=obj.part_names, category=obj.category)
+    except InstructionError:
+        return {**row, "fallback": {**now, "ran": False}}
+    started = time.perf_counter()
+    offered = synthesis_fallback(row["hand"], row["object"], parsed, row["seed"])()
+    # as `best_of_n.after_fallback` runs a fallback's records: one pass, each searched at once
+    best = best_of_n(offered, replace(BestOfNConfig(), search_proposals=0, rounds=1)) if offered else None
+    return {**row, "fallback": {**_score(best, row), "ran": True, "s": time.perf_counter() - started}}
+
+
+def fallback_main(results_path: str, workers: int) -> int:
+    """The ``--synthesis-fallback RESULTS`` table: the stored readings and parser now + fallback."""
+    from multiprocessing import get_context
+
+    from common import git_commit
+    from request_runs import rate
+    from tqdm import tqdm
+
+    rows = [json.loads(line) for line in Path(results_path).read_text().splitlines() if line.strip()]
+    started = time.perf_counter()
+    with get_context("spawn").Pool(workers) as pool:
+        done = list(tqdm(pool.imap(with_synthesis_fallback, rows), total=len(rows), desc="fallback"))
+    for row in done:
+        row["readings"]["parser now + synthesis fallback"] = row["fallback"]
+    names = [*READINGS, "parser now + synthesis fallback"]
+    ran = sum(row["fallback"]["ran"] for row in done)
+    print(f"# phrasing_requests --synthesis-fallback: commit {git_commit()}, {len(done)} stored requests of "
+          f"{results_path}; the fallback ran on the {ran} that delivered nothing; {time.perf_counter() - started:.0f} s "
+          f"on {workers} workers")
+    print("| hand | reading | requests | delivered (lift) | as meant | intent |")
+    print("|---|---|---|---|---|---|")
+    for hand in [*sorted({r["hand"] for r in done}), "all"]:
+        group = [r for r in done if hand in (r["hand"], "all")]
+        for name in names:
+            cells = " | ".join(rate(group, name, key) for key in ("delivered", "meant", "intent"))
+            print(f"| {hand} | {name} | {len(group)} | {cells} |")
+    return 0
+
+
 @run_main
 def main(argv: list[str] | None = None) -> int:
+    if argv is None:
+        argv = sys.argv[1:]
+    if argv[:1] == ["--synthesis-fallback"]:
+        workers = int(argv[argv.index("--workers") + 1]) if "--workers" in argv else 2
+        return fallback_main(argv[1], workers)
     return benchmark_main(argv, name="phrasing_requests", description=__doc__, requests=requests, run_one=run_one,
                           readings=READINGS, empty="held-out cases", unit="one per held-out case naming a hand",
                           columns={"delivered": "delivered (lift)", "meant": "as meant", "intent": "intent"},

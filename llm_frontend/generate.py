@@ -41,8 +41,9 @@ LOG = logging.getLogger("llm_frontend.generate")
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED_MODEL = ROOT / "models" / "graspllm" / "tiny-centre-mini"
 SHIPPED_DATASET = ROOT / "data" / "multigraspset_mini"  # Multi-GraspSet-mini, the shipped model's training data
-FALLBACKS = ("retrieval", "none")
+FALLBACKS = ("retrieval", "synthesis", "none")
 DEFAULT_FALLBACK_NUM = 2  # retrieved training grasps tried when none of the proposals verified
+SYNTHESIS_FALLBACK_ATTEMPTS = 8  # seeded Drake synthesis attempts on the object when none verified
 DEFAULT_NUM = 8  # proposals per request by default: best-of-N with --refine
 DEFAULT_TEMPERATURE = 0.8  # sampling temperature when several proposals are drawn
 # torch threads for decoding: the shipped model is small, and two threads on this shared 2-core
@@ -227,6 +228,36 @@ def retrieval_fallback(index, cloud, hand: str, parsed, object_ref, num: int = D
     return offer
 
 
+def synthesis_fallback(hand: str, object_arg: str, parsed, seed: int = 0,
+                       attempts: int = SYNTHESIS_FALLBACK_ATTEMPTS):
+    """The other fallback of ``generate --refine``: a callable running ``attempts`` seeded attempts
+    of the Drake grasp program (`graspopt.attempt.run_batch`) of ``hand`` on the object itself
+    (``object_arg``: a library id or category, a mesh file or an exported folder), asked for the
+    instructed finger contacts, else for the instructed part; it returns the grasps that passed the
+    lift, with the request's targets on them, for best-of-N to refine and verify again (parts kept
+    off and idle fingers are enforced there). Slower than retrieval (tens of seconds for the
+    dexterous hands) but needs no dataset and no training object like this one."""
+    def offer():
+        from graspopt import hands
+        from graspopt.attempt import BatchTask, run_batch
+        from graspopt.record import ANY_PART, InstructionTarget, placed_contacts, record_from_dict
+        from graspopt.synthesize import SynthesisConfig
+
+        contacts = {finger: part for finger, part in parsed.contacts.items() if part != ANY_PART} if parsed else {}
+        part = None if contacts or parsed is None else parsed.part
+        config = SynthesisConfig(attempts_per_batch=attempts, max_batches=1, part=part, contacts=contacts or None)
+        grasps = run_batch(BatchTask(hand, str(object_arg), 0, seed, config))["grasps"]
+        target = None
+        if parsed is not None:
+            target = InstructionTarget(parsed.part, parsed.contacts, parsed.excluded_parts, parsed.parts_mentioned,
+                                       parsed.idle_fingers).on_hand(hands.load_hand_spec(hand).fingers)
+        return [record_from_dict(data).with_updates(
+                    instruction_target=target, contacts=placed_contacts(target.contacts) if target else {},
+                    record_id=f"synthesis-{hand}-{seed}-{index:02d}") for index, data in enumerate(grasps)]
+
+    return offer
+
+
 def describe_result(data: dict, protocol: str = "lift") -> str:
     """One printed line per returned grasp: its id, hand, wrist position and what best-of-N did
     with it (`llm_frontend.best_of_n` outcomes), or its refinement and verification (with the
@@ -331,9 +362,11 @@ def write_view(path: Path, obj, results: Sequence[dict]) -> Path:
 
 def command_line_fallback(args, bundle, cloud, hand: str, parsed, object_ref):
     """The fallback ``--fallback`` asks for (None for none): retrieval from `fallback_dataset`'s
-    train split, its index built only if no proposal verified."""
+    train split, its index built only if no proposal verified, or synthesis on the object."""
     if args.fallback == "none":
         return None
+    if args.fallback == "synthesis":
+        return synthesis_fallback(hand, args.object, parsed, args.seed)
     dataset = fallback_dataset(bundle, args.fallback_dataset)
     if dataset is None:
         def unavailable():
@@ -437,7 +470,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fallback", default="retrieval", choices=FALLBACKS,
                         help="with --refine, when none of the proposals verified: retrieval (default: refine and "
                              "verify training grasps retrieved for the request from --fallback-dataset; a delivered "
-                             "one is marked as retrieved) or none")
+                             "one is marked as retrieved), synthesis (run "
+                             f"{SYNTHESIS_FALLBACK_ATTEMPTS} attempts of the Drake grasp program on the object for the "
+                             "instructed part or fingers, then refine and verify what held; slower, no dataset "
+                             "needed) or none")
     parser.add_argument("--fallback-dataset", type=Path,
                         help="the Multi-GraspSet folder to retrieve from (default: the model's training dataset, "
                              "else the shipped data/multigraspset_mini)")
