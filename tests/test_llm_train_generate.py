@@ -387,6 +387,22 @@ def test_an_instruction_not_read_at_all_points_to_the_flag_that_answers_it_anywa
     assert code == 2 and "only the hand was understood" in err and "pass --allow-unrecognised" in err
 
 
+def test_the_synthesis_fallback_offers_lifted_grasps_on_the_instructed_part_with_the_request_on_them():
+    from llm_frontend.generate import synthesis_fallback
+    from llm_frontend.instruction import parse_instruction
+
+    can = objects.make_object("can", 0)
+    specs = {name: hands.load_hand_spec(name) for name in hands.list_hands()}
+    parsed = parse_instruction("Barrett: hold the can by its body, keep off the lid", hands=specs,
+                               part_names=can.part_names, category=can.category)
+    offered = synthesis_fallback("barrett", can.object_id, parsed, seed=0, attempts=2)()
+    assert offered, "two Barrett attempts on the can's body keep at least one grasp"
+    for record in offered:
+        assert record.record_id.startswith("synthesis-barrett-0-") and record.metrics["verification"]["passed"]
+        assert {detail["part"] for detail in record.contact_details} == {"body"}  # as synthesis measured it
+        assert record.instruction_target.part == "body" and record.instruction_target.excluded_parts == ("lid",)
+
+
 def test_results_come_best_first():
     from llm_frontend.generate import best_first
 
