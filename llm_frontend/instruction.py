@@ -595,6 +595,7 @@ _NEGATED_AFTER = re.compile(r"\s+" + _MODAL + "(?:" + "|".join(
     phrase_pattern(p, False) for p in sorted(vocab.NEGATION_AFTER, key=lambda p: (-len(p), p))) + r")(?![a-z0-9])")
 
 
+_BARE_NEGATIONS = frozenset({"not", "never", "t", "cannot", "no"})  # "don t" ends in "t" once normalised
 _SINGULAR = re.compile(r"\s+(?:is|isn\s+t|does|doesn\s+t|has|needs|stays)(?![a-z0-9])")
 
 
@@ -603,7 +604,9 @@ def _negated_after(text: str, mentions: Sequence[Mention]) -> set[int]:
     mug", "index and middle excluded", "the blade must not be touched", "keep the index finger off"):
     a list of fingers or parts followed by `vocabulary.NEGATION_AFTER` (after an optional modal), when
     no finger or part follows in the rest of the clause ("the index, not the thumb" and "the thumb
-    must not touch the rim" are read by the cues before a mention)."""
+    must not touch the rim" are read by the cues before a mention). A bare "not"/"never" must end
+    the clause or come before a contact verb (`vocabulary.CONTACT_VERBS`: "should not touch", "not
+    be touched"), so "the handle is not important" rules nothing out."""
     excluded: set[int] = set()
     for index in range(len(mentions)):
         chain = _listed(text, mentions, index)
@@ -613,6 +616,10 @@ def _negated_after(text: str, mentions: Sequence[Mention]) -> set[int]:
             continue
         clause = re.split(r"(?:^|\s)(?:[,;:.!?()]|and|or|but|then|so)(?=\s|$)", text[end + match.end():], maxsplit=1)[0]
         later = end + match.end() + len(clause)
+        bare = match[0].split()[-1] in _BARE_NEGATIONS  # "not", "never", "don t": what is negated must follow
+        following = [word for word in clause.split() if word not in ("to", "be", "being", "ever")][:1]
+        if bare and following and following[0] not in vocab.CONTACT_VERBS:
+            continue  # "the handle is not important" says nothing about touching it
         if not any(end + match.end() <= m.start < later for m in mentions):
             # A singular verb after "and" takes the last mention alone ("by the handle and the
             # blade isn't to be touched"); otherwise the whole list ("index and middle excluded").

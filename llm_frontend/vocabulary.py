@@ -112,6 +112,9 @@ NEGATION_AFTER = ("not", "never", "shouldn t", "mustn t", "doesn t", "don t", "i
                   ": do not touch", ": don t touch",
                   *(f"{verb} {where}" for verb in ("stay", "stays", "remain", "remains", "left", "be left")
                     for where in ("off", "out", "clear", "free", "away", "idle", "untouched")))
+# Verbs a bare negation after a finger or part may rule out ("should not touch", "not be touched").
+CONTACT_VERBS = frozenset("""touch touches touched touching contact contacts contacted contacting be used use go
+    come rest press hold grip grasp grab""".split())
 # Finger names only the parser reads (conversations never write them): finger -> phrases.
 READER_FINGER_SYNONYMS: dict[str, tuple[str, ...]] = {
     "index": ("first finger", "fore finger"),

@@ -337,6 +337,9 @@ def test_fingers_ruled_out_or_left_out_by_only_must_not_touch(text, idle, contac
     # ... and a finger or part after the cue leaves it to the cues before a mention.
     ("Allegro: the index finger, not the thumb, on the body", ("thumb",), (), {"index": "body"}),
     ("Allegro: the thumb must not touch the rim, hold the body", (), ("rim",), {"thumb": "body"}),
+    # A bare "not" rules out only touching: nothing is said about touching an unimportant handle.
+    ("Allegro: the handle is not important, grab the body", (), (), {}),
+    ("Hold the mug by the body and the handle is not to be touched", (), ("handle",), {}),
 ])
 def test_a_finger_or_part_ruled_out_after_it_is_not_used(text, idle, excluded, contacts):
     parsed = parse(text)
