@@ -240,13 +240,18 @@ def synthesis_fallback(hand: str, object_arg: str, parsed, seed: int = 0,
     def offer():
         from graspopt import hands
         from graspopt.attempt import BatchTask, run_batch
+        from graspopt.hands import HandError
+        from graspopt.objects import ObjectError
         from graspopt.record import ANY_PART, InstructionTarget, placed_contacts, record_from_dict
         from graspopt.synthesize import SynthesisConfig
 
         contacts = {finger: part for finger, part in parsed.contacts.items() if part != ANY_PART} if parsed else {}
         part = None if contacts or parsed is None else parsed.part
         config = SynthesisConfig(attempts_per_batch=attempts, max_batches=1, part=part, contacts=contacts or None)
-        grasps = run_batch(BatchTask(hand, str(object_arg), 0, seed, config))["grasps"]
+        try:
+            grasps = run_batch(BatchTask(hand, str(object_arg), 0, seed, config))["grasps"]
+        except (ObjectError, HandError) as error:
+            raise FallbackUnavailable(f"synthesis: {error}") from None
         target = None
         if parsed is not None:
             target = InstructionTarget(parsed.part, parsed.contacts, parsed.excluded_parts, parsed.parts_mentioned,
@@ -366,6 +371,13 @@ def command_line_fallback(args, bundle, cloud, hand: str, parsed, object_ref):
     if args.fallback == "none":
         return None
     if args.fallback == "synthesis":
+        if args.scale is not None:
+            from graspopt.objects import import_first_hint
+
+            def unscaled():
+                raise FallbackUnavailable("synthesis reads the mesh file without --scale " + import_first_hint(
+                    args.object, "on the file as it is, the object would have the wrong size"))
+            return unscaled
         return synthesis_fallback(hand, args.object, parsed, args.seed)
     dataset = fallback_dataset(bundle, args.fallback_dataset)
     if dataset is None:

@@ -273,12 +273,13 @@ def _count_note(text: str, fingers: Sequence[Mention], resolved: Mapping[int, st
 
 # "all fingers except the thumb", "all fingers but the little finger", "the fingers except the
 # thumb": the fingers after are ruled out ("fingers" alone is all of them only before such a word).
-_EXCEPT = r"(?:but|except|excepting|save|other\s+than|apart\s+from|besides)"
-_FINGERS_EXCEPT = re.compile(rf"(?<![a-z0-9])(?:(?:the|its|your)\s+)?fingers(?=\s+{_EXCEPT}\s)")
-_ALL_OR_FINGERS = rf"(?:{_ALL_PHRASE.pattern}|(?<![a-z0-9])(?:(?:the|its|your)\s+)?fingers)"
+# "But" counts after "all fingers" only: "hold it with the fingers but put the thumb on the rim".
+_EXCEPT = r"(?:except|excepting|save|other\s+than|apart\s+from|besides)"
+_FINGERS = r"(?<![a-z0-9])(?:(?:the|its|your)\s+)?fingers"
+_FINGERS_EXCEPT = re.compile(rf"{_FINGERS}(?=\s+{_EXCEPT}\s)")
 _ALL_BEFORE = re.compile(_ALL_PHRASE.pattern + r"\s*$")
-_FINGERS_BEFORE_EXCEPT = re.compile(_ALL_OR_FINGERS + rf"\s+{_EXCEPT}\s*$")
-_ALL_EXCEPT = re.compile(_ALL_OR_FINGERS + rf"\s+{_EXCEPT}(?:\s+for)?\s+")
+_FINGERS_BEFORE_EXCEPT = re.compile(rf"{_FINGERS}\s+{_EXCEPT}\s*$")
+_ALL_EXCEPT = re.compile(rf"(?:{_ALL_PHRASE.pattern}\s+(?:but|{_EXCEPT})|{_FINGERS}\s+{_EXCEPT})(?:\s+for)?\s+")
 
 
 # "both pads", "both fingers", "both jaws": every finger of a two-finger hand.
@@ -402,23 +403,54 @@ def _check_hand_spelling(text: str, hand: str | None, words: Mapping[str, str]) 
                                    f"(fix the spelling or pass --hand)")
 
 
-def _inflection(word: str, noun: str) -> bool:
-    return any(word == noun + ending or noun == word + ending for ending in ("s", "es", "ed", "ing", "er"))
+_KEYBOARD = ("qwertyuiop", "asdfghjkl", "zxcvbnm")
+
+
+def _neighbours(a: str, b: str) -> bool:
+    """Are the two letters next to each other on a QWERTY keyboard (same or adjacent row)?"""
+    where = {c: (row, col) for row, keys in enumerate(_KEYBOARD) for col, c in enumerate(keys)}
+    if a not in where or b not in where:
+        return False
+    (ra, ca), (rb, cb) = where[a], where[b]
+    return abs(ra - rb) <= 1 and abs(ca - cb) <= 1
+
+
+def _one_slip(word: str, noun: str) -> bool:
+    """Is ``word`` ``noun`` typed with one slip of the fingers: two neighbouring letters swapped
+    ("handel", "hnadle"), a letter doubled ("neckk", "boddy"), a letter left out ("thum", "indx"),
+    or a letter replaced by a key next to it ("thunb")? Other one-letter changes make ordinary words
+    ("side" / "size", "foot" / "food", "back" / "black"), so they do not count."""
+    if len(word) == len(noun):
+        diffs = [i for i, (a, b) in enumerate(zip(word, noun)) if a != b]
+        if len(diffs) == 2 and diffs[1] == diffs[0] + 1:
+            i = diffs[0]
+            return word[i] == noun[i + 1] and word[i + 1] == noun[i]
+        return len(diffs) == 1 and _neighbours(word[diffs[0]], noun[diffs[0]])
+    if len(word) == len(noun) + 1:  # a doubled letter
+        return any(word[:i] + word[i + 1:] == noun and word[i] == word[i - 1] for i in range(1, len(word)))
+    if len(word) == len(noun) - 1:  # a letter left out
+        return any(noun[:i] + noun[i + 1:] == word for i in range(len(noun)))
+    return False
+
+
+def _related_word(word: str, noun: str) -> bool:
+    """An English form of the noun or of a word it starts with: "handles", "faced", "hands",
+    "handed", "pointed", "pointy" (not typos of handle, face, pointer)."""
+    for ending in ("s", "es", "ed", "d", "ing", "er", "y", "ly"):
+        stem = word[: -len(ending)]
+        if word.endswith(ending) and len(stem) >= 3 and noun.startswith(stem):
+            return True
+    return noun.startswith(word) and len(noun) - len(word) >= 2  # "hand" of "handle", "point" of "pointer"
 
 
 def _misspelt(word: str, nouns: Sequence[str]) -> str | None:
     """The part or finger noun ``word`` looks like a misspelling of ("handel" -> handle, "tumb" ->
-    thumb), or None: one edit away, or two for nouns over five letters when at most one letter is
-    missing ("hand" is not "handle"); the same first letter or the same letters; neither an
-    inflection nor `vocabulary.NOT_MISSPELT`."""
+    thumb), or None: one slip of the fingers away (`_one_slip`), not a related English form
+    (`_related_word`) and not `vocabulary.NOT_MISSPELT`."""
     if len(word) < 4 or not word.isalpha() or word in vocab.NOT_MISSPELT:
         return None
     for noun in nouns:
-        if len(noun) < 4 or word == noun or _inflection(word, noun):
-            continue
-        distance = vocab.edit_distance(word, noun)
-        close = distance <= 1 or (distance == 2 and len(noun) > 5 and len(word) >= len(noun) - 1)
-        if close and (word[0] == noun[0] or sorted(word) == sorted(noun)):
+        if len(noun) >= 4 and word != noun and not _related_word(word, noun) and _one_slip(word, noun):
             return noun
     return None
 
@@ -620,6 +652,11 @@ def _negated_after(text: str, mentions: Sequence[Mention]) -> set[int]:
         following = [word for word in clause.split() if word not in ("to", "be", "being", "ever")][:1]
         if bare and following and following[0] not in vocab.CONTACT_VERBS:
             continue  # "the handle is not important" says nothing about touching it
+        where = re.sub(r"^(?:stays?|remains?|(?:be\s+)?left)\s+", "", " ".join(match[0].split()[-3:]))
+        placing = next((w for w in vocab.NEGATION_AFTER_FINGER_ONLY if where == w or where.endswith(" " + w)), None)
+        objectish = vocab.OBJECT_WORDS | vocab.category_words() | {"the", "this", "that", "of", "a", "an"}
+        if placing and (mentions[index].kind != "finger" or not set(clause.split()) <= objectish):
+            continue  # "take the cap off the bottle", "the thumb free to move"; not "finger 3 stays off the object"
         if not any(end + match.end() <= m.start < later for m in mentions):
             # A singular verb after "and" takes the last mention alone ("by the handle and the
             # blade isn't to be touched"); otherwise the whole list ("index and middle excluded").

@@ -112,6 +112,11 @@ NEGATION_AFTER = ("not", "never", "shouldn t", "mustn t", "doesn t", "don t", "i
                   ": do not touch", ": don t touch",
                   *(f"{verb} {where}" for verb in ("stay", "stays", "remain", "remains", "left", "be left")
                     for where in ("off", "out", "clear", "free", "away", "idle", "untouched")))
+# Of those, the words that also say where a part goes ("take the cap off", "handle out", "free of
+# soap"): after a part they rule nothing out, and after a finger only at the end of its clause
+# ("keep the index finger off", but not "with the thumb free to move").
+NEGATION_AFTER_FINGER_ONLY = frozenset({"off", "out", "free", "away", "idle", "unused", "tucked away", "tucked in",
+                                        "out of it", "out of the way"})
 # Verbs a bare negation after a finger or part may rule out ("should not touch", "not be touched").
 CONTACT_VERBS = frozenset("""touch touches touched touching contact contacts contacted contacting be used use go
     come rest press hold grip grasp grab""".split())
@@ -120,10 +125,10 @@ READER_FINGER_SYNONYMS: dict[str, tuple[str, ...]] = {
     "index": ("first finger", "fore finger"),
     "little": ("pinkie", "pinkie finger", "pinkey", "baby finger"),
 }
-# Finger words a misspelling is checked against (with the object's own part nouns), and words
-# one letter from a part or finger noun that are ordinary English, never flagged as misspelt.
+# Finger words a misspelling is checked against (with the object's own part nouns), and ordinary
+# English words one slip from a part or finger noun ("pink" / pinky), never flagged as misspelt.
 FINGER_WORDS = ("thumb", "index", "middle", "little", "pinky", "pointer", "forefinger")
-NOT_MISSPELT = frozenset("""held heat heal heap hear heed heady handled handler handily bode bony bold bods bass
+NOT_MISSPELT = frozenset("""pink held heat heal heap hear heed heady handled handler handily bode bony bold bods bass
     bash baste based basis bare bake nick rung rang rink rind thump spot sprout step stew seem know knot knit grid
     grin gripe shift shalt spin spiny spite cove coven covet fact fade fake fame fare blame blaze bows bowel nuzzle
     swatch muddle meddle riddle tilt lithe thumbs indexes""".split())

@@ -400,6 +400,12 @@ def test_every_builtin_hand_and_the_fixture_pass_the_hand_check():
         hands.check_hand(load_hand_spec(name, extra_dirs=[str(FIXTURE_DIR)]))
 
 
+def test_a_mimic_in_single_quotes_with_a_closing_tag_is_read_like_the_usual_form(tmp_path):
+    spec = _twofinger_variant(tmp_path, sdf=[('<drake:mimic joint="left_joint" multiplier="-1" offset="0"/>',
+                                              "<drake:mimic joint='left_joint' multiplier='-1' offset='0'></drake:mimic>")])
+    hands.check_hand(spec)
+
+
 def test_a_visual_mesh_next_to_the_sdf_loads_in_both_plants(tmp_path):
     mesh = '<visual name="base_visual"><geometry><mesh><uri>meshes/base.obj</uri></mesh></geometry></visual>'
     spec = _twofinger_variant(tmp_path, sdf=[(_VISUAL, mesh)], files={"meshes/base.obj": _BOX_OBJ})

@@ -352,6 +352,11 @@ def test_a_finger_or_part_ruled_out_after_it_is_not_used(text, idle, excluded, c
     # Ordinary words one letter from a part or finger noun, and inflections, are not misspellings.
     ("Bring the mug, held by the handle, with the thumbs", None),
     ("Use the new hand to hold the mug by the body", None),  # "hand" lacks two letters of "handle": a word
+    # One-letter changes that are not slips of the fingers make ordinary words, not typos.
+    ("Slide the thumb under the handle of a mug this size; look at its pointed rim", None),
+    ("Grasp the pink mug with both hands, a left handed grasp on the handle", None),
+    ("Allegro: thunb and index on the rim", "if you meant 'thumb'"),  # n is next to m
+    ("Jaco: grasp the mug by the boddy", "if you meant 'body'"),  # a doubled letter
     ("The handled mug: grip the handles", None),
 ])
 def test_a_misspelt_part_or_finger_noun_is_noted_not_silently_dropped(text, noted):

@@ -403,6 +403,18 @@ def test_the_synthesis_fallback_offers_lifted_grasps_on_the_instructed_part_with
         assert record.instruction_target.part == "body" and record.instruction_target.excluded_parts == ("lid",)
 
 
+def test_the_synthesis_fallback_says_it_cannot_scale_a_mesh_instead_of_failing_the_request():
+    from types import SimpleNamespace
+
+    from llm_frontend.best_of_n import FallbackUnavailable
+    from llm_frontend.generate import command_line_fallback
+
+    args = SimpleNamespace(fallback="synthesis", scale=0.001, object="/data/mug_mm.obj", seed=0)
+    offer = command_line_fallback(args, None, None, "panda", None, None)
+    with pytest.raises(FallbackUnavailable, match="without --scale .* import it first: python -m graspopt.objects"):
+        offer()
+
+
 def test_results_come_best_first():
     from llm_frontend.generate import best_first
 

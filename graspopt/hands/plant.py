@@ -41,7 +41,7 @@ def add_hand_to_plant(plant: MultibodyPlant, spec: HandSpec, model_name: str | N
             raise HandError(f"hand '{spec.name}' has couplings, which need a discrete SAP plant: use "
                             "MultibodyPlant(time_step=...) with DiscreteContactApproximation kSap/kLagged/kSimilar, "
                             "or pass allow_uncoupled=True")
-        text = _absolute_uris(re.sub(r"<drake:mimic[^>]*/>", "", spec.sdf_path.read_text()), spec.sdf_path.parent)
+        text = _absolute_uris(re.sub(r"<drake:mimic\b[^>]*?(?:/>|>\s*</drake:mimic>)", "", spec.sdf_path.read_text()), spec.sdf_path.parent)
         models = _parsed(spec, lambda: parser.AddModelsFromString(text, "sdf"))
     else:
         models = _parsed(spec, lambda: parser.AddModels(str(spec.sdf_path)))
@@ -94,18 +94,20 @@ def _check_plant_matches_spec(plant: MultibodyPlant, model: ModelInstanceIndex, 
             raise HandError(f"{spec.folder / SPEC_FILE}: link '{link}' is not in {spec.sdf_path.name}")
 
 
-_JOINT = re.compile(r"<joint\b[^>]*\bname=\"([^\"]+)\"[^>]*>(.*?)</joint>", re.S)
-_MIMIC = re.compile(r"<drake:mimic\b([^>]*)/>")
+# Either quote, and a mimic element written self-closed or with a closing tag.
+_JOINT = re.compile(r"""<joint\b[^>]*\bname=(["'])(.+?)\1[^>]*>(.*?)</joint>""", re.S)
+_MIMIC = re.compile(r"<drake:mimic\b([^>]*?)/?>")
+_ATTRIBUTE = re.compile(r"""(\w+)\s*=\s*(["'])(.*?)\2""")
 
 
 def _check_mimics_match_couplings(spec: HandSpec) -> None:
     """The SDF's ``drake:mimic`` elements (simulated as couplers) must be the spec's couplings
     (used by the program and written into the records): the same follower, leader, ratio, offset."""
     mimics = {}
-    for name, body in _JOINT.findall(spec.sdf_path.read_text()):
+    for _, name, body in _JOINT.findall(spec.sdf_path.read_text()):
         mimic = _MIMIC.search(body)
         if mimic:
-            attributes = dict(re.findall(r"(\w+)=\"([^\"]*)\"", mimic[1]))
+            attributes = {key: value for key, _, value in _ATTRIBUTE.findall(mimic[1])}
             mimics[name] = (attributes.get("joint"), float(attributes.get("multiplier", 1.0)),
                             float(attributes.get("offset", 0.0)))
     couplings = {c.follower: (c.leader, c.ratio, c.offset) for c in spec.couplings}
