@@ -340,6 +340,11 @@ def test_fingers_ruled_out_or_left_out_by_only_must_not_touch(text, idle, contac
     # A bare "not" rules out only touching: nothing is said about touching an unimportant handle.
     ("Allegro: the handle is not important, grab the body", (), (), {}),
     ("Hold the mug by the body and the handle is not to be touched", (), ("handle",), {}),
+    # Words that also say where a part goes rule out fingers only, and only at the clause's end.
+    ("Allegro: take the handle off the hook with thumb and index", (), (), {"thumb": "handle", "index": "handle"}),
+    ("Allegro: hold the mug, handle out", (), (), {}),
+    ("Allegro: hold the handle with the index and thumb free to move", (), (), {"thumb": "handle", "index": "handle"}),
+    ("Barrett: finger 3 stays off the object, grab the can", ("finger_3",), (), {}),
 ])
 def test_a_finger_or_part_ruled_out_after_it_is_not_used(text, idle, excluded, contacts):
     parsed = parse(text)
