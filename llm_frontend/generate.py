@@ -119,7 +119,7 @@ def propose(bundle, cloud, request: GenerateRequest, object_ref, parsed=None) ->
     import torch
 
     from graspopt import hands
-    from graspopt.record import InstructionTarget, placed_contacts
+    from graspopt.record import placed_contacts
     from llm_frontend import tokenizer as tok
 
     _check_request(request)
@@ -144,8 +144,7 @@ def propose(bundle, cloud, request: GenerateRequest, object_ref, parsed=None) ->
         hand, bins = tok.parse_answer(generated, bundle.ids, bundle.codec,
                                       allowed_hands[0] if len(allowed_hands) == 1 else None)
         spec = hands.load_hand_spec(hand)
-        target = (InstructionTarget(parsed.part, parsed.contacts, parsed.excluded_parts, parsed.parts_mentioned,
-                                    parsed.idle_fingers).on_hand(spec.fingers) if parsed else None)
+        target = parsed.target(spec.fingers) if parsed else None
         record = bundle.codec.decode(  # the wrist position comes back in the cloud's source frame
             hand, bins, spec, object_ref, cloud.frame, contacts=placed_contacts(target.contacts) if target else {},
             source="llm_frontend", instruction=request.instruction, instruction_target=target,
@@ -242,7 +241,7 @@ def synthesis_fallback(hand: str, object_arg: str, parsed, seed: int = 0,
         from graspopt.attempt import BatchTask, run_batch
         from graspopt.hands import HandError
         from graspopt.objects import ObjectError
-        from graspopt.record import ANY_PART, InstructionTarget, placed_contacts, record_from_dict
+        from graspopt.record import ANY_PART, placed_contacts, record_from_dict
         from graspopt.synthesize import SynthesisConfig
 
         contacts = {finger: part for finger, part in parsed.contacts.items() if part != ANY_PART} if parsed else {}
@@ -252,10 +251,7 @@ def synthesis_fallback(hand: str, object_arg: str, parsed, seed: int = 0,
             grasps = run_batch(BatchTask(hand, str(object_arg), 0, seed, config))["grasps"]
         except (ObjectError, HandError) as error:
             raise FallbackUnavailable(f"synthesis: {error}") from None
-        target = None
-        if parsed is not None:
-            target = InstructionTarget(parsed.part, parsed.contacts, parsed.excluded_parts, parsed.parts_mentioned,
-                                       parsed.idle_fingers).on_hand(hands.load_hand_spec(hand).fingers)
+        target = parsed.target(hands.load_hand_spec(hand).fingers) if parsed is not None else None
         return [record_from_dict(data).with_updates(
                     instruction_target=target, contacts=placed_contacts(target.contacts) if target else {},
                     record_id=f"synthesis-{hand}-{seed}-{index:02d}") for index, data in enumerate(grasps)]
@@ -312,11 +308,11 @@ def _error_hint(error: Exception, args) -> str:
     """What generate's own flags can do about an error raised below it: import a mesh file first to
     repair it (generate reads a mesh with --scale only), or answer an unread instruction anyway."""
     from graspopt.objects import ObjectError, import_first_hint
-    from llm_frontend.instruction import InstructionError
+    from llm_frontend.instruction import UnreadInstruction
 
     if isinstance(error, ObjectError) and args.object and Path(args.object).is_file():
         return " " + import_first_hint(args.object, "generate reads a mesh file as it is, scaled by --scale")
-    if isinstance(error, InstructionError) and "was understood in this instruction" in str(error):
+    if isinstance(error, UnreadInstruction):
         return " (or pass --allow-unrecognised to answer it anyway)"
     return ""
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 from graspopt.annotate import PAD_WORDS, finger_sort_key, part_phrases
-from graspopt.record import ANY_PART
+from graspopt.record import ANY_PART, InstructionTarget
 from llm_frontend import vocabulary as vocab
 from llm_frontend.lexicon import (
     BARE_FINGERS, HandTables, Lexicon, Mention, foreign_lexicons, hand_tables, mask, normalize, object_lexicons,
@@ -40,6 +40,11 @@ class InstructionError(ValueError):
     """The instruction cannot be honoured as written: it contradicts itself or the hand (two hands,
     a finger the hand lacks, a part both asked for and excluded), names a part the object does not
     have, misspells a hand, or nothing in it but the hand is understood."""
+
+
+class UnreadInstruction(InstructionError):
+    """Nothing in the instruction but (perhaps) the hand is understood, e.g. it is not in English;
+    ``allow_unrecognised`` answers it anyway."""
 
 
 @dataclass(frozen=True)
@@ -75,6 +80,12 @@ class ParsedInstruction:
     excluded_parts: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()
     idle_fingers: tuple[str, ...] = ()
+
+    def target(self, fingers) -> InstructionTarget:
+        """What this asks of a grasp by a hand with these ``fingers`` (`InstructionTarget`: the
+        record's ``instruction_target``; fingers of other hands dropped)."""
+        return InstructionTarget(self.part, self.contacts, self.excluded_parts, self.parts_mentioned,
+                                 self.idle_fingers).on_hand(fingers)
 
     def summary(self) -> str:
         """What was read, in one line for the user: "allegro hand; part handle; thumb on the handle,
@@ -814,7 +825,7 @@ def parse_instruction(text: str, *, hands: Mapping[str, Any], part_names: Sequen
     if not _understood_beyond_hand(text, [*taken, *part_like]):
         problem = ("only the hand was understood" if hand else "nothing was understood") + " in this instruction"
         if not allow_unrecognised:
-            raise InstructionError(f"{problem} (no object, part, finger or grasp verb); instructions are read in "
+            raise UnreadInstruction(f"{problem} (no object, part, finger or grasp verb); instructions are read in "
                                    "English, e.g. 'grasp the mug by its handle with the Allegro hand'")
         notes.append(f"{problem}; answering it anyway")
     own = [m for m in part_like if m.kind == "part"]
