@@ -150,16 +150,12 @@ def with_synthesis_fallback(row: dict) -> dict:
 
 def fallback_main(results_path: str, workers: int) -> int:
     """The ``--synthesis-fallback RESULTS`` table: the stored readings and parser now + fallback."""
-    from multiprocessing import get_context
-
     from common import git_commit
-    from request_runs import rate
-    from tqdm import tqdm
+    from request_runs import rate, run_requests
 
     rows = [json.loads(line) for line in Path(results_path).read_text().splitlines() if line.strip()]
     started = time.perf_counter()
-    with get_context("spawn").Pool(workers) as pool:
-        done = list(tqdm(pool.imap(with_synthesis_fallback, rows), total=len(rows), desc="fallback"))
+    done, _ = run_requests(rows, with_synthesis_fallback, workers, None)
     for row in done:
         row["readings"]["parser now + synthesis fallback"] = row["fallback"]
     names = [*READINGS, "parser now + synthesis fallback"]
