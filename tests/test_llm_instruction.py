@@ -728,3 +728,11 @@ def test_another_object_named_in_the_text_is_noted_and_loose_names_are_not():
         assert not any("names a" in note for note in parse(text, category).notes), text
     assert parse_instruction("Grasp the hammer by its handle.", hands=HANDS, part_names=("handle", "head"),
                              category=None).notes == ()
+
+
+def test_the_target_a_record_carries_keeps_every_ask_and_only_the_hands_fingers():
+    parsed = parse("Shadow: thumb on the handle, index on the body, not the rim, without the little finger")
+    target = parsed.target(HANDS["shadow"].fingers)
+    assert (target.part, target.contacts, target.excluded_parts, target.idle_fingers) == (
+        "handle", {"thumb": "handle", "index": "body"}, ("rim",), ("little",))
+    assert parsed.target(HANDS["allegro"].fingers).idle_fingers == ()  # the Allegro has no little finger
